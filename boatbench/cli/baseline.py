@@ -1,0 +1,5 @@
+"""`boatbench baseline` commands (being written)."""
+
+
+def register(subparsers) -> None:
+    pass

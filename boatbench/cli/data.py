@@ -1,0 +1,5 @@
+"""`boatbench data` commands (being written)."""
+
+
+def register(subparsers) -> None:
+    pass

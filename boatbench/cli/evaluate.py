@@ -1,0 +1,5 @@
+"""`boatbench evaluate` commands (being written)."""
+
+
+def register(subparsers) -> None:
+    pass

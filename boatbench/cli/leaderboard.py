@@ -1,0 +1,5 @@
+"""`boatbench leaderboard` commands (being written)."""
+
+
+def register(subparsers) -> None:
+    pass

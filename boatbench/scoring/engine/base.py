@@ -1,0 +1,34 @@
+"""The input every tracking engine takes, and the names of what it returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Fields of ``metrics.tracking`` (DESIGN.md section 4), in TrackEval's definitions.
+#: Ratios are percentages (TrackEval's fraction x 100); the rest are integer counts.
+TRACKING_RATIO_FIELDS = ("HOTA", "DetA", "AssA", "LocA", "DetRe", "DetPr", "AssRe", "AssPr",
+                         "MOTA", "MOTP", "IDF1", "IDR", "IDP", "Recall", "Precision")
+TRACKING_COUNT_FIELDS = ("IDSW", "Frag", "MT", "PT", "ML", "FP", "FN")
+TRACKING_FIELDS = ("HOTA", "DetA", "AssA", "LocA", "DetRe", "DetPr", "AssRe", "AssPr", "MOTA", "MOTP",
+                   "IDF1", "IDR", "IDP", "IDSW", "Frag", "MT", "PT", "ML", "FP", "FN", "Recall", "Precision")
+
+
+@dataclass
+class TrackingSequence:
+    """Ground-truth and tracker boxes of one video, ready for the metrics.
+
+    Ignored ground truth (and tracker boxes matched to it) has already been removed. ``t`` is the
+    time step 0..num_frames-1 (the position of the frame among the video's evaluated frames).
+    Ids are arbitrary non-negative integers (engines relabel them). Boxes are x, y, w, h pixels.
+    """
+
+    name: str
+    num_frames: int
+    gt_t: np.ndarray        # int64 (G,)
+    gt_id: np.ndarray       # int64 (G,)
+    gt_bbox: np.ndarray     # float64 (G, 4)
+    tr_t: np.ndarray        # int64 (P,)
+    tr_id: np.ndarray       # int64 (P,)
+    tr_bbox: np.ndarray     # float64 (P, 4)
