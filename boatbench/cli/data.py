@@ -1,5 +1,179 @@
-"""`boatbench data` commands (being written)."""
+"""`boatbench data` commands: synth, info, convert, interpolate."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+EPILOG = """examples:
+  boatbench data synth --preset small --out /tmp/bb
+  boatbench data info                       # the datasets and the splits on disk
+  boatbench data info synth-uav --split val
+  boatbench data info --gt instances_val.json
+  boatbench data convert instances_val.json val_boarient --to boarient
+  boatbench data interpolate keyframes.json full.json --every 10
+"""
 
 
 def register(subparsers) -> None:
-    pass
+    p = subparsers.add_parser("data", help="write, inspect and convert datasets", epilog=EPILOG,
+                              formatter_class=argparse.RawDescriptionHelpFormatter,
+                              description="Write the synthetic benchmark, inspect datasets, convert layouts.")
+    sub = p.add_subparsers(dest="data_command", metavar="SUBCOMMAND", parser_class=type(p))
+    p.set_defaults(func=lambda args: (p.print_help(sys.stderr), 2)[1])
+
+    s = sub.add_parser("synth", help="write the synthetic benchmark (synth-uav, synth-usv)")
+    s.add_argument("--out", metavar="DIR", help="data root to write into (default: the resolved data root)")
+    s.add_argument("--preset", choices=("small", "default"), default="default")
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=cmd_synth)
+
+    i = sub.add_parser("info", help="summarise a dataset split (videos, frames, boxes, labelled, tracks)")
+    i.add_argument("dataset", nargs="?", metavar="DATASET")
+    i.add_argument("--split", help="split (default: every split on disk)")
+    i.add_argument("--data-root", metavar="DIR")
+    i.add_argument("--gt", metavar="FILE", help="a COCO-video .json, a BOArienT split folder or MOT gt .txt")
+    i.add_argument("--per-video", action="store_true", help="one row per video")
+    i.add_argument("--format", choices=("table", "json"), default="table")
+    i.set_defaults(func=cmd_info)
+
+    c = sub.add_parser("convert", help="convert ground truth between layouts")
+    c.add_argument("src", metavar="SRC")
+    c.add_argument("dst", metavar="DST")
+    c.add_argument("--to", required=True, choices=("coco-video", "boarient", "mot"))
+    c.add_argument("--dataset", help="dataset id to record")
+    c.add_argument("--split", help="split name to record")
+    c.set_defaults(func=cmd_convert)
+
+    n = sub.add_parser("interpolate", help="fill frames between labelled keyframes (boxes linearly, yaw on the shorter arc)")
+    n.add_argument("src", metavar="IN")
+    n.add_argument("dst", metavar="OUT")
+    n.add_argument("--every", type=int, default=10, help="keyframe spacing in frames (default 10)")
+    n.add_argument("--max-gap", type=int, default=None,
+                   help="longest gap in frames that is bridged (default: --every)")
+    n.add_argument("--to", choices=("coco-video", "boarient", "mot"), help="output format (default: as IN)")
+    n.set_defaults(func=cmd_interpolate)
+
+
+def cmd_synth(args) -> int:
+    from boatbench.dataset.root import SYNTH_DATASETS, default_cache_root, resolve_data_root, write_marker
+    from boatbench.synth import write_benchmark
+
+    out = resolve_data_root(args.out, dataset="")
+    summary = write_benchmark(out, preset=args.preset, seed=args.seed, progress=sys.stderr.isatty())
+    if out == default_cache_root():
+        write_marker(out, args.preset, args.seed)
+    sys.stdout.write(f"wrote {', '.join(SYNTH_DATASETS)} ({args.preset} preset, seed {args.seed}) to {out}\n")
+    rows = []
+    for ds_id, splits in (summary or {}).items():
+        if isinstance(splits, dict):
+            for split, counts in splits.items():
+                if isinstance(counts, dict):
+                    rows.append({"dataset": ds_id, "split": split, **counts})
+    if rows:
+        cols = ["dataset", "split"] + [k for k in rows[0] if k not in ("dataset", "split")]
+        sys.stdout.write(_table(rows, cols))
+    return 0
+
+
+def split_summary(ds) -> dict:
+    import numpy as np
+
+    frames = sum(len(v.frames) for v in ds)
+    tracks = sum(len(np.unique(v.boxes.track_id[v.boxes.track_id >= 0])) for v in ds)
+    return {"dataset": ds.dataset, "split": ds.split, "videos": len(ds), "frames": frames,
+            "boxes": ds.num_boxes, "labelled": ds.num_labelled, "tracks": tracks}
+
+
+def _table(rows: list[dict], cols: list[str]) -> str:
+    widths = {c: max(len(c), *(len(str(r.get(c, ""))) for r in rows)) for c in cols}
+    num = {c: all(isinstance(r.get(c), (int, float)) for r in rows) for c in cols}
+    fmt = lambda r, c: str(r.get(c, "")).rjust(widths[c]) if num[c] else str(r.get(c, "")).ljust(widths[c])
+    lines = ["  ".join(c.rjust(widths[c]) if num[c] else c.ljust(widths[c]) for c in cols)]
+    lines.append("  ".join("-" * widths[c] for c in cols))
+    lines += ["  ".join(fmt(r, c) for c in cols) for r in rows]
+    return "\n".join(line.rstrip() for line in lines) + "\n"
+
+
+def _print(rows, cols, fmt):
+    if fmt == "json":
+        import json
+
+        sys.stdout.write(json.dumps(rows, indent=2) + "\n")
+    else:
+        sys.stdout.write(_table(rows, cols))
+
+
+def cmd_info(args) -> int:
+    from boatbench.dataset import registry
+    from boatbench.dataset.root import resolve_data_root
+    from boatbench.errors import InputError
+
+    cols = ["dataset", "split", "videos", "frames", "boxes", "labelled", "tracks"]
+    if args.gt:
+        dss = [registry.load_split(args.dataset, args.split, gt_file=args.gt)] if args.dataset else \
+              [registry.load_path(args.gt, None, args.split)]
+    elif not args.dataset:
+        root = resolve_data_root(args.data_root, dataset="")
+        rows = []
+        for sid, spec in registry.DATASETS.items():
+            try:
+                splits = registry.splits_on_disk(spec, root / sid)
+            except OSError:
+                splits = []
+            rows.append({"dataset": sid, "layout": spec.layout, "splits": ",".join(splits) or "-",
+                         "description": spec.description})
+        if args.format == "table":
+            sys.stdout.write(f"data root: {root}\n")
+        _print(rows, ["dataset", "layout", "splits", "description"], args.format)
+        return 0
+    else:
+        registry.spec(args.dataset)
+        splits = [args.split] if args.split else registry.list_splits(args.dataset, args.data_root)
+        if not splits:
+            raise InputError(f'no splits of "{args.dataset}" under the data root '
+                             f"{resolve_data_root(args.data_root, dataset='')}", pointer="DATASET")
+        dss = [registry.load_split(args.dataset, s, args.data_root) for s in splits]
+    if args.per_video:
+        rows = []
+        for ds in dss:
+            for v in ds:
+                sub = split_summary(ds.subset([v.name]))
+                rows.append({"dataset": ds.dataset, "split": ds.split, "video": v.name,
+                             **{k: sub[k] for k in cols[3:]}})
+        _print(rows, ["dataset", "split", "video"] + cols[3:], args.format)
+    else:
+        _print([split_summary(ds) for ds in dss], cols, args.format)
+    return 0
+
+
+def cmd_convert(args) -> int:
+    from boatbench.dataset.convert import convert
+
+    out = convert(args.src, args.dst, args.to, args.dataset, args.split)
+    sys.stdout.write(f"wrote {out}\n")
+    return 0
+
+
+def cmd_interpolate(args) -> int:
+    from boatbench.dataset.convert import write
+    from boatbench.dataset.interpolate import interpolate_dataset
+    from boatbench.dataset.registry import detect_layout, load_path
+    from boatbench.errors import InputError
+    from pathlib import Path
+
+    if args.every < 1:
+        raise InputError(f"expected a positive integer, got {args.every}", pointer="--every")
+    max_gap = args.max_gap if args.max_gap is not None else args.every
+    if max_gap < 1:
+        raise InputError(f"expected a positive integer, got {max_gap}", pointer="--max-gap")
+    layout = detect_layout(Path(args.src))
+    to = args.to or ("coco-video" if Path(args.dst).suffix.lower() == ".json" else
+                     (layout if layout in ("coco-video", "boarient", "mot") else "coco-video"))
+    ds = load_path(args.src)
+    before = ds.num_boxes, ds.num_labelled
+    out = write(interpolate_dataset(ds, max_gap), args.dst, to)
+    ds2 = load_path(out) if to != "mot" else None
+    after = (ds2.num_boxes, ds2.num_labelled) if ds2 is not None else ("?", "?")
+    sys.stdout.write(f"wrote {out}: boxes {before[0]} -> {after[0]}, labelled {before[1]} -> {after[1]}\n")
+    return 0

@@ -1,5 +1,118 @@
-"""`boatbench evaluate` commands (being written)."""
+"""``boatbench evaluate`` and ``boatbench validate``: score or check submissions."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+EVALUATE_EPILOG = """examples:
+  boatbench evaluate runs/yaw/hyperposepdf.json
+  boatbench evaluate sub.json --split val --format json -o results.json
+  boatbench evaluate runs/yaw/*.json --format latex          # one row per submission
+  boatbench evaluate tracks.zip --dataset synth-usv --split val --per-video --plots figs/
+  boatbench evaluate sub.json --gt instances_val.json --engine trackeval
+
+exit status: 0 scored, 2 bad submission or usage (error lines name file and JSON pointer), 1 internal fault
+"""
+
+VALIDATE_EPILOG = """examples:
+  boatbench validate sub.json
+  boatbench validate tracks.zip --dataset synth-usv --split val
+
+prints "ok: ..." and any warnings; exit status 2 with up to 20 "error:" lines if the submission is wrong
+"""
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("submission", nargs="+", metavar="SUB", help="submission .json (or MOTChallenge .zip for tracking)")
+    p.add_argument("--dataset", help="dataset id (default: the submission's; must agree)")
+    p.add_argument("--split", help="split (default: the submission's; must agree)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--data-root", metavar="DIR", help="data root (default: $BOATBENCH_DATA, else the user cache)")
+    g.add_argument("--gt", metavar="FILE", help="ground-truth file or folder instead of the data root")
+    p.add_argument("--max-bytes", type=int, default=1 << 30, metavar="N",
+                   help="refuse submissions larger than N bytes (default 1 GiB)")
 
 
 def register(subparsers) -> None:
-    pass
+    fmt_cls = argparse.RawDescriptionHelpFormatter
+    p = subparsers.add_parser("evaluate", help="score a submission", description="Score submissions against the "
+                              "ground truth of their dataset and split.", epilog=EVALUATE_EPILOG, formatter_class=fmt_cls)
+    _common(p)
+    p.add_argument("--format", default="table", choices=("table", "json", "csv", "markdown", "latex"))
+    p.add_argument("-o", "--output", metavar="FILE", help="write there (atomically) instead of stdout")
+    p.add_argument("--per-video", action="store_true", help="also one row per video")
+    p.add_argument("--plots", metavar="DIR", help="write PNG plots (error histogram, accuracy curve, ...) there")
+    p.add_argument("--engine", default="fast", choices=("fast", "trackeval"),
+                   help="tracking metrics engine (same numbers; trackeval is the reference)")
+    p.set_defaults(func=run_evaluate)
+    v = subparsers.add_parser("validate", help="check a submission without scoring",
+                              description="All checks of evaluate, no scoring.", epilog=VALIDATE_EPILOG,
+                              formatter_class=fmt_cls)
+    _common(v)
+    v.set_defaults(func=run_validate)
+
+
+def write_atomic(path: str, text: str) -> None:
+    """Write ``text`` to ``path`` via a temporary file in the same folder and a rename."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=str(target.parent))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
+            f.write(text)
+        os.replace(tmp, target)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _kwargs(args) -> dict:
+    return dict(dataset=args.dataset, split=args.split, data_root=args.data_root, gt_file=args.gt,
+                max_bytes=args.max_bytes)
+
+
+def run_evaluate(args) -> int:
+    from boatbench.errors import InputError
+    from boatbench.scoring.evaluate import evaluate
+    from boatbench.scoring.report import format_results
+
+    results = []
+    for sub in args.submission:
+        try:
+            results.append(evaluate(sub, engine=args.engine, progress=True, **_kwargs(args)))
+        except InputError as exc:
+            if len(args.submission) > 1:
+                for p in exc.problems:
+                    if p.file is None:
+                        p.file = sub
+            raise
+    text = format_results(results[0] if len(results) == 1 else results, args.format, per_video=args.per_video)
+    if args.plots:
+        from boatbench.scoring.plots import write_plots
+
+        for r, sub in zip(results, args.submission):
+            out = Path(args.plots) if len(results) == 1 else Path(args.plots) / Path(sub).stem
+            write_plots(r, out, submission=sub, **_kwargs(args))
+    if args.output:
+        write_atomic(args.output, text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def run_validate(args) -> int:
+    from boatbench.scoring.evaluate import validate
+
+    for sub in args.submission:
+        warnings = validate(sub, **_kwargs(args))
+        for w in warnings:
+            sys.stderr.write(f"warning: {w}\n")
+        sys.stdout.write(f"ok: {sub}\n")
+    return 0

@@ -1,5 +1,321 @@
-"""`boatbench leaderboard` commands (being written)."""
+"""`boatbench leaderboard` commands: host a challenge (serve, worker, admin ...).
+
+Examples::
+
+  boatbench leaderboard serve --demo
+  boatbench leaderboard admin create-challenge boats24 --title "Boat yaw 2024"
+  boatbench leaderboard admin add-phase boats24 dev --dataset synth-uav --split val --task yaw
+  boatbench leaderboard admin add-team "Team A"
+  boatbench leaderboard admin token --team "Team A"
+  boatbench leaderboard serve --port 8000 --workers 2
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from boatbench.errors import InputError
+
+EPILOG = """examples:
+  boatbench leaderboard serve --demo                      # a demo challenge on the synthetic data
+  boatbench leaderboard admin create-challenge boats --title "Boat yaw challenge"
+  boatbench leaderboard admin add-phase boats dev --dataset synth-uav --split val --task yaw
+  boatbench leaderboard admin add-phase boats test --dataset synth-uav --split test --task yaw --private
+  boatbench leaderboard admin add-team "Team A"
+  boatbench leaderboard admin token --team "Team A"       # prints the team's API token once
+  boatbench leaderboard serve --port 8000 --workers 2
+  boatbench leaderboard worker --db postgresql+psycopg://user:pw@dbhost/boats --storage /shared/boats
+"""
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--db", metavar="URL", default=None,
+                   help="database URL: sqlite:///FILE (default: $BOATBENCH_LEADERBOARD_HOME or "
+                        "~/.local/share/boatbench/leaderboard/leaderboard.db) or postgresql+psycopg://USER:PW@HOST/DB "
+                        "(also $BOATBENCH_LEADERBOARD_DB)")
+    p.add_argument("--storage", metavar="DIR", default=None,
+                   help="folder for uploaded files and plots (shared by all machines; default beside the "
+                        "default database, also $BOATBENCH_LEADERBOARD_STORAGE)")
+
+
+def _opt_int(text: str) -> int | None:
+    if text.lower() in ("none", "unlimited", "-1"):
+        return None
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer or 'none', got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected >= 0, got {v}")
+    return v
 
 
 def register(subparsers) -> None:
-    pass
+    lb = subparsers.add_parser("leaderboard", help="host a challenge: web service, scoring workers, admin",
+                               description="Host a MaCVi-style challenge: phases, teams, uploads, "
+                                           "scoring workers and leaderboards.",
+                               epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = lb.add_subparsers(dest="lb_command", metavar="COMMAND")
+    lb.set_defaults(func=lambda a: (lb.print_help(sys.stderr), 2)[1])
+
+    s = sub.add_parser("serve", help="run the web service and local scoring workers")
+    _common(s)
+    s.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    s.add_argument("--port", type=int, default=8000, help="port (0 = any free one; default 8000)")
+    s.add_argument("--workers", type=int, default=None,
+                   help="local scoring worker processes (default: min(2, CPUs); 0 = none, run them elsewhere)")
+    s.add_argument("--demo", action="store_true",
+                   help="set up a demo challenge on the synthetic benchmark first (idempotent)")
+    s.add_argument("--lease", type=float, default=60.0, help="job lease of the local workers, seconds")
+    s.add_argument("--upload-rate", type=int, default=30, help="uploads per token per minute (default 30)")
+    s.add_argument("--secure-cookies", action="store_true", help="mark the sign-in cookie Secure (behind HTTPS)")
+    s.set_defaults(func=_serve)
+
+    w = sub.add_parser("worker", help="score queued submissions (run one or more, on any machine)")
+    _common(w)
+    w.add_argument("--lease", type=float, default=60.0, help="lease seconds; the heartbeat renews it (default 60)")
+    w.add_argument("--poll", type=float, default=0.5, help="seconds between looks at an empty queue")
+    w.add_argument("--name", default=None, help="worker name shown to the hosts (default host:pid)")
+    w.add_argument("--once", action="store_true", help="score what is queued, then exit")
+    w.add_argument("--hold", type=float, default=0.0, help=argparse.SUPPRESS)   # tests: a slow scorer
+    w.set_defaults(func=_worker)
+
+    a = sub.add_parser("admin", help="hosts' commands (work on the database directly)")
+    asub = a.add_subparsers(dest="admin_command", metavar="ACTION")
+    a.set_defaults(func=lambda args: (a.print_help(sys.stderr), 2)[1])
+
+    p = asub.add_parser("create-challenge", help="create a challenge")
+    _common(p)
+    p.add_argument("slug")
+    p.add_argument("--title", default=None)
+    p.add_argument("--description", default="")
+    p.set_defaults(func=_create_challenge)
+
+    p = asub.add_parser("add-phase", help="add a phase (dataset, split, task) to a challenge")
+    _common(p)
+    p.add_argument("challenge")
+    p.add_argument("slug")
+    p.add_argument("--title", default=None)
+    p.add_argument("--description", default="")
+    p.add_argument("--dataset", required=True)
+    p.add_argument("--split", required=True)
+    p.add_argument("--task", required=True, choices=("yaw", "tracking"))
+    p.add_argument("--data-root", default=None, help="the ground truth's data root (default: boatbench's)")
+    p.add_argument("--gt", dest="gt_file", default=None, help="ground-truth file (instead of the data root's)")
+    p.add_argument("--private", action="store_true", help="leaderboard hidden until 'admin reveal'")
+    p.add_argument("--rule", choices=("best", "latest"), default="best",
+                   help="which submission of a team is ranked (default best)")
+    p.add_argument("--max-per-day", type=_opt_int, default=5, help="per team and UTC day, failed ones excluded (default 5)")
+    p.add_argument("--max-total", type=_opt_int, default=None, help="per team, failed ones excluded (default none)")
+    p.add_argument("--max-attempts", type=_opt_int, default=None, help="per team, failed ones included (default none)")
+    p.add_argument("--max-mb", type=float, default=50.0, help="largest upload in MiB (default 50)")
+    p.set_defaults(func=_add_phase)
+
+    p = asub.add_parser("add-team", help="add a team")
+    _common(p)
+    p.add_argument("name")
+    p.add_argument("--baseline", action="store_true", help="its entries are marked as baselines")
+    p.set_defaults(func=_add_team)
+
+    p = asub.add_parser("token", help="issue a token (printed once; only its hash is stored)")
+    _common(p)
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--team", help="team name")
+    g.add_argument("--admin", action="store_true", help="an admin token (for the HTTP admin API)")
+    p.add_argument("--label", default="")
+    p.set_defaults(func=_token)
+
+    p = asub.add_parser("reveal", help="make a phase's leaderboard public (or --hide it again)")
+    _common(p)
+    p.add_argument("phase", help="phase id or CHALLENGE/PHASE")
+    p.add_argument("--hide", action="store_true")
+    p.set_defaults(func=_reveal)
+
+    p = asub.add_parser("rescore", help="queue every submission of a phase again (after a ground-truth fix)")
+    _common(p)
+    p.add_argument("phase", help="phase id or CHALLENGE/PHASE")
+    p.set_defaults(func=_rescore)
+
+    p = asub.add_parser("submit", help="add a submission for a team without limits (baselines)")
+    _common(p)
+    p.add_argument("phase", help="phase id or CHALLENGE/PHASE")
+    p.add_argument("--team", required=True)
+    p.add_argument("file")
+    p.set_defaults(func=_admin_submit)
+
+    p = asub.add_parser("list", help="challenges, phases, teams and the queue")
+    _common(p)
+    p.set_defaults(func=_list)
+
+    p = asub.add_parser("migrate", help="bring the database schema up to date (serve and worker do it too)")
+    _common(p)
+    p.set_defaults(func=_migrate)
+
+
+# ---- plumbing --------------------------------------------------------------------------------
+
+def _locations(args) -> tuple[str, str]:
+    from boatbench.leaderboard import db
+
+    url = args.db or os.environ.get("BOATBENCH_LEADERBOARD_DB") or db.default_url()
+    storage = args.storage or os.environ.get("BOATBENCH_LEADERBOARD_STORAGE")
+    if storage is None:
+        if url.startswith("sqlite:///") and args.db:
+            storage = os.path.join(os.path.dirname(os.path.abspath(url[len("sqlite:///"):])) or ".", "files")
+        else:
+            storage = str(db.default_home() / "files")
+    return url, storage
+
+
+def _board(args):
+    from boatbench.leaderboard.service import Board
+
+    url, storage = _locations(args)
+    try:
+        return Board(url, storage)
+    except Exception as exc:  # noqa: BLE001 - a wrong URL or an unreachable server is the user's input
+        if exc.__class__.__module__.startswith(("sqlalchemy", "psycopg")):
+            raise InputError(f"cannot open the database: {str(exc).splitlines()[0]}", pointer="--db") from None
+        raise
+
+
+def _guard(fn):
+    from boatbench.leaderboard.service import ServiceError
+
+    def wrapper(args):
+        try:
+            return fn(args)
+        except ServiceError as exc:
+            raise InputError(str(exc)) from None
+    return wrapper
+
+
+@_guard
+def _create_challenge(args) -> int:
+    b = _board(args)
+    cid = b.create_challenge(args.slug, args.title or args.slug, args.description)
+    print(f"challenge {args.slug} (id {cid})")
+    return 0
+
+
+@_guard
+def _add_phase(args) -> int:
+    b = _board(args)
+    pid = b.add_phase(args.challenge, args.slug, dataset=args.dataset, split=args.split, task=args.task,
+                      title=args.title, description=args.description, public=not args.private, rule=args.rule,
+                      max_per_day=args.max_per_day, max_total=args.max_total, max_attempts=args.max_attempts,
+                      max_bytes=int(args.max_mb * (1 << 20)), data_root=args.data_root, gt_file=args.gt_file)
+    print(f"phase {args.challenge}/{args.slug} (id {pid})")
+    return 0
+
+
+@_guard
+def _add_team(args) -> int:
+    tid = _board(args).add_team(args.name, baseline=args.baseline)
+    print(f"team {args.name} (id {tid})")
+    return 0
+
+
+@_guard
+def _token(args) -> int:
+    tok = _board(args).issue_token(None if args.admin else args.team, admin=args.admin, label=args.label)
+    print(tok)
+    return 0
+
+
+@_guard
+def _reveal(args) -> int:
+    b = _board(args)
+    ph = b.find_phase(args.phase)
+    b.set_public(ph.id, not args.hide)
+    print(f"phase {ph.id} leaderboard {'hidden' if args.hide else 'public'}")
+    return 0
+
+
+@_guard
+def _rescore(args) -> int:
+    b = _board(args)
+    ph = b.find_phase(args.phase)
+    print(f"phase {ph.id}: {b.rescore(ph.id)} submissions queued again")
+    return 0
+
+
+@_guard
+def _admin_submit(args) -> int:
+    from pathlib import Path
+
+    b = _board(args)
+    ph = b.find_phase(args.phase)
+    p = Path(args.file)
+    if not p.is_file():
+        raise InputError("no such file", file=args.file)
+    sid = b.submit(ph.id, b.team(args.team).id, p.name, p.read_bytes(), enforce_limits=False)
+    print(f"submission {sid} queued")
+    return 0
+
+
+@_guard
+def _list(args) -> int:
+    b = _board(args)
+    for ch in b.challenges():
+        print(f"challenge {ch.slug}: {ch.title}")
+        for ph in b.phases(ch.id):
+            print(f"  phase {ph.id} {ch.slug}/{ph.slug}: {ph.dataset}/{ph.split} task {ph.task} "
+                  f"{'public' if ph.public else 'private'} rule {ph.rule}")
+    for t in b.teams():
+        print(f"team {t.id} {t.name}{' (baseline)' if t.baseline else ''}")
+    print("queue: " + ", ".join(f"{k} {v}" for k, v in sorted(b.counts().items())) if b.counts() else "queue: empty")
+    return 0
+
+
+def _migrate(args) -> int:
+    from boatbench.leaderboard import db
+
+    b = _board(args)
+    print(f"schema at revision {db.current_revision(b.engine)}")
+    return 0
+
+
+def _worker(args) -> int:
+    from boatbench.leaderboard.worker import run_worker
+
+    url, storage = _locations(args)
+    name = args.name or os.environ.get("BOATBENCH_WORKER_NAME")
+    run_worker(url, storage, name=name, lease_s=args.lease, poll_s=args.poll, hold_s=args.hold,
+               exit_when_idle=args.once)
+    return 0
+
+
+def _serve(args) -> int:
+    from boatbench.leaderboard.app import Settings
+    from boatbench.leaderboard.server import serve
+
+    from pathlib import Path
+
+    from boatbench.leaderboard import db
+
+    if args.demo and not (args.db or os.environ.get("BOATBENCH_LEADERBOARD_DB")):
+        # The demo keeps its own database, beside (not inside) a real challenge's.
+        home = db.default_home() / "demo"
+        args.db = db.default_url(home)
+        args.storage = args.storage or str(home / "files")
+    url, storage = _locations(args)
+    workers = args.workers if args.workers is not None else min(2, os.cpu_count() or 1)
+    board = _board(args)
+    if args.demo:
+        from boatbench.leaderboard.demo import setup_demo
+
+        home = Path(storage).parent
+        info = setup_demo(board, home, notice=lambda m: print(m, file=sys.stderr, flush=True))
+        for line in info["lines"]:
+            print(line, flush=True)
+    settings = Settings(url=url, storage=storage, upload_rate=args.upload_rate, secure_cookies=args.secure_cookies)
+    try:
+        serve(settings, host=args.host, port=args.port, workers=workers,
+              worker_args=["--lease", str(args.lease)], board=board,
+              announce=lambda m: print(m, flush=True))
+    except OSError as exc:
+        raise InputError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}", pointer="--port") from None
+    return 0

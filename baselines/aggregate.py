@@ -1,0 +1,195 @@
+"""Temporal aggregation of single-image yaw predictions along a track (the paper's Section "Method").
+
+Inputs are per-box yaw distributions ``probs`` (T, B) over ``B`` equal bins (bin i centred at
+``i * 360 / B`` degrees) and/or point predictions ``modes`` (T,) in degrees, ordered by frame
+within one track. A track's history restarts when the track starts and after a gap of more than
+``max_gap`` frames.
+
+* ``mode-running-mean``: circular mean of the last ``k`` modes (k = 3).
+* ``distribution-running-mean``: the paper's prediction
+  ``P(R_{k+1}|Z_k) ~ P(R_k|Z_k) + Delta``, ``Delta = sum_l w_l (P_{l+1} - P_l)`` over the last
+  ``k`` transitions of the track's (posterior) distributions with window weights ``w`` (equal,
+  summing to 1), clipped at 0 and normalised. The new observation is rejected when its mode is more
+  than ``reject_deg`` (90) degrees from the prediction's mode (the 180-degree flips of nearly
+  symmetric hulls); otherwise prediction and observation are fused (``fuse="mean"``: their
+  average, ``"product"``: their normalised product). After ``max_rejections`` rejections in a row
+  the track re-initialises from the observation, so one wrong start cannot lock a track forever.
+  Choices where the paper leaves them open are listed in docs/baselines.md.
+
+Numpy only; no torch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from boatbench.angles import circular_mean_deg, wrap_deg, yaw_error_deg
+
+METHODS = ("mode-running-mean", "distribution-running-mean")
+
+
+@dataclass(frozen=True)
+class DRMParams:
+    """Parameters of the distribution running mean (defaults chosen on the val splits)."""
+
+    k: int = 3                   # transitions in the window
+    reject_deg: float = 90.0     # reject an observation whose mode is farther than this from the prediction's
+    fuse: str = "mean"           # "mean" | "product"
+    obs_weight: float = 0.5      # weight of the observation in fuse="mean"
+    delta_scale: float = 1.0     # multiplies Delta (the paper's extra 1/k would be 1/3)
+    max_rejections: int = 3      # after this many rejections in a row the next far observation restarts the track (0: never)
+    floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
+
+
+def distribution_mode_deg(probs: np.ndarray, window_deg: float = 15.0) -> np.ndarray:
+    """Mode of binned distributions (..., B), in degrees, refined below the bin width.
+
+    The argmax bin, then the probability-weighted circular mean of the bins within
+    ``window_deg`` of it.
+    """
+    p = np.asarray(probs, dtype=np.float64)
+    B = p.shape[-1]
+    centres = np.arange(B) * (360.0 / B)
+    top = np.argmax(p, axis=-1)
+    d = yaw_error_deg(centres, centres[top][..., None])           # (..., B)
+    w = np.where(d <= window_deg + 1e-9, p, 0.0)
+    out = circular_mean_deg(np.broadcast_to(centres, p.shape), weights=w, axis=-1)
+    return np.where(np.isnan(out), centres[top], out)
+
+
+def segments(frames: np.ndarray, max_gap: int | None) -> list[slice]:
+    """Split one track's sorted frame indices where consecutive frames differ by more than ``max_gap``."""
+    frames = np.asarray(frames)
+    if frames.size == 0:
+        return []
+    if max_gap is None:
+        return [slice(0, frames.size)]
+    cut = np.flatnonzero(np.diff(frames) > max_gap) + 1
+    bounds = np.concatenate([[0], cut, [frames.size]])
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+
+def mode_running_mean(modes_deg: np.ndarray, k: int = 3) -> np.ndarray:
+    """Circular mean of the last ``k`` modes (fewer at the start of the segment), degrees."""
+    m = np.asarray(modes_deg, dtype=np.float64)
+    out = np.empty_like(m)
+    for t in range(m.size):
+        out[t] = circular_mean_deg(m[max(0, t - k + 1):t + 1])
+    return np.where(np.isnan(out), m, out)
+
+
+def _normalise(p: np.ndarray) -> np.ndarray:
+    s = p.sum()
+    return p / s if s > 0 else np.full_like(p, 1.0 / p.size)
+
+
+def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams(),
+                              return_rejected: bool = False):
+    """Aggregate one track segment of distributions (T, B) -> (posteriors (T, B), modes (T,) degrees).
+
+    With ``return_rejected`` also a (T,) bool array: which observations were rejected.
+    """
+    P = np.asarray(probs, dtype=np.float64)
+    T, B = P.shape
+    post = np.zeros_like(P)
+    rejected = np.zeros(T, bool)
+    hist: list[np.ndarray] = []          # posteriors of this segment
+    run = 0
+    for t in range(T):
+        obs = _normalise(np.clip(P[t], 0.0, None))
+        if not hist:
+            post[t] = obs
+            hist.append(obs)
+            continue
+        pred = hist[-1]
+        n_tr = min(params.k, len(hist) - 1)
+        if n_tr > 0:
+            # Equal window weights over the last n_tr transitions: Delta = (P_k - P_{k-n}) / n.
+            delta = (hist[-1] - hist[-1 - n_tr]) / n_tr
+            pred = _normalise(np.clip(pred + params.delta_scale * delta, 0.0, None))
+        far = yaw_error_deg(distribution_mode_deg(obs), distribution_mode_deg(pred)) > params.reject_deg
+        if far:
+            run += 1
+        if far and (params.max_rejections <= 0 or run <= params.max_rejections):
+            rejected[t] = True
+            new = pred
+        elif far:
+            # Too many rejections in a row: trust the images and start over from this observation.
+            run = 0
+            hist = []
+            new = obs
+        else:
+            run = 0
+            if params.fuse == "mean":
+                new = (1.0 - params.obs_weight) * pred + params.obs_weight * obs
+            elif params.fuse == "product":
+                new = _normalise(pred * obs + params.floor)
+            else:
+                raise ValueError(f"fuse must be 'mean' or 'product', got {params.fuse!r}")
+        post[t] = new
+        hist.append(new)
+        if len(hist) > params.k + 1:
+            hist.pop(0)
+    modes = distribution_mode_deg(post)
+    if return_rejected:
+        return post, modes, rejected
+    return post, modes
+
+
+def aggregate_track(frames, probs=None, modes=None, method: str = "distribution-running-mean", *,
+                    k: int = 3, max_gap: int | None = 5, params: DRMParams | None = None):
+    """Aggregate one track (rows sorted by frame) -> (probs or None, yaw degrees (T,)).
+
+    ``mode-running-mean`` needs ``modes``; ``distribution-running-mean`` needs ``probs``.
+    """
+    frames = np.asarray(frames)
+    order_ok = np.all(np.diff(frames) > 0) if frames.size > 1 else True
+    if not order_ok:
+        raise ValueError("frames of a track must be strictly increasing")
+    T = frames.size
+    yaw = np.zeros(T)
+    out_p = None if probs is None else np.zeros_like(np.asarray(probs, dtype=np.float64))
+    for seg in segments(frames, max_gap):
+        if method == "mode-running-mean":
+            yaw[seg] = mode_running_mean(np.asarray(modes)[seg], k)
+            if out_p is not None:
+                out_p[seg] = np.asarray(probs)[seg]
+        elif method == "distribution-running-mean":
+            p, m = distribution_running_mean(np.asarray(probs)[seg], params or DRMParams(k=k))
+            out_p[seg] = p
+            yaw[seg] = m
+        else:
+            raise ValueError(f"unknown aggregation {method!r}; expected one of {METHODS}")
+    return out_p, wrap_deg(yaw)
+
+
+def aggregate_boxes(frame, track_id, probs, modes, method: str, *, k: int = 3, max_gap: int | None = 5,
+                    params: DRMParams | None = None):
+    """Aggregate all boxes of one video: rows in any order, grouped by ``track_id``, ordered by frame.
+
+    Returns (probs (N, B) or None for mode-running-mean, yaw (N,) degrees), aligned with the input rows.
+    A track with two boxes in one frame keeps the first box of that frame in the history and
+    passes the other through unchanged.
+    """
+    frame = np.asarray(frame, dtype=np.int64)
+    track_id = np.asarray(track_id, dtype=np.int64)
+    probs = np.asarray(probs, dtype=np.float64)
+    modes = np.asarray(modes, dtype=np.float64)
+    yaw = modes.copy()
+    out_p = probs.copy()
+    order = np.lexsort((frame, track_id))
+    tid_sorted = track_id[order]
+    starts = np.flatnonzero(np.r_[True, tid_sorted[1:] != tid_sorted[:-1]])
+    ends = np.r_[starts[1:], order.size]
+    for a, b in zip(starts, ends):
+        rows = order[a:b]
+        f = frame[rows]
+        keep = np.r_[True, f[1:] != f[:-1]]
+        rows = rows[keep]
+        p, y = aggregate_track(frame[rows], probs[rows], modes[rows], method, k=k, max_gap=max_gap, params=params)
+        yaw[rows] = y
+        if method == "distribution-running-mean":
+            out_p[rows] = p
+    return (out_p if method == "distribution-running-mean" else None), yaw

@@ -1,0 +1,208 @@
+"""Box crops for the single-image models: square, with context, resized to 64 x 64 uint8 RGB.
+
+A box ``[x, y, w, h]`` (pixels) becomes the square of side ``max(w, h) * (1 + margin)`` around its
+centre (outside the image: black), resized with bilinear filtering (PIL). The aspect ratio of the
+boat is kept, which carries much of the yaw information.
+
+Crops of a whole split are cached as one uint8 ``.npz`` in the data root's cache folder
+(``<data_root>/cache/baselines/``; the per-user cache if that is not writable), keyed by a hash
+of the boxes, the image list and the crop settings, so training epochs and repeated runs do not
+decode JPEGs again.
+
+Augmentations (training only, torch): colour jitter (brightness, contrast, saturation), a small
+shift, and a horizontal flip that mirrors the label: yaw -> 360 - yaw, theta -> -theta.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from boatbench.baselines import viewpoint
+
+CROP_SIZE = 64
+MARGIN = 0.25
+CACHE_VERSION = "crops/1"
+
+
+def crop_image(image, bbox: np.ndarray, size: int = CROP_SIZE, margin: float = MARGIN) -> np.ndarray:
+    """Crops (N, size, size, 3) uint8 of boxes (N, 4) xywh from one PIL image."""
+    from PIL import Image
+
+    bbox = np.asarray(bbox, dtype=np.float64).reshape(-1, 4)
+    out = np.zeros((bbox.shape[0], size, size, 3), np.uint8)
+    img = image.convert("RGB") if image.mode != "RGB" else image
+    for i, (x, y, w, h) in enumerate(bbox):
+        side = max(w, h, 1.0) * (1.0 + margin)
+        cx, cy = x + w / 2.0, y + h / 2.0
+        box = (cx - side / 2.0, cy - side / 2.0, cx + side / 2.0, cy + side / 2.0)
+        # transform(EXTENT) samples the square (areas outside the image are black) straight to size.
+        out[i] = np.asarray(img.transform((size, size), Image.Transform.EXTENT, box, Image.Resampling.BILINEAR))
+    return out
+
+
+@dataclass
+class CropSet:
+    """Crops of the boxes of one split (or one set of tracked boxes), row-aligned with the columns."""
+
+    crops: np.ndarray          # (N, S, S, 3) uint8
+    video: np.ndarray          # (N,) object: video name
+    frame: np.ndarray          # (N,) int64 frame_index
+    track_id: np.ndarray       # (N,) int64
+    ann_id: np.ndarray         # (N,) int64, -1 = none
+    bbox: np.ndarray           # (N, 4) float64
+    yaw: np.ndarray            # (N,) degrees, NaN = unlabelled
+    labelled: np.ndarray       # (N,) bool: labelled and not ignored
+    elevation: np.ndarray      # (N,) degrees, camera above the boat's horizontal plane
+    theta: np.ndarray          # (N,) degrees, in-plane rotation (camera roll)
+
+    def __len__(self) -> int:
+        return int(self.crops.shape[0])
+
+    def take(self, index) -> "CropSet":
+        return CropSet(**{k: getattr(self, k)[index] for k in self.__dataclass_fields__})
+
+
+def _key(dataset, size: int, margin: float, boxes_of) -> str:
+    h = hashlib.sha256(f"{CACHE_VERSION}|{dataset.dataset}|{dataset.split}|{size}|{margin}".encode())
+    for video in dataset:
+        b = boxes_of(video)
+        h.update(video.name.encode())
+        h.update(np.ascontiguousarray(b.frame).tobytes())
+        h.update(np.ascontiguousarray(b.bbox).tobytes())
+        h.update(np.ascontiguousarray(np.nan_to_num(b.yaw, nan=-1.0)).tobytes())
+        h.update("\n".join(video.frames.file_name).encode())
+    return h.hexdigest()[:16]
+
+
+def cache_folder(data_root) -> Path:
+    """``<data_root>/cache/baselines`` if writable, else ``$XDG_CACHE_HOME/boatbench/crops``."""
+    cands = []
+    if data_root is not None:
+        cands.append(Path(data_root) / "cache" / "baselines")
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    cands.append(base / "boatbench" / "crops")
+    for c in cands:
+        try:
+            c.mkdir(parents=True, exist_ok=True)
+            if os.access(c, os.W_OK):
+                return c
+        except OSError:
+            continue
+    return cands[-1]
+
+
+def crop_dataset(dataset, *, boxes_of=None, size: int = CROP_SIZE, margin: float = MARGIN,
+                 cache_dir=None, default_elevation: float = 30.0, progress: bool = False) -> CropSet:
+    """Crops of every box of every video (``boxes_of(video)`` -> BoxTable, default the ground truth).
+
+    With ``cache_dir`` the result is read from / written to ``<cache_dir>/<ds>-<split>-<key>.npz``.
+    """
+    boxes_of = boxes_of or (lambda v: v.boxes)
+    path = None
+    if cache_dir is not None:
+        path = Path(cache_dir) / f"{dataset.dataset}-{dataset.split}-{_key(dataset, size, margin, boxes_of)}.npz"
+        if path.exists():
+            try:
+                z = np.load(path, allow_pickle=False)
+                return CropSet(**{k: (z[k].astype(object) if k == "video" else z[k]) for k in z.files})
+            except Exception:       # a damaged cache file is rebuilt
+                pass
+    cs = _crop_all(dataset, boxes_of, size, margin, default_elevation, progress)
+    if path is not None:
+        tmp = path.with_suffix(".tmp.npz")
+        fields = {k: getattr(cs, k) for k in cs.__dataclass_fields__}
+        fields["video"] = fields["video"].astype(str)
+        np.savez(tmp, **fields)
+        os.replace(tmp, path)
+    return cs
+
+
+def _crop_all(dataset, boxes_of, size, margin, default_elevation, progress) -> CropSet:
+    from PIL import Image
+    from tqdm import tqdm
+
+    root = Path(dataset.image_root or ".")
+    parts: dict[str, list] = {k: [] for k in CropSet.__dataclass_fields__}
+    total = sum(len(boxes_of(v)) for v in dataset)
+    bar = tqdm(total=total, unit="box", desc=f"crops {dataset.dataset}/{dataset.split}",
+               disable=not progress, leave=False)
+    for video in dataset:
+        b = boxes_of(video)
+        n = len(b)
+        if n == 0:
+            continue
+        crops = np.zeros((n, size, size, 3), np.uint8)
+        frames, offsets = b.frame_slices()
+        rows = video.frames.row_of(frames)
+        for i, (f, r) in enumerate(zip(frames, rows)):
+            lo, hi = offsets[i], offsets[i + 1]
+            if r < 0:
+                continue                 # a box in a frame without an image stays black
+            with Image.open(root / video.frames.file_name[r]) as im:
+                im.draft("RGB", (im.width, im.height))
+                crops[lo:hi] = crop_image(im, b.bbox[lo:hi], size, margin)
+            bar.update(hi - lo)
+        el, th = viewpoint.box_viewpoint(video, b.frame, b.bbox, default_elevation)
+        parts["crops"].append(crops)
+        parts["video"].append(np.full(n, video.name, dtype=object))
+        parts["frame"].append(b.frame)
+        parts["track_id"].append(b.track_id)
+        parts["ann_id"].append(b.ann_id)
+        parts["bbox"].append(b.bbox)
+        parts["yaw"].append(b.yaw)
+        parts["labelled"].append(b.labelled)
+        parts["elevation"].append(el)
+        parts["theta"].append(th)
+    bar.close()
+    if not parts["crops"]:
+        return CropSet(np.zeros((0, size, size, 3), np.uint8), np.zeros(0, object), np.zeros(0, np.int64),
+                       np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0),
+                       np.zeros(0, bool), np.zeros(0), np.zeros(0))
+    return CropSet(**{k: np.concatenate(v) for k, v in parts.items()})
+
+
+# --- augmentation (torch) -----------------------------------------------------------------------
+
+def augment(images, yaw_deg, theta_deg, generator, *, jitter: float = 0.25, shift: int = 4,
+            flip: bool = True):
+    """Random colour jitter, shift and label-mirroring horizontal flip of a uint8 NHWC batch.
+
+    Returns (images uint8, yaw degrees, theta degrees) as torch tensors; a flipped crop has yaw
+    ``360 - yaw`` and theta ``-theta`` (elevation is unchanged).
+    """
+    import torch
+
+    x = images.float()
+    B = x.shape[0]
+    g = generator
+    if jitter > 0:
+        bright = 1.0 + (torch.rand(B, 1, 1, 1, generator=g) * 2 - 1) * jitter
+        contrast = 1.0 + (torch.rand(B, 1, 1, 1, generator=g) * 2 - 1) * jitter
+        sat = 1.0 + (torch.rand(B, 1, 1, 1, generator=g) * 2 - 1) * jitter
+        grey = x.mean(dim=3, keepdim=True)
+        x = grey + (x - grey) * sat
+        m = x.mean(dim=(1, 2, 3), keepdim=True)
+        x = (x - m) * contrast + m
+        x = x * bright
+    if shift > 0:
+        H, W = x.shape[1], x.shape[2]
+        pad = torch.nn.functional.pad(x.permute(0, 3, 1, 2), (shift, shift, shift, shift), mode="replicate")
+        dx = torch.randint(0, 2 * shift + 1, (B,), generator=g)
+        dy = torch.randint(0, 2 * shift + 1, (B,), generator=g)
+        out = torch.empty_like(x.permute(0, 3, 1, 2))
+        for i in range(B):
+            out[i] = pad[i, :, dy[i]:dy[i] + H, dx[i]:dx[i] + W]
+        x = out.permute(0, 2, 3, 1)
+    yaw = torch.as_tensor(yaw_deg, dtype=torch.float64).clone()
+    theta = torch.as_tensor(theta_deg, dtype=torch.float64).clone()
+    if flip:
+        f = torch.rand(B, generator=g) < 0.5
+        x = torch.where(f[:, None, None, None], x.flip(2), x)
+        yaw = torch.where(f, torch.remainder(360.0 - yaw, 360.0), yaw)
+        theta = torch.where(f, -theta, theta)
+    return x.clamp(0, 255).round().to(torch.uint8), yaw, theta

@@ -1,0 +1,330 @@
+"""Single-image pose distributions over SO(3): HyperPosePDF and Implicit-PDF (torch).
+
+Both map an image crop (uint8 RGB, 64 x 64) through a small strided ResNet to a feature vector and
+score query rotations with an implicit function ``f(x, R)`` (an unnormalised log-probability).
+Evaluated over an equivolumetric grid of N rotations (:mod:`boatbench.baselines.so3_grid`) and
+softmax-normalised, ``p_i`` is the probability of grid cell i and ``p_i * N / pi^2`` the density.
+
+* :class:`HyperPosePDF` (Hoefer et al., WACV 2023): the backbone is a hypernetwork that predicts
+  all weights of a one-hidden-layer network ``enc(R) -> relu(W1 enc + b1) -> w2 . h + b2``.
+* :class:`ImplicitPDF` (Murphy et al., ICML 2021): ``relu(A feat + B enc(R))`` then an MLP.
+
+``enc(R)``: the flattened 3 x 3 matrix, each entry encoded as ``sin(2^f r), cos(2^f r)`` for
+``f = 0 .. F-1`` (Implicit-PDF's positional encoding). Training maximises the log density of the
+true rotation on a randomly rotated coarse grid that contains it (Implicit-PDF's scheme).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+import torch.nn.functional as F
+
+from boatbench.baselines import so3_grid
+
+#: Per-channel mean and std of uint8 RGB crops (0-255), a generic normalisation.
+PIXEL_MEAN = (110.0, 120.0, 125.0)
+PIXEL_STD = (60.0, 60.0, 60.0)
+
+
+# --- backbone ------------------------------------------------------------------------------------
+
+class _Block(nn.Module):
+    """ResNet basic block (two 3 x 3 convolutions), optionally strided."""
+
+    def __init__(self, cin: int, cout: int, stride: int):
+        super().__init__()
+        self.conv1 = nn.Conv2d(cin, cout, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(cout)
+        self.conv2 = nn.Conv2d(cout, cout, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(cout)
+        self.skip = None
+        if stride != 1 or cin != cout:
+            self.skip = nn.Sequential(nn.Conv2d(cin, cout, 1, stride, bias=False), nn.BatchNorm2d(cout))
+
+    def forward(self, x):
+        y = F.relu(self.bn1(self.conv1(x)))
+        y = self.bn2(self.conv2(y))
+        return F.relu(y + (x if self.skip is None else self.skip(x)))
+
+
+class SmallResNet(nn.Module):
+    """A strided ResNet for small crops: stem, then one basic block per stage, each halving the size.
+
+    ``widths=(16, 32, 64, 128)`` on 64 x 64 input: 32, 16, 8, 4 pixels per stage; global average pool;
+    output ``widths[-1]`` features.
+    """
+
+    def __init__(self, widths=(16, 32, 64, 128), blocks_per_stage: int = 1):
+        super().__init__()
+        self.stem = nn.Sequential(nn.Conv2d(3, widths[0], 3, 1, 1, bias=False), nn.BatchNorm2d(widths[0]), nn.ReLU())
+        layers = []
+        cin = widths[0]
+        for w in widths:
+            layers.append(_Block(cin, w, 2))
+            for _ in range(blocks_per_stage - 1):
+                layers.append(_Block(w, w, 1))
+            cin = w
+        self.stages = nn.Sequential(*layers)
+        self.out_dim = widths[-1]
+        self.register_buffer("mean", torch.tensor(PIXEL_MEAN).view(1, 3, 1, 1))
+        self.register_buffer("std", torch.tensor(PIXEL_STD).view(1, 3, 1, 1))
+
+    def forward(self, images_uint8_nhwc: torch.Tensor) -> torch.Tensor:
+        x = images_uint8_nhwc.permute(0, 3, 1, 2).float()
+        x = (x - self.mean) / self.std
+        x = self.stages(self.stem(x))
+        return x.mean(dim=(2, 3))
+
+
+# --- rotation encoding ---------------------------------------------------------------------------
+
+def encode_rotations(R: torch.Tensor, n_freq: int) -> torch.Tensor:
+    """(..., 3, 3) -> (..., 18 * n_freq): sin/cos of ``2^f`` times each matrix entry."""
+    flat = R.reshape(*R.shape[:-2], 9)
+    if n_freq == 0:
+        return flat
+    freqs = 2.0 ** torch.arange(n_freq, dtype=flat.dtype, device=flat.device)
+    x = flat[..., None, :] * freqs[:, None]                         # (..., F, 9)
+    return torch.cat([torch.sin(x), torch.cos(x)], -1).reshape(*R.shape[:-2], 18 * n_freq)
+
+
+def enc_dim(n_freq: int) -> int:
+    return 9 if n_freq == 0 else 18 * n_freq
+
+
+# --- heads ---------------------------------------------------------------------------------------
+
+class PoseDistributionModel(nn.Module):
+    """Common part: backbone, grids, loss, distribution and point estimate. Subclasses score rotations."""
+
+    name = "base"
+
+    def __init__(self, *, widths=(16, 32, 64, 128), n_freq: int = 3, train_level: int = 1,
+                 eval_level: int = 3, **_ignored):
+        super().__init__()
+        self.backbone = SmallResNet(tuple(widths))
+        self.n_freq = int(n_freq)
+        self.train_level = int(train_level)
+        self.eval_level = int(eval_level)
+        self._grid_cache: dict[int, torch.Tensor] = {}
+
+    # Subclasses implement prepare(enc) (the image-independent part of scoring the queries) and
+    # score(feat (B, C), prepared (Q, .) shared or (B, Q, .) per example) -> logits (B, Q).
+    def prepare(self, enc: torch.Tensor) -> torch.Tensor:
+        return enc
+
+    def score(self, feat: torch.Tensor, prepared: torch.Tensor) -> torch.Tensor:  # pragma: no cover
+        raise NotImplementedError
+
+    def logits(self, feat: torch.Tensor, R: torch.Tensor) -> torch.Tensor:
+        """Unnormalised log-probabilities: R (Q, 3, 3) shared or (B, Q, 3, 3) per example -> (B, Q)."""
+        return self.score(feat, self.prepare(encode_rotations(R, self.n_freq)))
+
+    def grid(self, level: int) -> torch.Tensor:
+        g = self._grid_cache.get(level)
+        if g is None:
+            g = torch.from_numpy(np.ascontiguousarray(so3_grid.so3_grid(level), dtype=np.float32))
+            self._grid_cache[level] = g
+        return g
+
+    def features(self, images: torch.Tensor) -> torch.Tensor:
+        return self.backbone(images)
+
+    def log_density_of(self, images: torch.Tensor, R_true: torch.Tensor,
+                       generator: torch.Generator | None = None) -> torch.Tensor:
+        """Training objective: log density (per unit Haar volume) of ``R_true`` (B, 3, 3).
+
+        The coarse train grid is rotated by a random rotation per batch and then, per example,
+        right-multiplied so that its last element equals the true rotation (Implicit-PDF).
+        """
+        feat = self.features(images)
+        G = self.grid(self.train_level)
+        q = torch.randn(4, generator=generator)
+        S = _quat_to_matrix(q / q.norm()).to(G)
+        G = S @ G
+        delta = G[-1].transpose(0, 1) @ R_true                      # (B, 3, 3)
+        queries = torch.einsum("qij,bjk->bqik", G, delta)          # (B, Q, 3, 3); last = R_true
+        lg = self.logits(feat, queries)
+        logp = torch.log_softmax(lg, dim=-1)[:, -1]
+        return logp + math.log(G.shape[0] / so3_grid.SO3_VOLUME)
+
+    def loss(self, images, R_true, generator=None) -> torch.Tensor:
+        """Mean negative log likelihood (nats) of the true rotations."""
+        return -self.log_density_of(images, R_true, generator).mean()
+
+    @torch.no_grad()
+    def grid_probs(self, images: torch.Tensor, level: int | None = None, chunk: int = 16):
+        """Softmax probabilities over the eval grid: (B, N), and the image features."""
+        level = self.eval_level if level is None else level
+        prepared = self.prepare(encode_rotations(self.grid(level), self.n_freq))
+        feats, probs = [], []
+        for i in range(0, images.shape[0], chunk):
+            f = self.features(images[i:i + chunk])
+            probs.append(torch.softmax(self.score(f, prepared), dim=-1))
+            feats.append(f)
+        return torch.cat(probs), torch.cat(feats)
+
+    def refine(self, feat: torch.Tensor, R0: torch.Tensor, steps: int = 10, step_rad: float = 0.05):
+        """Gradient ascent on ``f(x, R)`` from ``R0`` (B, 3, 3), projecting back to SO(3) by SVD.
+
+        Each step moves along the normalised Euclidean gradient and keeps the move only where the
+        score went up; the step halves otherwise (so the result never scores below the start).
+        """
+        R = R0.clone()
+        feat = feat.detach()
+        eta = torch.full((R.shape[0],), step_rad)
+        with torch.no_grad():
+            best = self.logits_pairwise(feat, R)
+        for _ in range(steps):
+            Rv = R.clone().requires_grad_(True)
+            score = self.logits_pairwise(feat, Rv)
+            (g,) = torch.autograd.grad(score.sum(), Rv)
+            with torch.no_grad():
+                gn = g / g.flatten(1).norm(dim=1).clamp_min(1e-12)[:, None, None]
+                cand = project_to_so3(R + eta[:, None, None] * gn)
+                s = self.logits_pairwise(feat, cand)
+                ok = s > best
+                R = torch.where(ok[:, None, None], cand, R)
+                best = torch.where(ok, s, best)
+                eta = torch.where(ok, eta, eta / 2)
+        return R.detach()
+
+    def logits_pairwise(self, feat: torch.Tensor, R: torch.Tensor) -> torch.Tensor:
+        """Score one rotation per image: feat (B, C), R (B, 3, 3) -> (B,)."""
+        return self.logits(feat, R[:, None])[:, 0]
+
+
+class HyperPosePDF(PoseDistributionModel):
+    """The backbone feature predicts the weights of ``enc(R) -> hidden (relu) -> logit``."""
+
+    name = "hyperposepdf"
+
+    def __init__(self, *, hidden: int = 64, **kw):
+        super().__init__(**kw)
+        self.hidden = int(hidden)
+        d, h = enc_dim(self.n_freq), self.hidden
+        self._shapes = (d * h, h, h, 1)
+        n_out = sum(self._shapes)
+        self.hyper = nn.Linear(self.backbone.out_dim, n_out)
+        # The bias holds a well-scaled shared target network; the feature-dependent part starts small.
+        with torch.no_grad():
+            self.hyper.weight.mul_(0.1)
+            w1 = torch.randn(d, h) * math.sqrt(2.0 / d)
+            w2 = torch.randn(h) * math.sqrt(1.0 / h)
+            self.hyper.bias.copy_(torch.cat([w1.reshape(-1), torch.zeros(h), w2, torch.zeros(1)]))
+
+    def target_weights(self, feat):
+        d, h = enc_dim(self.n_freq), self.hidden
+        w = self.hyper(feat)
+        W1, b1, w2, b2 = torch.split(w, self._shapes, dim=-1)
+        return W1.view(-1, d, h), b1, w2, b2
+
+    def score(self, feat, e):
+        W1, b1, w2, b2 = self.target_weights(feat)
+        if e.dim() == 2:                                  # shared queries (Q, D)
+            hid = torch.matmul(e, W1)
+        else:                                             # per-example queries (B, Q, D)
+            hid = torch.bmm(e, W1)
+        hid = F.relu(hid + b1[:, None, :])
+        return torch.einsum("bqh,bh->bq", hid, w2) + b2
+
+
+class ImplicitPDF(PoseDistributionModel):
+    """``relu(A feat + B enc(R))`` followed by an MLP to one logit (Implicit-PDF's head)."""
+
+    name = "implicitpdf"
+
+    def __init__(self, *, mlp=(64, 64), **kw):
+        super().__init__(**kw)
+        mlp = tuple(int(m) for m in mlp)
+        self.mlp_sizes = mlp
+        self.vis = nn.Linear(self.backbone.out_dim, mlp[0])
+        self.query = nn.Linear(enc_dim(self.n_freq), mlp[0])
+        layers = []
+        for a, b in zip(mlp[:-1], mlp[1:]):
+            layers += [nn.Linear(a, b), nn.ReLU()]
+        layers.append(nn.Linear(mlp[-1], 1))
+        self.head = nn.Sequential(*layers)
+
+    def prepare(self, enc):
+        return self.query(enc)                             # (Q, H) or (B, Q, H)
+
+    def score(self, feat, q):
+        v = self.vis(feat)[:, None, :]
+        h = F.relu(v + (q[None] if q.dim() == 2 else q))
+        return self.head(h)[..., 0]
+
+
+MODEL_CLASSES = {"hyperposepdf": HyperPosePDF, "implicitpdf": ImplicitPDF}
+
+
+def build_model(method: str, model_config: dict) -> PoseDistributionModel:
+    """Model of ``method`` ("hyperposepdf" | "implicitpdf") from the ``model`` part of a config."""
+    try:
+        cls = MODEL_CLASSES[method]
+    except KeyError:
+        raise ValueError(f"unknown model {method!r}; expected one of {sorted(MODEL_CLASSES)}") from None
+    return cls(**model_config)
+
+
+# --- rotation helpers ----------------------------------------------------------------------------
+
+def project_to_so3(M: torch.Tensor) -> torch.Tensor:
+    """Nearest rotation (Frobenius) to each (..., 3, 3) matrix, via SVD with a determinant fix."""
+    U, _, Vh = torch.linalg.svd(M)
+    d = torch.sign(torch.det(U @ Vh))
+    D = torch.ones(*M.shape[:-2], 3, dtype=M.dtype, device=M.device)
+    D[..., 2] = d
+    return U @ torch.diag_embed(D) @ Vh
+
+
+def _quat_to_matrix(q: torch.Tensor) -> torch.Tensor:
+    w, x, y, z = q.unbind(-1)
+    return torch.stack([
+        torch.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+        torch.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+        torch.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+# --- prediction ----------------------------------------------------------------------------------
+
+@torch.no_grad()
+def _marginal_matrix(level: int, yaw_bins: int) -> torch.Tensor:
+    M = so3_grid.yaw_marginal_matrix(so3_grid.grid_yaw_deg(level), yaw_bins)
+    return torch.from_numpy(M.astype(np.float32))
+
+
+def predict(model: PoseDistributionModel, crops: np.ndarray, *, yaw_bins: int = 72, batch: int = 64,
+            level: int | None = None, refine_steps: int = 10, progress=None) -> dict:
+    """Run a model on uint8 crops (N, H, W, 3).
+
+    Returns numpy arrays: ``yaw_probs`` (N, yaw_bins) the yaw marginal of the grid distribution,
+    ``yaw`` (N,) degrees, the yaw of the SO(3) mode (grid argmax refined by gradient ascent),
+    ``rotation`` (N, 3, 3) that mode.
+    """
+    from boatbench.rotations import rotation_to_viewpoint
+
+    model.eval()
+    level = model.eval_level if level is None else int(level)
+    M = _marginal_matrix(level, yaw_bins)
+    G = model.grid(level)
+    n = crops.shape[0]
+    probs_out = np.zeros((n, yaw_bins), np.float64)
+    rot_out = np.zeros((n, 3, 3), np.float64)
+    for i in range(0, n, batch):
+        x = torch.from_numpy(np.ascontiguousarray(crops[i:i + batch]))
+        p, feat = model.grid_probs(x, level)
+        probs_out[i:i + batch] = (p @ M).double().numpy()
+        R0 = G[p.argmax(dim=1)]
+        R = model.refine(feat, R0, steps=refine_steps) if refine_steps > 0 else R0
+        rot_out[i:i + batch] = R.double().numpy()
+        if progress is not None:
+            progress.update(x.shape[0])
+    probs_out /= probs_out.sum(axis=1, keepdims=True)
+    yaw, _, _ = rotation_to_viewpoint(rot_out)
+    return {"yaw_probs": probs_out, "yaw": np.asarray(yaw, dtype=np.float64).reshape(n), "rotation": rot_out}

@@ -1,0 +1,223 @@
+"""Run the bundled baselines on a split and write one submission per method and task.
+
+``run_methods(methods, dataset, split, task, out_dir)`` writes ``out_dir/<task>/<method>.json``
+(DESIGN.md section 3), valid for ``boatbench evaluate``:
+
+* ``task="yaw"``: the ground-truth boxes (tracks = ground-truth track ids); one prediction per
+  labelled box, keyed by ``annotation_id`` (or ``video``/``frame``/``track_id`` in layouts without ids).
+* ``task="tracking"``: public detections (or ``det_dir``) -> ByteTrack -> the yaw method on every
+  tracked box.
+
+Methods: ``hyperposepdf`` and ``implicitpdf`` (single image), ``mode-running-mean`` and
+``distribution-running-mean`` (HyperPosePDF + temporal aggregation along each track), and
+``trajectory`` (heading from the track's motion on the sea plane). Timings of the run go to
+``out_dir/run_info.json``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import orjson
+
+from boatbench.errors import InputError
+
+METHODS = {
+    "hyperposepdf": {"model": "hyperposepdf", "description":
+                     "HyperPosePDF (Hoefer et al. 2023): a small ResNet hypernetwork predicts an implicit "
+                     "network over SO(3); yaw = refined mode, yaw_probs = the grid distribution's yaw marginal."},
+    "implicitpdf": {"model": "implicitpdf", "description":
+                    "Implicit-PDF (Murphy et al. 2021) with a small ResNet; yaw = refined mode, "
+                    "yaw_probs = yaw marginal."},
+    "mode-running-mean": {"model": "hyperposepdf", "description":
+                          "HyperPosePDF modes, circular mean of the last 3 per track."},
+    "distribution-running-mean": {"model": "hyperposepdf", "description":
+                                  "HyperPosePDF distributions aggregated along each track (Kiefer et al.): "
+                                  "prediction P_k + Delta over the last 3 transitions, observations more "
+                                  "than 90 deg from the prediction rejected."},
+    "trajectory": {"model": None, "description":
+                   "Heading from constant-velocity motion of the box bottom centre on the sea plane "
+                   "(last 3 positions), converted to camera-relative yaw."},
+}
+TASKS = ("yaw", "tracking")
+
+
+def _platform_checkpoint(model_name: str, dataset: str) -> Path:
+    from boatbench.baselines.checkpoint import default_checkpoint
+    from boatbench.dataset.registry import spec
+
+    p = default_checkpoint(model_name, dataset)
+    if p.exists():
+        return p
+    platform = spec(dataset).platform
+    alt = default_checkpoint(model_name, "synth-usv" if platform == "usv" else "synth-uav")
+    if alt.exists():
+        return alt
+    raise InputError(f"no checkpoint of {model_name} for dataset {dataset!r}; train one with "
+                     f"`boatbench baseline train --method {model_name} --dataset {dataset}` or pass --checkpoint",
+                     file=str(p))
+
+
+class _Models:
+    """Loads each model once and caches its predictions per crop set."""
+
+    def __init__(self, dataset: str, checkpoints: dict | None, progress: bool):
+        self.dataset = dataset
+        self.checkpoints = checkpoints or {}
+        self.progress = progress
+        self.loaded = {}
+        self.preds = {}
+        self.seconds = {}
+
+    def get(self, name: str):
+        if name not in self.loaded:
+            import torch
+
+            from boatbench.baselines.checkpoint import load_checkpoint
+
+            torch.set_num_threads(min(2, torch.get_num_threads()))
+            path = self.checkpoints.get(name) or _platform_checkpoint(name, self.dataset)
+            self.loaded[name] = load_checkpoint(path, expect_method=name)
+        return self.loaded[name]
+
+    def crop_config(self, name: str) -> dict:
+        return self.get(name)[1]["data"]
+
+    def predict(self, name: str, key: str, crops: np.ndarray) -> dict:
+        if (name, key) not in self.preds:
+            from tqdm import tqdm
+
+            from boatbench.baselines.models import predict
+
+            model, cfg, _ = self.get(name)
+            ev = cfg.get("eval", {})
+            t = time.time()
+            with tqdm(total=len(crops), desc=f"{name}", unit="crop", disable=not self.progress, leave=False) as bar:
+                self.preds[(name, key)] = predict(model, crops, yaw_bins=int(ev.get("yaw_bins", 72)),
+                                                  refine_steps=int(ev.get("refine_steps", 10)), progress=bar)
+            self.seconds[(name, key)] = time.time() - t
+        return self.preds[(name, key)]
+
+
+def _round_probs(p: np.ndarray) -> list:
+    q = np.round(p / p.sum(), 6)
+    return q.tolist()
+
+
+def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, drm_params=None):
+    """Per crop-set row: yaw (N,) degrees and yaw_probs (N, B) or None."""
+    from boatbench.baselines import aggregate
+    from boatbench.baselines.trajectory import trajectory_yaw
+
+    if method == "trajectory":
+        yaw = np.zeros(len(cs))
+        for name in np.unique(cs.video):
+            rows = np.flatnonzero(cs.video == name)
+            yaw[rows] = trajectory_yaw(videos[name], cs.frame[rows], cs.track_id[rows], cs.bbox[rows])
+        return yaw, None
+    pred = models.predict(METHODS[method]["model"], key, cs.crops)
+    if method in ("hyperposepdf", "implicitpdf"):
+        return pred["yaw"], pred["yaw_probs"]
+    yaw = pred["yaw"].copy()
+    probs = pred["yaw_probs"].copy()
+    for name in np.unique(cs.video):
+        rows = np.flatnonzero(cs.video == name)
+        p, y = aggregate.aggregate_boxes(cs.frame[rows], cs.track_id[rows], pred["yaw_probs"][rows],
+                                         pred["yaw"][rows], method, params=drm_params)
+        yaw[rows] = y
+        if p is not None:
+            probs[rows] = p
+    return yaw, (probs if method == "distribution-running-mean" else None)
+
+
+def _submission(ds, task: str, method: str, cs, yaw, probs, yaw_bins: int, scores=None) -> dict:
+    preds = []
+    rows = np.flatnonzero(cs.labelled) if task == "yaw" else np.arange(len(cs))
+    for r in rows:
+        if task == "yaw":
+            e = ({"annotation_id": int(cs.ann_id[r])} if cs.ann_id[r] >= 0 else
+                 {"video": str(cs.video[r]), "frame": int(cs.frame[r]), "track_id": int(cs.track_id[r])})
+        else:
+            e = {"video": str(cs.video[r]), "frame": int(cs.frame[r]), "track_id": int(cs.track_id[r]),
+                 "bbox": [round(float(v), 2) for v in cs.bbox[r]]}
+            if scores is not None:
+                e["score"] = round(float(scores[r]), 4)
+        e["yaw"] = round(float(yaw[r]), 3)
+        if probs is not None:
+            e["yaw_probs"] = _round_probs(probs[r])
+        preds.append(e)
+    sub = {"dataset": ds.dataset, "split": ds.split, "task": task,
+           "method": {"name": method, "description": METHODS[method]["description"]},
+           "predictions": preds}
+    if probs is not None:
+        sub["yaw_bins"] = int(yaw_bins)
+    return sub
+
+
+def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root=None, progress: bool = False,
+                checkpoints: dict | None = None, det_dir=None, drm_params=None, info: dict | None = None) -> list[Path]:
+    """Write ``out_dir/<task>/<method>.json`` for every method and task ("yaw", "tracking" or "all").
+
+    ``checkpoints``: optional {model name: checkpoint path} overriding the shipped ones;
+    ``det_dir``: MOTChallenge detection files to track instead of the public detections;
+    ``info``: a dict that receives timings (also written to ``out_dir/run_info.json``).
+    """
+    from boatbench.baselines.crops import cache_folder, crop_dataset
+    from boatbench.baselines.tracking import load_detections, track_dataset
+    from boatbench.dataset.registry import load_split
+    from boatbench.dataset.root import resolve_data_root
+
+    methods = list(methods or METHODS)
+    for m in methods:
+        if m not in METHODS:
+            raise InputError(f'unknown method "{m}" (expected one of {", ".join(METHODS)})', pointer="method")
+    tasks = list(TASKS) if task == "all" else [task]
+    for t in tasks:
+        if t not in TASKS:
+            raise InputError(f'unknown task "{t}" (expected yaw, tracking or all)', pointer="task")
+    root = resolve_data_root(data_root, dataset=dataset)
+    t0 = time.time()
+    ds = load_split(dataset, split, data_root=root)
+    models = _Models(dataset, checkpoints, progress)
+    needs_model = [METHODS[m]["model"] for m in methods if METHODS[m]["model"]]
+    crop_cfg = models.crop_config(needs_model[0]) if needs_model else {"crop_size": 64, "margin": 0.25,
+                                                                       "default_elevation": 30.0}
+    out_dir = Path(out_dir)
+    written = []
+    info = {} if info is None else info
+    info.update({"dataset": dataset, "split": split, "methods": {}, "boxes": {}})
+    for t in tasks:
+        ts = time.time()
+        if t == "yaw":
+            boxes_of = None
+            scores = None
+        else:
+            tracked = track_dataset(ds, load_detections(ds, split, root, det_dir), progress=progress)
+            boxes_of = lambda v, tr=tracked: tr[v.name]  # noqa: E731
+        info.setdefault("tracking_seconds", {})[t] = round(time.time() - ts, 2)
+        tc = time.time()
+        cs = crop_dataset(ds, boxes_of=boxes_of, size=crop_cfg["crop_size"], margin=crop_cfg["margin"],
+                          cache_dir=cache_folder(root), default_elevation=crop_cfg["default_elevation"],
+                          progress=progress)
+        info.setdefault("crop_seconds", {})[t] = round(time.time() - tc, 2)
+        info["boxes"][t] = len(cs)
+        if t == "tracking":
+            # Track boxes are unlabelled; every one is an output box.
+            scores = np.concatenate([tracked[n].extra.get("score", np.ones(len(tracked[n])))
+                                     for n in ds.videos if len(tracked[n])]) if len(cs) else np.zeros(0)
+        (out_dir / t).mkdir(parents=True, exist_ok=True)
+        for m in methods:
+            tm = time.time()
+            yaw, probs = _method_outputs(m, cs, ds.videos, models, t, drm_params)
+            bins = probs.shape[1] if probs is not None else 72
+            sub = _submission(ds, t, m, cs, yaw, probs, bins, scores)
+            path = out_dir / t / f"{m}.json"
+            path.write_bytes(orjson.dumps(sub))
+            written.append(path)
+            info["methods"][f"{t}/{m}"] = round(time.time() - tm, 2)
+    info["model_seconds"] = {f"{k[1]}/{k[0]}": round(v, 2) for k, v in models.seconds.items()}
+    info["total_seconds"] = round(time.time() - t0, 2)
+    (out_dir / "run_info.json").write_text(orjson.dumps(info, option=orjson.OPT_INDENT_2).decode())
+    return written

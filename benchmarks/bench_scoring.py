@@ -1,0 +1,308 @@
+"""Benchmark of tracking scoring: wall time and peak memory, each measured in a fresh process.
+
+Measures, on a generated case (default 20 videos x 1500 frames x ~15 boats, ~420k gt boxes):
+
+  (a) ``boatbench evaluate`` end to end on a tracking submission JSON against a COCO-video
+      ground-truth file: the CLI as a whole process, and ``boatbench.scoring.evaluate`` in process;
+  (b) the reference engine (trackeval's HOTA, CLEAR, Identity in memory);
+  (c) TrackEval's own file-based evaluation (``Evaluator`` + ``MotChallenge2DBox`` on MOT files);
+  (d) the fast engine alone (and with a process pool);
+
+and the hostile case of many distinct track ids (default 200,000 tracker ids), fast engine and
+evaluate only (TrackEval's dense id matrices would need hundreds of GB there).
+
+    python benchmarks/bench_scoring.py                     # the full case
+    python benchmarks/bench_scoring.py --videos 4 --frames 300 --hostile-ids 20000
+    python benchmarks/bench_scoring.py --json out.json     # figures as JSON too
+
+Peak memory is the process's maximum resident set size (``getrusage``), interpreter included;
+"before" is the resident size after imports and loading the inputs, just before the timed part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from boatbench.scoring.engine.base import TRACKING_FIELDS, TrackingSequence
+from boatbench.scoring.engine.synthetic_cases import large_sequences
+
+_COLUMNS = ("gt_t", "gt_id", "gt_bbox", "tr_t", "tr_id", "tr_bbox")
+
+
+# --- inputs ---------------------------------------------------------------------------------------
+
+def save_sequences(seqs: list[TrackingSequence], path: Path) -> None:
+    arrays = {"names": np.array([s.name for s in seqs]), "frames": np.array([s.num_frames for s in seqs])}
+    for i, s in enumerate(seqs):
+        for c in _COLUMNS:
+            arrays[f"{i}_{c}"] = getattr(s, c)
+    np.savez(path, **arrays)
+
+
+def load_sequences(path: Path) -> list[TrackingSequence]:
+    z = np.load(path)
+    return [TrackingSequence(str(n), int(f), *(z[f"{i}_{c}"] for c in _COLUMNS))
+            for i, (n, f) in enumerate(zip(z["names"], z["frames"]))]
+
+
+def write_coco_and_submission(seqs: list[TrackingSequence], gt_path: Path, sub_path: Path, seed: int = 0) -> None:
+    """Ground truth as a COCO-video file and the tracker output as a tracking submission."""
+    import orjson
+
+    rng = np.random.default_rng(seed)
+    videos, images, annotations, predictions = [], [], [], []
+    image_id = ann_id = 0
+    for v, s in enumerate(seqs):
+        videos.append({"id": v + 1, "name": s.name, "width": 3840, "height": 2160, "fps": 30})
+        first_image = image_id + 1
+        for t in range(s.num_frames):
+            image_id += 1
+            images.append({"id": image_id, "video_id": v + 1, "frame_index": t,
+                           "file_name": f"{s.name}/{t:06d}.jpg", "width": 3840, "height": 2160})
+        gt_yaw = rng.uniform(0, 360, len(s.gt_t))
+        for t, i, box, yaw in zip(s.gt_t.tolist(), s.gt_id.tolist(), s.gt_bbox.tolist(), gt_yaw.tolist()):
+            ann_id += 1
+            annotations.append({"id": ann_id, "image_id": first_image + t, "video_id": v + 1, "track_id": i,
+                                "category_id": 1, "bbox": box, "yaw": yaw})
+        pred_yaw = rng.uniform(0, 360, len(s.tr_t))
+        for t, i, box, yaw in zip(s.tr_t.tolist(), s.tr_id.tolist(), s.tr_bbox.tolist(), pred_yaw.tolist()):
+            predictions.append({"video": s.name, "frame": t, "track_id": i, "bbox": box, "score": 0.9, "yaw": yaw})
+    gt = {"info": {"dataset": "synth-uav", "split": "test", "version": "bench"}, "videos": videos,
+          "images": images, "annotations": annotations, "categories": [{"id": 1, "name": "boat"}]}
+    sub = {"dataset": "synth-uav", "split": "test", "task": "tracking",
+           "method": {"name": "bench", "description": "generated tracker output"}, "predictions": predictions}
+    gt_path.write_bytes(orjson.dumps(gt))
+    sub_path.write_bytes(orjson.dumps(sub))
+
+
+def write_mot(seqs: list[TrackingSequence], root: Path) -> None:
+    """MOTChallenge files for TrackEval's file-based evaluation (frames 1-based)."""
+    for s in seqs:
+        gt_dir = root / "gt" / s.name / "gt"
+        gt_dir.mkdir(parents=True, exist_ok=True)
+        (root / "gt" / s.name / "seqinfo.ini").write_text(
+            f"[Sequence]\nname={s.name}\nseqLength={s.num_frames}\n")
+        rows = np.c_[s.gt_t + 1, s.gt_id, s.gt_bbox, np.ones((len(s.gt_t), 3))]
+        np.savetxt(gt_dir / "gt.txt", rows, fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%d", "%d", "%d"],
+                   delimiter=",")
+        tr_dir = root / "trackers" / "bench" / "data"
+        tr_dir.mkdir(parents=True, exist_ok=True)
+        rows = np.c_[s.tr_t + 1, s.tr_id, s.tr_bbox, np.ones(len(s.tr_t)), -np.ones((len(s.tr_t), 3))]
+        np.savetxt(tr_dir / f"{s.name}.txt", rows,
+                   fmt=["%d", "%d", "%.17g", "%.17g", "%.17g", "%.17g", "%d", "%d", "%d", "%d"], delimiter=",")
+
+
+# --- measurements (each runs in its own process) ----------------------------------------------------
+
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _fields(combined) -> dict:
+    return {k: combined[k] for k in TRACKING_FIELDS}
+
+
+def measure(kind: str, work: Path, workers: int) -> dict:
+    """Run one measurement here; returns seconds, memory and the combined fields."""
+    if kind in ("reference", "fast", "fast_pool", "hostile_fast"):
+        from boatbench.scoring.engine import fast, reference
+        seqs = load_sequences(work / ("hostile.npz" if kind.startswith("hostile") else "large.npz"))
+        before = _rss_mb()
+        start = time.perf_counter()
+        if kind == "reference":
+            combined, _ = reference.compute_tracking(seqs)
+        else:
+            combined, _ = fast.compute_tracking(seqs, workers=workers if kind == "fast_pool" else 1)
+        seconds = time.perf_counter() - start
+    elif kind == "file":
+        with contextlib.redirect_stdout(io.StringIO()):
+            import trackeval
+        from boatbench.scoring.engine.fields import tracking_fields
+        seqs = load_sequences(work / "large.npz")
+        before = _rss_mb()
+        start = time.perf_counter()
+        eval_config = {"USE_PARALLEL": False, "PRINT_RESULTS": False, "PRINT_CONFIG": False,
+                       "TIME_PROGRESS": False, "OUTPUT_SUMMARY": False, "OUTPUT_DETAILED": False,
+                       "PLOT_CURVES": False, "LOG_ON_ERROR": None, "DISPLAY_LESS_PROGRESS": True}
+        data_config = {"GT_FOLDER": str(work / "mot" / "gt"), "TRACKERS_FOLDER": str(work / "mot" / "trackers"),
+                       "SKIP_SPLIT_FOL": True, "TRACKERS_TO_EVAL": ["bench"], "PRINT_CONFIG": False,
+                       "SEQ_INFO": {s.name: s.num_frames for s in seqs}, "OUTPUT_FOLDER": str(work / "mot" / "out")}
+        metric_config = {"PRINT_CONFIG": False, "THRESHOLD": 0.5}
+        with contextlib.redirect_stdout(io.StringIO()):
+            evaluator = trackeval.Evaluator(eval_config)
+            dataset = trackeval.datasets.MotChallenge2DBox(data_config)
+            metrics = [trackeval.metrics.HOTA(), trackeval.metrics.CLEAR(dict(metric_config)),
+                       trackeval.metrics.Identity(dict(metric_config))]
+            res, _ = evaluator.evaluate([dataset], metrics)
+        seconds = time.perf_counter() - start
+        comb = res["MotChallenge2DBox"]["bench"]["COMBINED_SEQ"]["pedestrian"]
+        combined = tracking_fields(comb["HOTA"], comb["CLEAR"], comb["Identity"])
+    elif kind in ("evaluate", "hostile_evaluate"):
+        import boatbench.scoring as scoring
+        stem = "hostile" if kind.startswith("hostile") else "large"
+        before = _rss_mb()
+        start = time.perf_counter()
+        result = scoring.evaluate(str(work / f"{stem}_sub.json"), gt_file=str(work / f"{stem}_gt.json"))
+        seconds = time.perf_counter() - start
+        combined = result["metrics"]["tracking"]
+    else:
+        raise SystemExit(f"unknown measurement {kind}")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return {"seconds": seconds, "peak_rss_mb": peak, "rss_before_mb": before, "fields": _fields(combined)}
+
+
+def run_child(kind: str, work: Path, workers: int) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--measure", kind, "--work", str(work), "--workers", str(workers)],
+                         capture_output=True, text=True)
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}"}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def run_cli(stem: str, work: Path) -> dict:
+    """``boatbench evaluate`` as a whole process: wall time and its own peak RSS (wait4)."""
+    script = Path(sys.executable).parent / "boatbench"
+    launcher = [str(script)] if script.exists() else [sys.executable, "-c", "from boatbench.cli import main; main()"]
+    cmd = launcher + ["evaluate", str(work / f"{stem}_sub.json"), "--gt", str(work / f"{stem}_gt.json"),
+                      "--format", "json", "-o", str(work / f"{stem}_result.json")]
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(proc.pid, 0)
+    seconds = time.perf_counter() - start
+    stderr = proc.stderr.read().decode(errors="replace")
+    proc.stderr.close()
+    code = os.waitstatus_to_exitcode(status)
+    if code != 0:
+        return {"error": stderr.strip().splitlines()[-1] if stderr.strip() else f"exit {code}"}
+    fields = json.loads((work / f"{stem}_result.json").read_text())["metrics"]["tracking"]
+    return {"seconds": seconds, "peak_rss_mb": usage.ru_maxrss / 1024, "fields": _fields(fields)}
+
+
+# --- driver ---------------------------------------------------------------------------------------
+
+def _max_diff(a: dict, b: dict) -> float:
+    return max(abs(float(a[k]) - float(b[k])) for k in TRACKING_FIELDS)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--videos", type=int, default=20)
+    ap.add_argument("--frames", type=int, default=1500)
+    ap.add_argument("--objects", type=int, default=15, help="boats per frame (about)")
+    ap.add_argument("--hostile-ids", type=int, default=200_000, help="distinct tracker ids of the hostile case (0: skip)")
+    ap.add_argument("--workers", type=int, default=2, help="processes for the fast engine's pool run")
+    ap.add_argument("--skip", nargs="*", default=[], choices=("cli", "evaluate", "reference", "file", "fast", "hostile"))
+    ap.add_argument("--json", metavar="FILE", help="also write the figures there")
+    ap.add_argument("--measure", help=argparse.SUPPRESS)
+    ap.add_argument("--work", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.measure:
+        print(json.dumps(measure(args.measure, Path(args.work), args.workers)))
+        return 0
+
+    report: dict = {"case": {}, "hostile": {}, "cpus": len(os.sched_getaffinity(0))}
+    with tempfile.TemporaryDirectory(prefix="boatbench-bench-") as tmp:
+        work = Path(tmp)
+        t0 = time.perf_counter()
+        seqs = large_sequences(args.videos, args.frames, args.objects, seed=0)
+        save_sequences(seqs, work / "large.npz")
+        n_gt, n_tr = sum(len(s.gt_t) for s in seqs), sum(len(s.tr_t) for s in seqs)
+        report["case"]["size"] = {"videos": args.videos, "frames": args.frames, "gt_boxes": n_gt, "tracker_boxes": n_tr}
+        if not {"cli", "evaluate"} <= set(args.skip):
+            write_coco_and_submission(seqs, work / "large_gt.json", work / "large_sub.json")
+        if "file" not in args.skip:
+            write_mot(seqs, work / "mot")
+        print(f"case: {args.videos} videos x {args.frames} frames, {n_gt} gt boxes, {n_tr} tracker boxes "
+              f"(inputs written in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+        plan = [("reference", "(b) trackeval in memory (reference engine)"),
+                ("file", "(c) TrackEval file-based (Evaluator + MotChallenge2DBox)"),
+                ("fast", "(d) fast engine"),
+                ("fast_pool", f"(d) fast engine, {args.workers} processes"),
+                ("evaluate", "(a) boatbench.scoring.evaluate in process"),
+                ("cli", "(a) boatbench evaluate CLI, whole process")]
+        skip_map = {"fast_pool": "fast"}
+        for kind, label in plan:
+            if skip_map.get(kind, kind) in args.skip:
+                continue
+            print(f"  running {label} ...", file=sys.stderr)
+            r = run_cli("large", work) if kind == "cli" else run_child(kind, work, args.workers)
+            r["label"] = label
+            report["case"][kind] = r
+        if args.hostile_ids and "hostile" not in args.skip:
+            frames = max(1, int(round(args.hostile_ids / args.objects)))
+            hostile = large_sequences(1, frames, args.objects, seed=1, distinct_ids=True)
+            save_sequences(hostile, work / "hostile.npz")
+            report["hostile"]["size"] = {"frames": frames, "gt_boxes": len(hostile[0].gt_t),
+                                         "gt_ids": int(len(np.unique(hostile[0].gt_id))),
+                                         "tracker_ids": int(len(np.unique(hostile[0].tr_id)))}
+            if not {"cli", "evaluate"} <= set(args.skip):
+                write_coco_and_submission(hostile, work / "hostile_gt.json", work / "hostile_sub.json")
+            for kind, label in [("hostile_fast", "fast engine"), ("hostile_evaluate", "boatbench.scoring.evaluate in process"),
+                                ("hostile_cli", "boatbench evaluate CLI, whole process")]:
+                base = kind.split("_", 1)[1]
+                if base in args.skip:
+                    continue
+                print(f"  running hostile {label} ...", file=sys.stderr)
+                r = run_cli("hostile", work) if base == "cli" else run_child(kind, work, args.workers)
+                r["label"] = label
+                report["hostile"][kind] = r
+    _print_report(report)
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=1))
+    return 0
+
+
+def _print_report(report: dict) -> None:
+    case = report["case"]
+    size = case["size"]
+    print(f"Tracking scoring benchmark ({report['cpus']} CPUs visible)")
+    print(f"case: {size['videos']} videos x {size['frames']} frames, {size['gt_boxes']} gt boxes, "
+          f"{size['tracker_boxes']} tracker boxes")
+    ref = case.get("reference", {})
+    print(f"{'measurement':58s} {'seconds':>8s} {'x ref':>7s} {'peak MB':>8s} {'max |diff| vs ref':>18s}")
+    for kind, r in case.items():
+        if kind == "size":
+            continue
+        if "error" in r:
+            print(f"{r['label']:58s} failed: {r['error']}")
+            continue
+        ratio = r["seconds"] / ref["seconds"] if "seconds" in ref else float("nan")
+        diff = _max_diff(r["fields"], ref["fields"]) if "fields" in ref else float("nan")
+        print(f"{r['label']:58s} {r['seconds']:8.2f} {ratio:7.3f} {r['peak_rss_mb']:8.0f} {diff:18.2e}")
+    hostile = report.get("hostile", {})
+    if hostile:
+        s = hostile["size"]
+        print(f"hostile: 1 video x {s['frames']} frames, {s['gt_boxes']} gt boxes, {s['gt_ids']} gt ids, "
+              f"{s['tracker_ids']} tracker ids")
+        fast = hostile.get("hostile_fast", {})
+        for kind, r in hostile.items():
+            if kind == "size":
+                continue
+            if "error" in r:
+                print(f"  {r['label']:56s} failed: {r['error']}")
+                continue
+            diff = _max_diff(r["fields"], fast["fields"]) if "fields" in fast else float("nan")
+            print(f"  {r['label']:56s} {r['seconds']:8.2f} s  peak {r['peak_rss_mb']:6.0f} MB  "
+                  f"max |diff| vs fast {diff:.2e}")
+    if "fields" in ref:
+        print("reference combined fields:", json.dumps({k: round(v, 4) for k, v in ref["fields"].items()}))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,504 @@
+"""COCO-video JSON (DESIGN.md section 2): loader and writer.
+
+A superset of SeaDronesSee-MOT, so its files load unchanged: the misspelt ``videos[]`` key
+``"name:"``, ``images[].meta`` null or in either key family (:mod:`boatbench.dataset.meta_keys`),
+``speed = -1`` as unknown, images without ``video_id``/``frame_index`` (derived, see
+docs/formats.md), ``yaw: null`` = not labelled.
+
+Validation: the envelope (top level, ``info``, ``videos``, ``categories``) against
+``schemas/annotations.schema.json``; the rows of ``images`` and ``annotations`` column-wise with
+the same rules (jsonschema over 500k rows would take minutes). Problems raise
+:class:`~boatbench.errors.InputError` naming the file and a JSON pointer.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from functools import lru_cache
+from pathlib import Path, PurePosixPath
+
+import numpy as np
+import orjson
+
+from boatbench.camera import Intrinsics
+from boatbench.dataset import _columns as C
+from boatbench.dataset.meta_keys import META_KEYS, REF_KEYS, WRITE_KEYS, parse_time
+from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
+from boatbench.errors import InputError, ProblemCollector, describe_value, json_pointer
+
+SCHEMA_NAME = "annotations.schema.json"
+PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
+
+
+# --- schema ---------------------------------------------------------------------------------------
+
+@lru_cache(maxsize=1)
+def annotation_schema() -> dict:
+    """The JSON Schema of COCO-video ground truth (``schemas/annotations.schema.json``)."""
+    from importlib import resources
+
+    return json.loads(resources.files("boatbench.schemas").joinpath(SCHEMA_NAME).read_text())
+
+
+@lru_cache(maxsize=1)
+def _envelope_validator():
+    import jsonschema
+
+    schema = json.loads(json.dumps(annotation_schema()))
+    for key in ("images", "annotations"):        # rows are checked column-wise
+        schema["properties"][key] = {"type": "array"}
+    return jsonschema.Draft202012Validator(schema)
+
+
+def schema_problem_message(err) -> str:
+    """A jsonschema error as ``expected ..., got ...``."""
+    v, inst = err.validator, err.instance
+    if v == "type":
+        types = err.validator_value if isinstance(err.validator_value, list) else [err.validator_value]
+        words = {"object": "an object", "array": "an array", "string": "a string", "integer": "an integer",
+                 "number": "a number", "boolean": "true or false", "null": "null"}
+        return f"expected {' or '.join(words.get(t, t) for t in types)}, got {describe_value(inst)}"
+    if v == "required":
+        missing = [k for k in err.validator_value if isinstance(inst, dict) and k not in inst]
+        return f'missing required key "{missing[0] if missing else err.validator_value[0]}"'
+    if v in ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"):
+        op = {"minimum": ">=", "exclusiveMinimum": ">", "maximum": "<=", "exclusiveMaximum": "<"}[v]
+        return f"expected a number {op} {err.validator_value}, got {describe_value(inst)}"
+    if v == "enum":
+        return f"expected one of {', '.join(json.dumps(x) for x in err.validator_value)}, got {describe_value(inst)}"
+    if v in ("minItems", "maxItems"):
+        return f"expected {err.validator_value} items, got {describe_value(inst)}"
+    if v == "minLength":
+        return f"expected a non-empty string, got {describe_value(inst)}"
+    return err.message
+
+
+def _validate_envelope(doc, pc: ProblemCollector) -> None:
+    if not isinstance(doc, dict):
+        pc.add(f"expected a JSON object at the top level, got {describe_value(doc)}", "")
+        pc.raise_if_any()
+    errors = sorted(_envelope_validator().iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))
+    for err in errors:
+        pc.add(schema_problem_message(err), json_pointer(*err.absolute_path))
+        if pc.full:
+            break
+    pc.raise_if_any()
+
+
+# --- reading --------------------------------------------------------------------------------------
+
+def read_json(path: Path, label: str):
+    """Parse a JSON file with orjson (falling back to the stdlib for NaN/Infinity literals)."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError("no such file", file=str(path)) from None
+    except IsADirectoryError:
+        raise InputError("expected a JSON file, got a directory", file=str(path)) from None
+    except OSError as exc:
+        raise InputError(f"cannot read: {exc.strerror}", file=str(path)) from None
+    try:
+        return orjson.loads(data)
+    except orjson.JSONDecodeError:
+        pass
+    try:
+        return json.loads(data)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        where = f"line {exc.lineno} column {exc.colno}" if hasattr(exc, "lineno") else ""
+        msg = exc.msg if hasattr(exc, "msg") else str(exc)
+        raise InputError(f"{where}: invalid JSON: {msg}" if where else f"invalid JSON: {msg}", file=label) from None
+
+
+def load_coco_video(path, dataset_id: str | None = None, split: str | None = None) -> Dataset:
+    """Load a COCO-video JSON file into a :class:`Dataset` (raises InputError on bad data)."""
+    path = Path(path)
+    label = path.name
+    doc = read_json(path, label)
+    pc = ProblemCollector(file=label)
+    _validate_envelope(doc, pc)
+    info = dict(doc.get("info") or {})
+    categories = [{"id": c["id"], "name": c["name"]} for c in doc.get("categories") or [{"id": 1, "name": "boat"}]]
+    images = doc["images"]
+    anns = doc["annotations"]
+
+    # ---- images ----
+    C.check_objects(images, "images", pc)
+    pc.raise_if_any()
+    img_id = C.int_column(C.column(images, "id"), "images", "id", pc)
+    file_name = C.str_column(C.column(images, "file_name"), "images", "file_name", pc)
+    width_col = C.column(images, "width", None)
+    height_col = C.column(images, "height", None)
+    pc.raise_if_any()
+    for i in C.duplicates(img_id)[:5]:
+        pc.add(f"duplicate image id {img_id[i]}", json_pointer("images", int(i), "id"))
+    pc.raise_if_any()
+
+    # videos
+    videos_raw = doc.get("videos")
+    vid_col = C.column(images, "video_id")
+    pres = C.presence(vid_col)
+    if pres == "some":
+        i = next(i for i, v in enumerate(vid_col) if v is C.MISSING)
+        pc.add('missing key "video_id" (other images have it)', json_pointer("images", i))
+        pc.raise_if_any()
+    derived_names: dict[int, str] = {}
+    if pres == "all":
+        img_video = C.int_column(vid_col, "images", "video_id", pc)
+    else:
+        img_video = _derive_video_ids(images, anns, img_id, file_name, videos_raw, derived_names)
+    pc.raise_if_any()
+
+    video_infos = _video_infos(videos_raw, img_video, images, width_col, height_col, pc, derived_names)
+    pc.raise_if_any()
+    known_vid = np.array(sorted(video_infos), dtype=np.int64)
+    unknown = ~np.isin(img_video, known_vid)
+    for i in np.nonzero(unknown)[0][:5]:
+        pc.add(f"unknown video id {img_video[i]} (not in videos[])", json_pointer("images", int(i), "video_id"))
+    pc.raise_if_any()
+
+    fi_col = C.column(images, "frame_index")
+    pres = C.presence(fi_col)
+    if pres == "some":
+        i = next(i for i, v in enumerate(fi_col) if v is C.MISSING)
+        pc.add('missing key "frame_index" (other images have it)', json_pointer("images", i))
+        pc.raise_if_any()
+    if pres == "all":
+        frame_index = C.int_column(fi_col, "images", "frame_index", pc, minimum=0)
+    else:
+        frame_index = _derive_frame_index(images, img_id, img_video)
+    pc.raise_if_any()
+    key = img_video * (1 << 32) + frame_index
+    for i in C.duplicates(key)[:5]:
+        pc.add(f"duplicate frame_index {frame_index[i]} in video {img_video[i]}",
+               json_pointer("images", int(i), "frame_index"))
+    pc.raise_if_any()
+
+    meta = _meta_columns(images, info, pc)
+    pc.raise_if_any()
+
+    # ---- annotations ----
+    C.check_objects(anns, "annotations", pc)
+    pc.raise_if_any()
+    ann_id = C.int_column(C.column(anns, "id"), "annotations", "id", pc)
+    ann_img = C.int_column(C.column(anns, "image_id"), "annotations", "image_id", pc)
+    bbox = C.bbox_column(C.column(anns, "bbox"), "annotations", pc)
+    pc.raise_if_any()
+    for i in C.duplicates(ann_id)[:5]:
+        pc.add(f"duplicate annotation id {ann_id[i]}", json_pointer("annotations", int(i), "id"))
+    order_img = np.argsort(img_id, kind="stable")
+    sorted_ids = img_id[order_img]
+    pos = np.searchsorted(sorted_ids, ann_img)
+    pos_c = np.minimum(pos, max(len(sorted_ids) - 1, 0))
+    found = (len(sorted_ids) > 0) & (sorted_ids[pos_c] == ann_img) if len(sorted_ids) else np.zeros(len(anns), bool)
+    for i in np.nonzero(~found)[0][:5]:
+        pc.add(f"unknown image id {ann_img[i]} (not in images[])", json_pointer("annotations", int(i), "image_id"))
+    pc.raise_if_any()
+    row = order_img[pos_c]                          # image row of every annotation
+    ann_video = img_video[row]
+    ann_frame = frame_index[row]
+
+    avid_col = C.column(anns, "video_id")
+    if C.presence(avid_col) != "none":
+        avid = C.int_column([ann_video[i] if v is C.MISSING else v for i, v in enumerate(avid_col)],
+                            "annotations", "video_id", pc)
+        pc.raise_if_any()
+        for i in np.nonzero(avid != ann_video)[0][:5]:
+            pc.add(f"video id {avid[i]} disagrees with its image's video id {ann_video[i]}",
+                   json_pointer("annotations", int(i), "video_id"))
+        pc.raise_if_any()
+
+    tcol = C.column(anns, "track_id")
+    pres = C.presence(tcol)
+    if pres == "some":
+        i = next(i for i, v in enumerate(tcol) if v is C.MISSING)
+        pc.add('missing key "track_id" (other annotations have it)', json_pointer("annotations", i))
+    track_id = C.int_column(tcol, "annotations", "track_id", pc) if pres == "all" else ann_id.copy()
+    ccol = C.column(anns, "category_id")
+    category_id = (C.int_column(ccol, "annotations", "category_id", pc) if C.presence(ccol) == "all"
+                   else C.int_column([1 if v is C.MISSING else v for v in ccol], "annotations", "category_id", pc))
+    yaw = C.num_column(C.column(anns, "yaw"), "annotations", "yaw", pc, nullable=True)
+    heading = C.num_column(C.column(anns, "heading"), "annotations", "heading", pc, nullable=True)
+    ignore = C.bool_column(C.column(anns, "ignore"), "annotations", "ignore", pc)
+    crowd_col = C.column(anns, "iscrowd")
+    if C.presence(crowd_col) != "none":
+        ignore |= C.bool_column(crowd_col, "annotations", "iscrowd", pc)
+    extra = {}
+    for k, lo, hi in (("visibility", 0.0, 1.0), ("distance", 0.0, None)):
+        col = C.column(anns, k)
+        if C.presence(col) != "none":
+            extra[k] = C.num_column(col, "annotations", k, pc, nullable=True, minimum=lo, maximum=hi)
+    pc.raise_if_any()
+    if pres == "all":
+        o = np.lexsort((track_id, ann_frame, ann_video))
+        same = ((ann_video[o][1:] == ann_video[o][:-1]) & (ann_frame[o][1:] == ann_frame[o][:-1])
+                & (track_id[o][1:] == track_id[o][:-1]))
+        if same.any():
+            for i in np.sort(o[1:][same])[:5]:
+                pc.add(f"track {track_id[i]} has two boxes in frame {ann_frame[i]}",
+                       json_pointer("annotations", int(i), "track_id"))
+            pc.raise_if_any()
+
+    # ---- assemble per video ----
+    videos: dict[str, Video] = {}
+    img_order = np.lexsort((frame_index, img_video))
+    img_v_sorted = img_video[img_order]
+    ann_order = np.argsort(ann_video, kind="stable")
+    ann_v_sorted = ann_video[ann_order]
+    for vid in sorted(video_infos, key=lambda v: video_infos[v].id):
+        vi = video_infos[vid]
+        lo, hi = np.searchsorted(img_v_sorted, [vid, vid + 1])
+        rows = img_order[lo:hi]
+        frames = FrameTable(frame_index=frame_index[rows], image_id=img_id[rows],
+                            file_name=[file_name[r] for r in rows],
+                            meta={k: v[rows] for k, v in meta.items()})
+        lo, hi = np.searchsorted(ann_v_sorted, [vid, vid + 1])
+        a = ann_order[lo:hi]
+        boxes = BoxTable.from_columns(frame=ann_frame[a], track_id=track_id[a], bbox=bbox[a], yaw=yaw[a],
+                                      heading=heading[a], ignore=ignore[a], ann_id=ann_id[a],
+                                      category_id=category_id[a], extra={k: v[a] for k, v in extra.items()})
+        videos[vi.name] = Video(vi, frames, boxes)
+
+    in_layout = path.parent.name == "annotations"
+    ds_id = dataset_id or info.get("dataset") or (path.parent.parent.name if in_layout else "unknown")
+    sp = split or info.get("split") or _split_from_name(path.name) or "unknown"
+    image_root = path.parent.parent / "images" if in_layout else path.parent
+    return Dataset(dataset=str(ds_id), split=str(sp), videos=videos, categories=categories, info=info,
+                   source=str(path), image_root=str(image_root))
+
+
+def _split_from_name(name: str) -> str | None:
+    stem = Path(name).stem
+    return stem[len("instances_"):] if stem.startswith("instances_") else None
+
+
+def _derive_video_ids(images, anns, img_id, file_name, videos_raw, derived_names: dict) -> np.ndarray:
+    """video_id of images that lack it: from their annotations, else ``source.video`` or the folder."""
+    n = len(images)
+    out = np.full(n, -1, np.int64)
+    by_img: dict[int, int] = {}
+    for a in anns:
+        if isinstance(a, dict) and type(a.get("video_id")) is int and type(a.get("image_id")) is int:
+            by_img.setdefault(a["image_id"], a["video_id"])
+    for i in range(n):
+        v = by_img.get(int(img_id[i]))
+        if v is not None:
+            out[i] = v
+    if (out >= 0).all():
+        return out
+    # No annotation says: group by source video / folder, in order of first appearance.
+    names = {}
+    if videos_raw:
+        for v in videos_raw:
+            nm = v.get("name", v.get("name:"))
+            if isinstance(nm, str):
+                names[nm] = v["id"]
+    next_id = max(list(names.values()) + [int(out.max()) if n else 0, 0]) + 1
+    for i, im in enumerate(images):
+        if out[i] >= 0:
+            continue
+        src = im.get("source") if isinstance(im.get("source"), dict) else {}
+        group = src.get("video") or src.get("folder_name")
+        if not isinstance(group, str):
+            parent = str(PurePosixPath(file_name[i]).parent)
+            group = parent if parent not in ("", ".") else "video"
+        if group not in names:
+            names[group] = next_id
+            next_id += 1
+        out[i] = names[group]
+    derived_names.update({v: k for k, v in names.items()})
+    return out
+
+
+def _derive_frame_index(images, img_id, img_video) -> np.ndarray:
+    """frame_index of images that lack it: ``source.frame_no`` if every image has it, else rank by id."""
+    src = [im.get("source") if isinstance(im.get("source"), dict) else {} for im in images]
+    fno = [s.get("frame_no") for s in src]
+    if fno and all(type(f) is int and f >= 0 for f in fno):
+        return np.array(fno, dtype=np.int64)
+    out = np.zeros(len(images), np.int64)
+    order = np.lexsort((img_id, img_video))
+    v_sorted = img_video[order]
+    starts = np.r_[0, np.nonzero(v_sorted[1:] != v_sorted[:-1])[0] + 1] if len(order) else np.zeros(0, np.int64)
+    rank = np.arange(len(order)) - np.repeat(starts, np.diff(np.r_[starts, len(order)]))
+    out[order] = rank
+    return out
+
+
+def _video_infos(videos_raw, img_video, images, width_col, height_col, pc, derived_names) -> dict[int, VideoInfo]:
+    out: dict[int, VideoInfo] = {}
+    first_img: dict[int, int] = {}
+    for i, v in enumerate(img_video.tolist()):
+        first_img.setdefault(v, i)
+
+    def size_of(vid, key, col):
+        i = first_img.get(vid)
+        v = col[i] if i is not None else None
+        return int(v) if type(v) in (int, float) and v >= 0 else 0
+
+    if videos_raw is None:
+        for vid in sorted(first_img):
+            out[vid] = VideoInfo(id=vid, name=derived_names.get(vid, str(vid)), width=size_of(vid, "width", width_col),
+                                 height=size_of(vid, "height", height_col))
+        return out
+    seen_names: dict[str, int] = {}
+    for i, v in enumerate(videos_raw):
+        name = v.get("name", v.get("name:"))
+        if name is None:
+            pc.add('missing required key "name" (SeaDronesSee\'s "name:" is accepted too)',
+                   json_pointer("videos", i))
+            continue
+        if not isinstance(name, str):
+            pc.add(f"expected a string, got {describe_value(name)}",
+                   json_pointer("videos", i, "name" if "name" in v else "name:"))
+            continue
+        vid = v["id"]
+        if vid in out:
+            pc.add(f"duplicate video id {vid}", json_pointer("videos", i, "id"))
+            continue
+        if name in seen_names:
+            pc.add(f'duplicate video name "{name}" (also video {seen_names[name]})', json_pointer("videos", i, "name"))
+            continue
+        seen_names[name] = vid
+        cam = v.get("camera")
+        extra = {k: val for k, val in v.items() if k not in ("id", "name", "name:", "width", "height", "fps", "camera")}
+        out[vid] = VideoInfo(id=vid, name=name,
+                             width=int(v["width"]) if v.get("width") is not None else size_of(vid, "width", width_col),
+                             height=int(v["height"]) if v.get("height") is not None else size_of(vid, "height", height_col),
+                             fps=float(v["fps"]) if v.get("fps") is not None else None,
+                             camera=Intrinsics(float(cam["fx"]), float(cam["fy"]), float(cam["cx"]), float(cam["cy"]))
+                             if cam else None, extra=extra)
+    return out
+
+
+def _meta_columns(images, info, pc) -> dict[str, np.ndarray]:
+    """images[].meta in either key family -> FRAME_META_COLUMNS (float64, NaN = unknown)."""
+    n = len(images)
+    metas = [im.get("meta") for im in images]
+    cols = {k: np.full(n, np.nan) for k in FRAME_META_COLUMNS}
+    if all(m is None for m in metas):
+        return cols
+    for i, m in enumerate(metas):
+        if m is None:
+            continue
+        if type(m) is not dict:
+            pc.add(f"expected an object or null, got {describe_value(m)}", json_pointer("images", i, "meta"))
+            if pc.full:
+                return cols
+            continue
+        for col, keys in META_KEYS.items():
+            for k in keys:
+                if k in m:
+                    v = m[k]
+                    break
+            else:
+                continue
+            if v is None:
+                continue
+            if col == "timestamp":
+                t = parse_time(v)
+                cols[col][i] = np.nan if t is None else t
+                continue
+            if type(v) is str:
+                try:
+                    v = float(v)
+                except ValueError:
+                    pc.add(f"expected a number or null, got {describe_value(v)}", json_pointer("images", i, "meta", k))
+                    continue
+            if type(v) not in (int, float) or not math.isfinite(v):
+                pc.add(f"expected a finite number or null, got {describe_value(v)}", json_pointer("images", i, "meta", k))
+                continue
+            if col in REF_KEYS:
+                ref = next((m[r] for r in REF_KEYS[col] if r in m), None)
+                if isinstance(ref, str) and ref.strip().upper() in ("S", "W"):
+                    v = -abs(v)
+            cols[col][i] = v
+    sp = cols["speed"]
+    sp[sp == -1] = np.nan
+    # DJI logs write gimbal pitch negative-down (-90 = nadir); boatbench is positive-down.
+    conv = info.get(PITCH_CONVENTION_KEY)
+    p = cols["gimbal_pitch"]
+    fin = p[np.isfinite(p)]
+    if conv == "negative-down" or (conv is None and len(fin) and fin.max() <= 0 and fin.min() < 0):
+        cols["gimbal_pitch"] = -p
+    return cols
+
+
+# --- writing --------------------------------------------------------------------------------------
+
+def _num(v: float):
+    """A float for JSON: integral values as int, NaN as None."""
+    if v != v:
+        return None
+    f = float(v)
+    return int(f) if f.is_integer() and abs(f) < 1 << 53 else f
+
+
+def coco_video_document(ds: Dataset) -> dict:
+    """The COCO-video JSON document of a dataset (plain Python objects)."""
+    info = dict(ds.info)
+    info.update({"dataset": ds.dataset, "split": ds.split, PITCH_CONVENTION_KEY: "positive-down"})
+    info.setdefault("version", "1.0")
+    videos, images, anns = [], [], []
+    used_img = {int(i) for v in ds for i in v.frames.image_id if i >= 0}
+    used_ann = {int(i) for v in ds for i in v.boxes.ann_id if i >= 0}
+    next_img = max(used_img, default=0) + 1
+    next_ann = max(used_ann, default=0) + 1
+    used_vid: set[int] = set()
+    for vi_n, video in enumerate(ds):
+        vi = video.info
+        vid = int(vi.id)
+        if vid in used_vid:
+            vid = max(used_vid) + 1
+        used_vid.add(vid)
+        entry = {"id": vid, "name": vi.name, "width": int(vi.width), "height": int(vi.height)}
+        if vi.fps is not None:
+            entry["fps"] = _num(vi.fps)
+        if vi.camera is not None:
+            entry["camera"] = {k: _num(x) for k, x in vi.camera.to_dict().items()}
+        entry.update(vi.extra)
+        videos.append(entry)
+        fr = video.frames
+        ids = fr.image_id.copy()
+        for j in np.nonzero(ids < 0)[0]:
+            while next_img in used_img:
+                next_img += 1
+            ids[j] = next_img
+            used_img.add(next_img)
+        metas = {c: fr.column(c) for c in FRAME_META_COLUMNS}
+        frame_to_img = dict(zip(fr.frame_index.tolist(), ids.tolist()))
+        for j in range(len(fr)):
+            meta = {WRITE_KEYS[c]: _num(metas[c][j]) for c in FRAME_META_COLUMNS if metas[c][j] == metas[c][j]}
+            images.append({"id": int(ids[j]), "video_id": vid, "frame_index": int(fr.frame_index[j]),
+                           "file_name": fr.file_name[j], "width": int(vi.width), "height": int(vi.height),
+                           "meta": meta or None})
+        b = video.boxes
+        aid = b.ann_id.copy()
+        for j in np.nonzero(aid < 0)[0]:
+            while next_ann in used_ann:
+                next_ann += 1
+            aid[j] = next_ann
+            used_ann.add(next_ann)
+        missing = set(b.frame.tolist()) - set(frame_to_img)
+        if missing:
+            raise ValueError(f"video {vi.name}: boxes in frames without an image: {sorted(missing)[:5]}")
+        bb = b.bbox.tolist()
+        extra_keys = [k for k in ("visibility", "distance") if k in b.extra and np.isfinite(b.extra[k]).any()]
+        for j in range(len(b)):
+            a = {"id": int(aid[j]), "image_id": frame_to_img[int(b.frame[j])], "video_id": vid,
+                 "track_id": int(b.track_id[j]), "category_id": int(b.category_id[j]),
+                 "bbox": [_num(x) for x in bb[j]], "area": _num(bb[j][2] * bb[j][3]),
+                 "yaw": _num(b.yaw[j]), "heading": _num(b.heading[j]), "ignore": bool(b.ignore[j])}
+            for k in extra_keys:
+                a[k] = _num(b.extra[k][j])
+            anns.append(a)
+    return {"info": info, "videos": videos, "images": images, "annotations": anns,
+            "categories": [{"id": int(c["id"]), "name": c["name"]} for c in ds.categories]}
+
+
+def save_coco_video(ds: Dataset, path) -> Path:
+    """Write ``ds`` as COCO-video JSON (SeaDronesSee-MOT meta key family, ``yaw: null`` = unlabelled)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_bytes(orjson.dumps(coco_video_document(ds)))
+    return path

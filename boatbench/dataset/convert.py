@@ -1,0 +1,113 @@
+"""Conversions between the ground-truth layouts: COCO-video JSON, BOArienT folders, MOT text.
+
+Boxes, track ids, yaw, heading, ignore, category, visibility and distance survive every round
+trip; frame metadata survives COCO-video <-> BOArienT (MOT text has no metadata). Images are not
+copied: file names keep pointing at the source's images (docs/formats.md).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
+from boatbench.errors import InputError
+
+FORMATS = ("coco-video", "boarient", "mot")
+
+
+def frames_for_boxes(boxes: BoxTable, video_name: str = "") -> FrameTable:
+    """A FrameTable covering ``1 .. max(frame)`` (MOT text has no frame list), no metadata."""
+    last = int(boxes.frame.max()) if len(boxes) else 0
+    first = min(1, int(boxes.frame.min())) if len(boxes) else 1
+    fi = np.arange(first, last + 1, dtype=np.int64)
+    prefix = f"{video_name}/" if video_name else ""
+    return FrameTable(fi, np.full(len(fi), -1, np.int64), [f"{prefix}{f:06d}.jpg" for f in fi],
+                      {k: np.full(len(fi), np.nan) for k in FRAME_META_COLUMNS})
+
+
+def load_mot_dataset(path, dataset_id: str = "mot", split: str = "unknown") -> Dataset:
+    """A MOT gt file (one video named after the file, or its sequence folder for ``gt/gt.txt``)
+    or a folder of ``<video>.txt`` gt files."""
+    from boatbench.dataset.motchallenge import load_mot_boxes
+
+    path = Path(path)
+    files = [path] if path.is_file() else sorted(path.glob("*.txt"))
+    if not files:
+        raise InputError("expected MOT .txt files, found none", file=str(path))
+    videos = {}
+    for i, f in enumerate(files, 1):
+        name = f.parent.parent.name if (f.name == "gt.txt" and f.parent.name == "gt") else f.stem
+        boxes = load_mot_boxes(f, kind="gt")
+        videos[name] = Video(VideoInfo(id=i, name=name, width=0, height=0), frames_for_boxes(boxes, name), boxes)
+    return Dataset(dataset=dataset_id, split=split, videos=videos, source=str(path))
+
+
+def save_mot_dataset(ds: Dataset, out_dir) -> Path:
+    """One ``<video>.txt`` gt file per video (gt layout with the yaw column)."""
+    from boatbench.dataset.motchallenge import save_mot_boxes
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for v in ds:
+        save_mot_boxes(out / f"{v.name}.txt", v.boxes, kind="gt")
+    return out
+
+
+def ensure_frames(ds: Dataset) -> Dataset:
+    """Add FrameTable rows (NaN metadata) for frames that have boxes but no image entry."""
+    for v in ds:
+        fr = v.frames
+        missing = np.setdiff1d(np.unique(v.boxes.frame), fr.frame_index)
+        if not len(missing):
+            continue
+        fi = np.concatenate([fr.frame_index, missing])
+        order = np.argsort(fi, kind="stable")
+        names = fr.file_name + [guess_file_name(fr, int(f), v.name) for f in missing]
+        meta = {k: np.concatenate([fr.column(k), np.full(len(missing), np.nan)])[order] for k in FRAME_META_COLUMNS}
+        v.frames = FrameTable(fi[order], np.concatenate([fr.image_id, np.full(len(missing), -1, np.int64)])[order],
+                              [names[i] for i in order], meta)
+    return ds
+
+
+def guess_file_name(fr: FrameTable, frame: int, video_name: str) -> str:
+    """File name of a frame following its neighbours' pattern (``.../000012.jpg``)."""
+    import re
+
+    for name in fr.file_name[:1]:
+        m = re.match(r"^(.*?)(\d+)(\.[A-Za-z0-9]+)$", name)
+        if m:
+            return f"{m.group(1)}{frame:0{len(m.group(2))}d}{m.group(3)}"
+    return f"{video_name}/{frame:06d}.jpg"
+
+
+def detect_format(path: Path) -> str:
+    from boatbench.dataset.registry import detect_layout
+
+    return detect_layout(Path(path))
+
+
+def convert(src, dst, to: str, dataset_id: str | None = None, split: str | None = None) -> Path:
+    """Read ``src`` (any layout) and write it to ``dst`` in format ``to``."""
+    from boatbench.dataset.registry import load_path
+
+    if to not in FORMATS:
+        raise InputError(f'unknown format "{to}" (expected one of {", ".join(FORMATS)})', pointer="--to")
+    ds = load_path(src, dataset_id, split)
+    return write(ds, dst, to)
+
+
+def write(ds: Dataset, dst, to: str) -> Path:
+    dst = Path(dst)
+    if to == "coco-video":
+        from boatbench.dataset.coco_video import save_coco_video
+
+        if dst.suffix.lower() != ".json":
+            raise InputError("expected a .json output file for --to coco-video", file=str(dst))
+        return save_coco_video(ensure_frames(ds), dst)
+    if to == "boarient":
+        from boatbench.dataset.boarient import save_boarient
+
+        return save_boarient(ds, dst)
+    return save_mot_dataset(ds, dst)

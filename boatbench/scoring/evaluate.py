@@ -1,0 +1,297 @@
+"""Score a submission against a split's ground truth: the results object of DESIGN.md section 4.
+
+``evaluate(submission, ...)`` = load + check the submission, load the ground truth, check one
+against the other, score every video into sufficient statistics, combine, finalize. The returned
+dict is plain JSON data (floats as computed, no rounding; ``None`` where a metric is undefined);
+:func:`boatbench.scoring.report.results_json` writes it byte-identically for the same inputs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from boatbench import __version__
+from boatbench.angles import wrap_deg
+from boatbench.dataset.model import Dataset, Video
+from boatbench.errors import InputError
+from boatbench.scoring import yaw_metrics as ym
+from boatbench.scoring.submission import DEFAULT_MAX_BYTES, Submission, load_submission
+from boatbench.scoring.validation import GtIndex, Resolved, resolve
+
+ENGINES = ("fast", "trackeval")
+#: A track is "moving" when its box centre travels more than this many box diagonals per second
+#: (image plane, between its first and last labelled box; 30 fps assumed when unknown).
+MOVING_DIAGONALS_PER_S = 0.25
+#: Ground-truth files hashed for ``gt_sha256`` when the ground truth is a folder.
+_GT_SUFFIXES = {".json", ".txt", ".ini", ".csv", ".mat"}
+
+
+# --- ground truth -----------------------------------------------------------------------------------
+
+def load_ground_truth(dataset: str, split: str, *, data_root=None, gt_file=None) -> Dataset:
+    from boatbench.dataset.registry import load_split
+
+    return load_split(dataset, split, data_root=data_root, gt_file=gt_file)
+
+
+def gt_fingerprint(ds: Dataset, gt_file=None) -> str | None:
+    """sha256 of the ground-truth file's bytes (for a folder: of its annotation files, by relative path)."""
+    src = gt_file if gt_file is not None else ds.source
+    if src is None:
+        return None
+    p = Path(src)
+    if p.is_file():
+        return _sha256_file(p)
+    if p.is_dir():
+        h = hashlib.sha256()
+        for f in sorted(q for q in p.rglob("*") if q.is_file() and q.suffix.lower() in _GT_SUFFIXES):
+            h.update(str(f.relative_to(p).as_posix()).encode() + b"\0")
+            h.update(bytes.fromhex(_sha256_file(f)))
+        return h.hexdigest()
+    return None
+
+
+def _sha256_file(p: Path) -> str:
+    h = hashlib.sha256()
+    with open(p, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+# --- per-video statistics ---------------------------------------------------------------------------
+
+def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
+    """Per box: 1 moving, 0 stationary, -1 unknown (a track with one labelled box), image-plane rule
+    (see :data:`MOVING_DIAGONALS_PER_S`)."""
+    b = video.boxes
+    out = np.full(len(b), -1, np.int8)
+    idx = np.flatnonzero(labelled)
+    if idx.size == 0:
+        return out
+    fps = float(video.info.fps) if video.info.fps else 30.0
+    c = b.centers()
+    diag = np.hypot(b.bbox[:, 2], b.bbox[:, 3])
+    tracks = b.track_id[idx]
+    for t in np.unique(tracks):
+        rows = idx[tracks == t]
+        if rows.size < 2:
+            continue
+        first, last = rows[np.argmin(b.frame[rows])], rows[np.argmax(b.frame[rows])]
+        dt = (b.frame[last] - b.frame[first]) / fps
+        if dt <= 0:
+            continue
+        speed = np.hypot(*(c[last] - c[first])) / max(float(np.mean(diag[rows])), 1e-9) / dt
+        out[rows] = 1 if speed > MOVING_DIAGONALS_PER_S else 0
+    return out
+
+
+def _so3_errors(video: Video, lab: np.ndarray, pred_yaw, pred_el, pred_th) -> np.ndarray | None:
+    """Geodesic errors (deg) where the ground truth has a full viewpoint (extra elevation/theta)."""
+    el = video.boxes.extra.get("elevation")
+    th = video.boxes.extra.get("theta")
+    if el is None or th is None:
+        return None
+    from boatbench.rotations import geodesic_distance_deg, viewpoint_to_rotation
+
+    g_el, g_th, g_az = el[lab], th[lab], video.boxes.yaw[lab]
+    ok = ~np.isnan(g_el) & ~np.isnan(g_th) & ~np.isnan(pred_yaw)
+    out = np.full(lab.sum(), np.nan)
+    if ok.any():
+        p_el = np.where(np.isnan(pred_el), g_el, pred_el)[ok]
+        p_th = np.where(np.isnan(pred_th), g_th, pred_th)[ok]
+        out[ok] = geodesic_distance_deg(viewpoint_to_rotation(pred_yaw[ok], p_el, p_th),
+                                        viewpoint_to_rotation(g_az[ok], g_el[ok], g_th[ok]))
+    return out
+
+
+def _stats_for(video: Video, rows: np.ndarray, sub: Submission) -> ym.YawStats:
+    """Statistics over the labelled boxes of ``video``; ``rows[k]`` = prediction row of labelled box k (-1 none)."""
+    b = video.boxes
+    lab = b.labelled
+    have = rows >= 0
+    r = np.where(have, rows, 0)
+    pred = np.where(have, sub.yaw[r] if sub.n else np.nan, np.nan)
+    pred = np.where(np.isnan(pred), np.nan, wrap_deg(np.nan_to_num(pred)))
+    probs = None
+    if sub.yaw_probs is not None and rows.size:
+        probs = np.where(have[:, None], sub.yaw_probs[r], np.nan)
+    so3 = None
+    if sub.task == "yaw":
+        so3 = _so3_errors(video, lab, pred, np.where(have, sub.elevation[r], np.nan) if sub.n else pred,
+                          np.where(have, sub.theta[r], np.nan) if sub.n else pred)
+    dist = b.extra.get("distance")
+    return ym.video_stats(
+        gt_yaw=b.yaw[lab], pred_yaw=pred, track_id=b.track_id[lab], frame=b.frame[lab], bbox=b.bbox[lab],
+        yaw_probs=probs, has_probs=sub.yaw_probs is not None, so3_err=so3,
+        distance=None if dist is None else dist[lab], moving=track_motion(video, lab)[lab],
+        video_name=video.name, yaw_bins=sub.yaw_bins)
+
+
+def _plain(v):
+    """numpy scalars -> Python; NaN/inf -> None."""
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_plain(x) for x in v]
+    if isinstance(v, (bool, np.bool_)):
+        return bool(v)
+    if isinstance(v, (int, np.integer)):
+        return int(v)
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        return f if np.isfinite(f) else None
+    return v
+
+
+def _progress(items, enabled: bool, desc: str):
+    if enabled and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        return tqdm(items, desc=desc, file=sys.stderr, leave=False)
+    return items
+
+
+def _tracking_engine(engine: str):
+    if engine == "fast":
+        from boatbench.scoring.engine.fast import compute_tracking
+    elif engine == "trackeval":
+        from boatbench.scoring.engine.reference import compute_tracking
+    else:
+        raise InputError(f'unknown engine "{engine}" (expected one of {", ".join(ENGINES)})', pointer="--engine")
+    return compute_tracking
+
+
+def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool = False,
+          resolved: Resolved | None = None, breakdowns: bool = True) -> dict:
+    """Metrics of a checked submission: ``{"metrics", "per_video", "breakdowns", "warnings"}``."""
+    warnings: list[str] = []
+    gt = GtIndex.build(ds)
+    if resolved is None:
+        resolved, warnings = resolve(sub, ds, gt)
+    per_video: dict[str, dict] = {}
+    parts: list[ym.YawStats] = []
+    count_missing = sub.task == "yaw"
+    seqs = []
+    videos = list(ds.videos.values())
+    compute = _tracking_engine(engine) if sub.task == "tracking" else None
+    for v, video in enumerate(_progress(videos, progress, "scoring")):
+        lab = video.boxes.labelled
+        if sub.task == "yaw":
+            lo, hi = gt.offsets[v], gt.offsets[v + 1]
+            rows = resolved.box_row[lo:hi][lab]
+        else:
+            from boatbench.scoring.tracking_prep import build_sequence, match_boxes
+
+            pr = resolved.video_rows[video.name]
+            seq, keep = build_sequence(video, sub.frame[pr], sub.track_id[pr], sub.bbox[pr])
+            seqs.append(seq)
+            m = match_boxes(video, sub.frame[pr], sub.bbox[pr], keep)
+            rows = np.where(m >= 0, pr[np.maximum(m, 0)] if pr.size else -1, -1)[lab]
+            if rows.size and sub.n:
+                rows = np.where((rows >= 0) & ~np.isnan(sub.yaw[np.maximum(rows, 0)]), rows, -1)
+        st = _stats_for(video, rows, sub)
+        parts.append(st)
+        per_video[video.name] = {"yaw": ym.finalize(st, count_missing=count_missing)}
+    pooled = ym.combine(parts)
+    metrics = {"yaw": ym.finalize(pooled, count_missing=count_missing)}
+    if sub.task == "tracking":
+        combined, per_seq = compute(seqs)
+        metrics["tracking"] = dict(combined)
+        for name, vals in per_seq.items():
+            per_video[name]["tracking"] = dict(vals)
+    out = {"metrics": metrics, "per_video": per_video, "warnings": warnings}
+    if breakdowns:
+        out["breakdowns"] = ym.breakdowns(pooled, count_missing=count_missing)
+    return _plain(out)
+
+
+# --- the entry points -------------------------------------------------------------------------------
+
+def _agree(sub: Submission, dataset, split) -> tuple[str, str]:
+    for key, given in (("dataset", dataset), ("split", split)):
+        have = getattr(sub, key)
+        if given is not None and have is not None and given != have:
+            raise InputError(f'expected "{given}" (--{key}), got "{have}"', file=sub.name, pointer=f"/{key}")
+        if have is None and given is None:
+            raise InputError(f"a MOTChallenge zip names no {key}: pass --{key}", file=sub.name)
+    return (dataset or sub.dataset), (split or sub.split)
+
+
+def _prepare(submission, *, dataset, split, data_root, gt_file, max_bytes, gt):
+    sub = load_submission(submission, max_bytes=max_bytes, dataset=dataset, split=split)
+    ds_id, split_id = _agree(sub, dataset, split)
+    if gt is None:
+        ds = load_ground_truth(ds_id, split_id, data_root=data_root, gt_file=gt_file)
+        if gt_file is not None:
+            # an explicit file names its own dataset and split (COCO-video ``info``): they must agree too
+            for key, want in (("dataset", ds_id), ("split", split_id)):
+                own = (ds.info or {}).get(key)
+                if isinstance(own, str) and own and own != want:
+                    raise InputError(f'expected "{own}" (the ground truth {Path(str(gt_file)).name} is {key} '
+                                     f'"{own}"), got "{want}"', file=sub.name, pointer=f"/{key}")
+    else:
+        ds = gt
+    if ds.dataset != ds_id or ds.split != split_id:
+        if gt is not None or gt_file is not None:
+            raise InputError(f'the ground truth is {ds.dataset} {ds.split}, the submission is for {ds_id} {split_id}',
+                             file=sub.name, pointer="/dataset" if ds.dataset != ds_id else "/split")
+    return sub, ds
+
+
+def validate(submission, *, dataset: str | None = None, split: str | None = None, data_root=None,
+             gt_file=None, max_bytes: int = DEFAULT_MAX_BYTES, gt: Dataset | None = None, **_ignored) -> list[str]:
+    """All checks, no scoring. Returns the warnings; raises :class:`InputError` with all problems."""
+    sub, ds = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
+                       max_bytes=max_bytes, gt=gt)
+    _, warnings = resolve(sub, ds)
+    return list(sub.warnings) + warnings
+
+
+def evaluate(submission, *, dataset: str | None = None, split: str | None = None, data_root=None,
+             gt_file=None, engine: str = "fast", progress: bool = False, max_bytes: int = DEFAULT_MAX_BYTES,
+             gt: Dataset | None = None, breakdowns: bool = True) -> dict:
+    """Score ``submission`` (a path, or the file's bytes) -> the results object (DESIGN.md section 4).
+
+    ``dataset``/``split`` default to the submission's own and must agree with it; the ground truth
+    comes from ``gt`` (an already loaded :class:`Dataset`), ``gt_file``, or the data root.
+    ``engine``: tracking metrics by ``"fast"`` (boatbench's) or ``"trackeval"`` (the reference).
+    """
+    if engine not in ENGINES:
+        raise InputError(f'unknown engine "{engine}" (expected one of {", ".join(ENGINES)})', pointer="--engine")
+    sub, ds = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
+                       max_bytes=max_bytes, gt=gt)
+    resolved, warnings = resolve(sub, ds)
+    scored = score(sub, ds, engine=engine, progress=progress, resolved=resolved, breakdowns=breakdowns)
+    result = {
+        "boatbench": __version__,
+        "dataset": ds.dataset,
+        "split": ds.split,
+        "task": sub.task,
+        "method": _plain(sub.method) if sub.method else {},
+        "gt_sha256": gt_fingerprint(ds, gt_file) or _dataset_digest(ds),
+        "submission_sha256": sub.sha256,
+        "metrics": scored["metrics"],
+        "per_video": scored["per_video"],
+        "warnings": list(sub.warnings) + warnings,
+    }
+    if "breakdowns" in scored:
+        result["breakdowns"] = scored["breakdowns"]
+    if sub.task == "tracking":
+        result["engine"] = engine
+    return result
+
+
+def _dataset_digest(ds: Dataset) -> str:
+    """sha256 over the arrays of an in-memory ground truth (when it came from no file)."""
+    h = hashlib.sha256()
+    for name in sorted(ds.videos):
+        b = ds.videos[name].boxes
+        h.update(name.encode() + b"\0")
+        for a in (ds.videos[name].frames.frame_index, b.frame, b.track_id, b.bbox, b.yaw, b.ignore, b.ann_id):
+            h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()

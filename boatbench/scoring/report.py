@@ -1,0 +1,177 @@
+"""Results as text: plain table, JSON, CSV, Markdown and LaTeX (booktabs, like the paper's tables).
+
+Numbers are rounded for display only (ratios and angles to 1 decimal, log-likelihoods to 3,
+counts as integers); the JSON is the results object unrounded, keys sorted, so the same inputs
+give byte-identical JSON. Metric order, units and arrows come from :mod:`boatbench.scoring.registry`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, Metric
+
+FORMATS = ("table", "json", "csv", "markdown", "latex")
+
+
+def results_json(result) -> str:
+    """Canonical JSON text (sorted keys, 2-space indent, no NaN) with a final newline."""
+    return json.dumps(result, sort_keys=True, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+
+
+def fmt_value(m: Metric | None, v) -> str:
+    if v is None:
+        return "-"
+    if m is not None and m.unit == "count":
+        return str(int(v))
+    if m is not None and m.unit == "nats":
+        return f"{v:.3f}"
+    return f"{v:.1f}"
+
+
+def _columns(result: dict) -> list[tuple[str, Metric]]:
+    """(family, Metric) for every metric present in the result, in registry order."""
+    cols = []
+    metrics = result.get("metrics") or {}
+    for fam in ("tracking", "yaw"):
+        vals = metrics.get(fam)
+        if not vals:
+            continue
+        for key, m in METRICS_BY_FAMILY[fam].items():
+            if key in vals:
+                cols.append((fam, m))
+    return cols
+
+
+def _rows(result: dict, per_video: bool) -> list[tuple[str, dict]]:
+    rows = [("all", result.get("metrics") or {})]
+    if per_video:
+        rows += [(name, result["per_video"][name]) for name in sorted(result.get("per_video") or {})]
+    return rows
+
+
+def _header(fam: str, m: Metric, *, unicode: bool = True) -> str:
+    unit = {"%": "%", "deg": "°" if unicode else "deg", "nats": "nats", "count": ""}[m.unit]
+    name = m.key if fam == "yaw" or m.key not in METRICS_BY_FAMILY["yaw"] else f"{fam}.{m.key}"
+    return f"{name}{m.arrow if unicode else ''}" + (f" [{unit}]" if unit else "")
+
+
+def format_table(result: dict, per_video: bool = False) -> str:
+    """Plain text: one column per metric, one row for the set (and per video on request)."""
+    cols = _columns(result)
+    head = ["video"] + [_header(f, m) for f, m in cols]
+    body = [[name] + [fmt_value(m, (vals.get(f) or {}).get(m.key)) for f, m in cols]
+            for name, vals in _rows(result, per_video)]
+    title = (f"{result.get('dataset')} {result.get('split')} task={result.get('task')} "
+             f"method={(result.get('method') or {}).get('name', '-')}")
+    lines = [title]
+    if len(cols) > 8:   # a long list reads better vertically
+        for name, vals in _rows(result, per_video):
+            lines.append(f"[{name}]")
+            for f, m in cols:
+                lines.append(f"  {f + '.' + m.key:<24} {fmt_value(m, (vals.get(f) or {}).get(m.key)):>10}  {m.unit}")
+    else:
+        widths = [max(len(r[i]) for r in [head] + body) for i in range(len(head))]
+        lines.append("  ".join(h.rjust(w) if i else h.ljust(w) for i, (h, w) in enumerate(zip(head, widths))))
+        for r in body:
+            lines.append("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))))
+    for w in result.get("warnings") or []:
+        lines.append(f"warning: {w}")
+    return "\n".join(lines) + "\n"
+
+
+def format_csv(result: dict, per_video: bool = False) -> str:
+    """CSV: ``video`` then one column per ``family.metric``; values unrounded."""
+    cols = _columns(result)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["dataset", "split", "task", "method", "video"] + [f"{f}.{m.key}" for f, m in cols])
+    meta = [result.get("dataset"), result.get("split"), result.get("task"), (result.get("method") or {}).get("name", "")]
+    for name, vals in _rows(result, per_video):
+        row = []
+        for f, m in cols:
+            v = (vals.get(f) or {}).get(m.key)
+            row.append("" if v is None else repr(v) if isinstance(v, float) else str(v))
+        w.writerow(meta + [name] + row)
+    return buf.getvalue()
+
+
+def format_markdown(result: dict, per_video: bool = False) -> str:
+    cols = _columns(result)
+    head = ["video"] + [_header(f, m) for f, m in cols]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * len(cols)) + "|"]
+    for name, vals in _rows(result, per_video):
+        lines.append("| " + " | ".join([name] + [fmt_value(m, (vals.get(f) or {}).get(m.key)) for f, m in cols]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+_LATEX_ESC = {"&": r"\&", "%": r"\%", "_": r"\_", "#": r"\#", "$": r"\$", "{": r"\{", "}": r"\}"}
+
+
+def _tex(s: str) -> str:
+    return "".join(_LATEX_ESC.get(c, c) for c in str(s))
+
+
+def format_latex(results: list[dict] | dict, per_video: bool = False) -> str:
+    """A booktabs table like the paper's: ``Method & Dataset & Acc$\\uparrow$ & ME$\\downarrow$``.
+
+    Several results make several rows; the best value per column is bold. Columns are the task's
+    headline metrics (:data:`boatbench.scoring.registry.HEADLINE`).
+    """
+    results = [results] if isinstance(results, dict) else list(results)
+    task = results[0].get("task", "yaw") if results else "yaw"
+    cols = [(f, METRICS_BY_FAMILY[f][k]) for f, k in HEADLINE[task]
+            if any(k in ((r.get("metrics") or {}).get(f) or {}) for r in results)]
+    rows = []
+    for r in results:
+        if per_video:
+            for name in sorted(r.get("per_video") or {}):
+                rows.append(((r.get("method") or {}).get("name", "-"), name, r["per_video"][name]))
+        else:
+            rows.append(((r.get("method") or {}).get("name", "-"), _dataset_label(r.get("dataset")), r.get("metrics") or {}))
+    best = {}
+    for f, m in cols:
+        vals = [(v.get(f) or {}).get(m.key) for _, _, v in rows]
+        vals = [v for v in vals if v is not None]
+        if vals and m.higher_is_better is not None and len(rows) > 1:
+            best[(f, m.key)] = max(vals) if m.higher_is_better else min(vals)
+    arrow = {True: r"$\uparrow$", False: r"$\downarrow$", None: ""}
+    head = ["Method", "Dataset" if not per_video else "Video"] + [_tex(m.label) + arrow[m.higher_is_better] for _, m in cols]
+    lines = [r"\begin{tabular}{ll" + "r" * len(cols) + "}", r"\toprule", " & ".join(head) + r" \\", r"\midrule"]
+    for method, ds, vals in rows:
+        cells = [_tex(method), _tex(ds)]
+        for f, m in cols:
+            v = (vals.get(f) or {}).get(m.key)
+            s = fmt_value(m, v)
+            if v is not None and best.get((f, m.key)) == v:
+                s = r"\bf " + s
+            cells.append(s)
+        lines.append(" & ".join(cells) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    return "\n".join(lines) + "\n"
+
+
+_DATASET_LABELS = {"seadronessee3d": "SeaDronesSee3D", "boarient": "BOArienT", "pascal3d": "PASCAL3D+",
+                   "synth-uav": "Synth-UAV", "synth-usv": "Synth-USV"}
+
+
+def _dataset_label(ds) -> str:
+    return _DATASET_LABELS.get(ds, str(ds))
+
+
+def format_results(result, fmt: str = "table", per_video: bool = False) -> str:
+    """One result (dict) or several (list) in ``fmt`` (one of :data:`FORMATS`)."""
+    many = isinstance(result, list)
+    if fmt == "json":
+        return results_json(result)
+    if fmt == "latex":
+        return format_latex(result, per_video)
+    items = result if many else [result]
+    f = {"table": format_table, "csv": format_csv, "markdown": format_markdown}[fmt]
+    parts = [f(r, per_video) for r in items]
+    if fmt == "csv" and len(parts) > 1:   # one header
+        parts = [parts[0]] + [p.split("\n", 1)[1] for p in parts[1:]]
+        return "".join(parts)
+    return "\n".join(parts)

@@ -1,0 +1,305 @@
+"""Yaw metrics as pure functions over arrays, and their per-video sufficient statistics.
+
+Angles are degrees; errors are ``yaw_error_deg`` in [0, 180]. Ratios are percentages (0-100).
+Every metric follows *per video -> :class:`YawStats` -> :func:`combine` -> :func:`finalize`*;
+one finalize serves a video and the whole set, and it works on pooled per-box arrays, so a
+median over the set is the median of all boxes, never a mean of per-video medians.
+
+Conventions fixed here (see docs/metrics.md):
+
+* A missing prediction (task ``yaw``) has error 180 deg; its log-likelihood is the floor and it
+  is never covered by a credible set. For task ``tracking`` unmatched boxes are not scored
+  (``count_missing=False``) but still count in ``n_missing`` and in the ``yaw_aos`` denominator.
+* ``loglik`` = mean of ``log(max(p_bin, PROB_FLOOR) * B / 2pi)`` (nats per radian, uniform = -log 2pi).
+* ``coverage{50,90}``: the true bin is in the level-L highest-density set iff the probability mass
+  of the bins *strictly* more probable than the true bin is < L (ties count in favour).
+* Temporal pairs: consecutive labelled annotations of one ground-truth track (same video and
+  track id, next frame_index in order, gaps allowed); pairs with a missing prediction are skipped.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from boatbench.angles import yaw_error_deg, yaw_to_bin
+
+#: Probability floor for ``loglik`` (per bin): log(1e-9 * 72 / 2pi) = -18.28 for 72 bins.
+PROB_FLOOR = 1e-9
+#: Error (deg) of a missing prediction.
+MISSING_ERROR = 180.0
+COVERAGE_LEVELS = (0.5, 0.9)
+#: Rows per chunk when reducing (N, B) probability arrays.
+_CHUNK = 65536
+
+
+# --- pure metric functions ------------------------------------------------------------------------
+
+def yaw_errors(pred_deg, gt_deg) -> np.ndarray:
+    """Per-box error in degrees, [0, 180]; a NaN prediction (missing) gives 180."""
+    err = np.asarray(yaw_error_deg(pred_deg, gt_deg), dtype=np.float64).reshape(-1)
+    return np.where(np.isnan(err), MISSING_ERROR, err)
+
+
+def accuracy_at(err, threshold_deg: float):
+    """Percentage of errors ``<= threshold_deg`` (inclusive); ``None`` for no boxes."""
+    err = np.asarray(err, dtype=np.float64)
+    return None if err.size == 0 else float(100.0 * np.count_nonzero(err <= threshold_deg) / err.size)
+
+
+def median_error(err):
+    err = np.asarray(err, dtype=np.float64)
+    return None if err.size == 0 else float(np.median(err))
+
+
+def mean_error(err):
+    err = np.asarray(err, dtype=np.float64)
+    return None if err.size == 0 else float(np.mean(err))
+
+
+def true_bin_stats(yaw_probs, gt_deg) -> tuple[np.ndarray, np.ndarray]:
+    """For distributions ``(N, B)`` and true yaws ``(N,)``: the true bin's probability and the mass
+    of the bins strictly more probable than it (for highest-density coverage)."""
+    probs = np.asarray(yaw_probs, dtype=np.float64)
+    n, b = probs.shape
+    gt_bin = yaw_to_bin(np.asarray(gt_deg, dtype=np.float64), b) if n else np.zeros(0, np.int64)
+    p_true = np.empty(n)
+    above = np.empty(n)
+    for lo in range(0, n, _CHUNK):
+        p = probs[lo:lo + _CHUNK]
+        pt = p[np.arange(p.shape[0]), gt_bin[lo:lo + _CHUNK]]
+        p_true[lo:lo + _CHUNK] = pt
+        above[lo:lo + _CHUNK] = np.where(p > pt[:, None], p, 0.0).sum(axis=1)
+    return p_true, above
+
+
+def loglik_values(p_true, yaw_bins: int) -> np.ndarray:
+    """Per-box log density of the truth (nats per radian), with the :data:`PROB_FLOOR`; NaN stays NaN."""
+    p = np.asarray(p_true, dtype=np.float64)
+    return np.log(np.maximum(p, PROB_FLOOR) * yaw_bins / (2.0 * np.pi))
+
+
+def consecutive_pairs(group, track_id, frame) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (i, j) of consecutive boxes of one track: same ``group`` (video) and ``track_id``,
+    ``j`` the next ``frame`` after ``i``. Inputs are the labelled boxes only."""
+    group = np.asarray(group, dtype=np.int64)
+    track_id = np.asarray(track_id, dtype=np.int64)
+    frame = np.asarray(frame, dtype=np.int64)
+    if group.size < 2:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    order = np.lexsort((frame, track_id, group))
+    same = (group[order][1:] == group[order][:-1]) & (track_id[order][1:] == track_id[order][:-1])
+    return order[:-1][same], order[1:][same]
+
+
+def flip_rate(pred_i, pred_j, gt_i, gt_j):
+    """% of pairs whose truth turns < 30 deg in which the prediction turns > 90 deg (``None`` if none)."""
+    steady = np.asarray(yaw_error_deg(gt_i, gt_j)).reshape(-1) < 30.0
+    if not steady.any():
+        return None
+    flips = np.asarray(yaw_error_deg(pred_i, pred_j)).reshape(-1)[steady] > 90.0
+    return float(100.0 * np.count_nonzero(flips) / flips.size)
+
+
+def jitter(pred_i, pred_j, gt_i, gt_j):
+    """Median over pairs of ``err(pred_j - pred_i, gt_j - gt_i)`` in degrees (``None`` if no pairs)."""
+    d = np.asarray(yaw_error_deg(np.asarray(pred_j) - np.asarray(pred_i),
+                                 np.asarray(gt_j) - np.asarray(gt_i))).reshape(-1)
+    return None if d.size == 0 else float(np.median(d))
+
+
+# --- sufficient statistics --------------------------------------------------------------------------
+
+@dataclass
+class YawStats:
+    """Per-box arrays over the labelled ground-truth boxes of one or more videos (all shape (N,)).
+
+    ``pred`` is NaN where the box has no (matched) prediction. ``loglik``/``hpd_above`` are NaN where
+    the prediction carries no distribution; ``so3_err`` NaN where full-rotation scoring does not apply.
+    ``pair_i``/``pair_j`` index consecutive labelled boxes of one track (see :func:`consecutive_pairs`).
+    Breakdown labels: ``size`` (0 small, 1 medium, 2 large), ``distance`` (m, NaN unknown),
+    ``moving`` (1 moving, 0 stationary, -1 unknown), ``video`` (index into ``video_names``).
+    """
+
+    gt: np.ndarray
+    pred: np.ndarray
+    loglik: np.ndarray
+    hpd_above: np.ndarray
+    so3_err: np.ndarray
+    size: np.ndarray
+    distance: np.ndarray
+    moving: np.ndarray
+    video: np.ndarray
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    video_names: list = field(default_factory=list)
+    has_probs: bool = False
+
+    @classmethod
+    def empty(cls) -> "YawStats":
+        z = np.zeros(0)
+        zi = np.zeros(0, np.int64)
+        return cls(z, z, z, z, z, zi.astype(np.int8), z, zi.astype(np.int8), zi, zi, zi)
+
+    def __len__(self) -> int:
+        return int(self.gt.shape[0])
+
+    @property
+    def has_so3(self) -> bool:
+        return bool(np.any(~np.isnan(self.so3_err)))
+
+    def subset(self, mask) -> "YawStats":
+        """The boxes under ``mask``; pairs whose both boxes are kept."""
+        mask = np.asarray(mask, dtype=bool)
+        new_index = np.cumsum(mask) - 1
+        keep = mask[self.pair_i] & mask[self.pair_j] if self.pair_i.size else np.zeros(0, bool)
+        kw = {f.name: getattr(self, f.name)[mask] for f in fields(self)
+              if f.name not in ("pair_i", "pair_j", "video_names", "has_probs")}
+        return YawStats(**kw, pair_i=new_index[self.pair_i[keep]], pair_j=new_index[self.pair_j[keep]],
+                        video_names=self.video_names, has_probs=self.has_probs)
+
+
+_BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving")
+
+
+def combine(parts: list[YawStats]) -> YawStats:
+    """Pool the statistics of several videos (concatenate boxes, offset pair indices and video ids)."""
+    parts = [p for p in parts if p is not None]
+    if not parts:
+        return YawStats.empty()
+    names: list = []
+    offsets, voffsets = [], []
+    n = 0
+    for p in parts:
+        offsets.append(n)
+        voffsets.append(len(names))
+        n += len(p)
+        names.extend(p.video_names)
+    kw = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _BOX_FIELDS}
+    return YawStats(
+        **kw,
+        video=np.concatenate([p.video + vo for p, vo in zip(parts, voffsets)]),
+        pair_i=np.concatenate([p.pair_i + o for p, o in zip(parts, offsets)]).astype(np.int64),
+        pair_j=np.concatenate([p.pair_j + o for p, o in zip(parts, offsets)]).astype(np.int64),
+        video_names=names, has_probs=any(p.has_probs for p in parts))
+
+
+def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
+    """Metric values (DESIGN.md section 4, ``metrics.yaw``) from pooled statistics.
+
+    ``count_missing=True`` (task yaw): missing predictions are scored as 180 deg.
+    ``count_missing=False`` (task tracking): only boxes with a matched prediction are scored.
+    Keys for distributions (``loglik``, ``coverage*``) appear only when ``stats.has_probs``;
+    ``so3_*`` only where full-rotation ground truth exists.
+    """
+    present = ~np.isnan(stats.pred)
+    n_all = len(stats)
+    n_missing = int(n_all - np.count_nonzero(present))
+    scored = np.ones(n_all, bool) if count_missing else present
+    err_all = yaw_errors(stats.pred, stats.gt)
+    err = err_all[scored]
+    sim = np.where(present, (1.0 + np.cos(np.deg2rad(err_all))) / 2.0, 0.0)
+    out = {
+        "n": int(err.size),
+        "n_missing": n_missing,
+        "acc30": accuracy_at(err, 30.0),
+        "acc15": accuracy_at(err, 15.0),
+        "median_error": median_error(err),
+        "mean_error": mean_error(err),
+        "yaw_aos": None if n_all == 0 else float(100.0 * sim.sum() / n_all),
+    }
+    if stats.has_probs:
+        ll = stats.loglik[scored]   # the floor already stands where a distribution is missing
+        out["loglik"] = None if ll.size == 0 else float(np.mean(ll))
+        above = stats.hpd_above[scored]
+        for level in COVERAGE_LEVELS:
+            cov = ~np.isnan(above) & (above < level)
+            out[f"coverage{int(level * 100)}"] = None if cov.size == 0 else float(100.0 * cov.mean())
+    pi_, pj = stats.pair_i, stats.pair_j
+    if pi_.size:
+        both = present[pi_] & present[pj]
+        pi_, pj = pi_[both], pj[both]
+    out["n_pairs"] = int(pi_.size)
+    out["flip_rate"] = flip_rate(stats.pred[pi_], stats.pred[pj], stats.gt[pi_], stats.gt[pj])
+    out["jitter"] = jitter(stats.pred[pi_], stats.pred[pj], stats.gt[pi_], stats.gt[pj])
+    if stats.has_so3:
+        applies = ~np.isnan(stats.so3_err) & scored
+        geo = stats.so3_err[applies]
+        out["so3_acc30"] = accuracy_at(geo, 30.0)
+        out["so3_acc15"] = accuracy_at(geo, 15.0)
+        out["so3_median_error"] = median_error(geo)
+    return out
+
+
+# --- building statistics for one video --------------------------------------------------------------
+
+#: Box-size classes by pixel area w*h (COCO's thresholds): small < 32^2 <= medium < 96^2 <= large.
+SIZE_THRESHOLDS_PX2 = (32.0 ** 2, 96.0 ** 2)
+SIZE_NAMES = ("small", "medium", "large")
+#: Distance classes in metres: near < 50 <= mid < 150 <= far.
+DISTANCE_THRESHOLDS_M = (50.0, 150.0)
+DISTANCE_NAMES = ("near", "mid", "far")
+
+
+def size_class(bbox) -> np.ndarray:
+    """0 small, 1 medium, 2 large from ``[x, y, w, h]`` pixel boxes (area thresholds 32^2, 96^2)."""
+    bbox = np.asarray(bbox, dtype=np.float64).reshape(-1, 4)
+    return np.searchsorted(np.asarray(SIZE_THRESHOLDS_PX2), bbox[:, 2] * bbox[:, 3], side="right").astype(np.int8)
+
+
+def distance_class(distance) -> np.ndarray:
+    """0 near, 1 mid, 2 far, -1 unknown from distances in metres."""
+    d = np.asarray(distance, dtype=np.float64)
+    cls = np.searchsorted(np.asarray(DISTANCE_THRESHOLDS_M), d, side="right").astype(np.int8)
+    return np.where(np.isnan(d), -1, cls).astype(np.int8)
+
+
+def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_probs=False,
+                so3_err=None, distance=None, moving=None, video_name: str = "", yaw_bins: int | None = None
+                ) -> YawStats:
+    """Statistics of one video from its labelled ground-truth boxes (all arrays (N,) or (N, 4)).
+
+    ``pred_yaw`` is NaN where no prediction; ``yaw_probs`` (N, B) with NaN rows where none.
+    """
+    gt_yaw = np.asarray(gt_yaw, dtype=np.float64).reshape(-1)
+    n = gt_yaw.size
+    pred_yaw = np.asarray(pred_yaw, dtype=np.float64).reshape(n)
+    ll = np.full(n, np.nan)
+    above = np.full(n, np.nan)
+    if yaw_probs is not None and n:
+        probs = np.asarray(yaw_probs, dtype=np.float64)
+        rows = ~np.isnan(probs[:, 0])
+        if rows.any():
+            p_true, ab = true_bin_stats(probs[rows], gt_yaw[rows])
+            ll[rows] = loglik_values(p_true, probs.shape[1])
+            above[rows] = ab
+    if has_probs:
+        # boxes without a distribution (missing prediction or none given) score the floor
+        ll[np.isnan(ll)] = np.log(PROB_FLOOR * (yaw_bins or 72) / (2.0 * np.pi))
+    i, j = consecutive_pairs(np.zeros(n, np.int64), track_id, frame)
+    st = YawStats(
+        gt=gt_yaw, pred=pred_yaw, loglik=ll, hpd_above=above,
+        so3_err=np.full(n, np.nan) if so3_err is None else np.asarray(so3_err, dtype=np.float64).reshape(n),
+        size=size_class(bbox) if n else np.zeros(0, np.int8),
+        distance=np.full(n, np.nan) if distance is None else np.asarray(distance, dtype=np.float64).reshape(n),
+        moving=np.full(n, -1, np.int8) if moving is None else np.asarray(moving, dtype=np.int8).reshape(n),
+        video=np.zeros(n, np.int64), pair_i=i, pair_j=j, video_names=[video_name],
+        has_probs=bool(has_probs))
+    return st
+
+
+def breakdowns(stats: YawStats, *, count_missing: bool = True) -> dict:
+    """Metrics per box size, distance class and motion (only groups with boxes)."""
+    out: dict[str, dict] = {}
+    sizes = {name: finalize(stats.subset(stats.size == k), count_missing=count_missing)
+             for k, name in enumerate(SIZE_NAMES) if np.any(stats.size == k)}
+    out["size"] = sizes
+    dcls = distance_class(stats.distance)
+    if np.any(dcls >= 0):
+        out["distance"] = {name: finalize(stats.subset(dcls == k), count_missing=count_missing)
+                           for k, name in enumerate(DISTANCE_NAMES) if np.any(dcls == k)}
+    if np.any(stats.moving >= 0):
+        out["motion"] = {name: finalize(stats.subset(stats.moving == k), count_missing=count_missing)
+                         for k, name in ((1, "moving"), (0, "stationary")) if np.any(stats.moving == k)}
+    return out

@@ -1,0 +1,294 @@
+"""Build the synthetic benchmark: presets, splits, labels, public detections, files on disk.
+
+``synth-uav`` is written in the COCO-video layout (like SeaDronesSee-3D), ``synth-usv`` in the
+BOArienT layout, both through the writers of :mod:`boatbench.dataset`. Every video is a pure
+function of ``(seed, dataset, split, video number)``, so a process pool gives byte-identical
+files to a serial run.
+
+Labels (all frames labelled, like the paper's interpolated labels):
+
+* ``bbox``: the tight box of the projected 3D model, clipped to the image; boxes with less than
+  half of their area inside the image are dropped.
+* ``yaw = heading_to_yaw(boat heading, gimbal_heading)``; ``heading`` the true bow heading.
+* ``ignore: true`` for boats smaller than 4 px (longer side), cut by the image border (less than
+  75 % inside) or almost hidden (visibility < 0.1).
+* ``yaw: null`` on short runs of frames of some tracks (an annotator who skipped them).
+* ``visibility``: fraction of the boat's own pixels not covered by nearer boats; ``distance``:
+  metres from the camera to the model's 3D centre.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from boatbench.angles import heading_to_yaw
+from boatbench.camera import offset_to_gps
+from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoInfo
+
+SPLITS = ("train", "val", "test")
+DATASETS = ("synth-uav", "synth-usv")
+JPEG_QUALITY = 90
+MIN_SIZE_PX = 4.0            # boxes below this (longer side) are ignore
+MIN_INSIDE = 0.5             # fraction of the projected box inside the image to keep it
+IGNORE_INSIDE = 0.75         # ... and to count it (else ignore)
+MIN_VISIBILITY = 0.1         # below: ignore
+
+
+@dataclass(frozen=True)
+class DatasetPreset:
+    width: int
+    height: int
+    fps: float
+    frames: int                       # per video
+    videos: dict                      # split -> number of videos
+    boats: tuple[int, int]            # boats per video (min, max)
+
+
+PRESETS: dict[str, dict[str, DatasetPreset]] = {
+    "small": {
+        "synth-uav": DatasetPreset(480, 270, 10.0, 30, {"train": 2, "val": 2, "test": 2}, (4, 7)),
+        "synth-usv": DatasetPreset(480, 270, 30.0, 40, {"train": 2, "val": 2, "test": 2}, (2, 5)),
+    },
+    "default": {
+        "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 24, "val": 6, "test": 6}, (5, 12)),
+        "synth-usv": DatasetPreset(960, 540, 30.0, 90, {"train": 26, "val": 7, "test": 7}, (3, 8)),
+    },
+}
+
+_DS_CODE = {"synth-uav": 1, "synth-usv": 2}
+_SPLIT_CODE = {"train": 1, "val": 2, "test": 3}
+
+
+def video_seed(seed: int, dataset: str, split: str, index: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([int(seed), _DS_CODE[dataset], _SPLIT_CODE[split], int(index)])
+
+
+def video_name(dataset: str, split: str, index: int) -> str:
+    return f"{dataset.split('-')[1]}-{split}-{index:03d}"
+
+
+# --- one video --------------------------------------------------------------------------------
+
+def build_scene(seed: int, dataset: str, split: str, index: int, preset: DatasetPreset):
+    """The scene (camera, boats, light) of one video."""
+    from boatbench.synth.scene import make_scene
+
+    ss = video_seed(seed, dataset, split, index)
+    rng = np.random.default_rng(ss.spawn(1)[0])
+    kind = dataset.split("-")[1]
+    return make_scene(rng, kind, video_name(dataset, split, index), preset.frames, preset.width,
+                      preset.height, preset.fps, preset.boats, track_id_base=(index + 1) * 1000)
+
+
+def render_video(seed: int, dataset: str, split: str, index: int, preset: DatasetPreset,
+                 image_dir: Path | None):
+    """Render one video; write its JPEGs into ``image_dir`` (if given).
+
+    Returns ``(Video, public detections BoxTable)``; image and annotation ids are left at -1
+    for the split to number.
+    """
+    from boatbench.synth.render import SeaTextures, render_frame
+
+    scene = build_scene(seed, dataset, split, index, preset)
+    ss = video_seed(seed, dataset, split, index)
+    r_frames, r_labels, r_det = (np.random.default_rng(s) for s in ss.spawn(4)[1:])
+    tex = SeaTextures(scene.sea["tex_seed"], scene.sea["wind_dir"])
+    usv = scene.kind == "usv"
+    first = 1 if usv else 0
+    W, H = scene.width, scene.height
+    cam = scene.cam
+    rows = []        # (frame, track, x, y, w, h, heading, yaw, ignore, vis, dist)
+    glints = []
+    if image_dir is not None:
+        image_dir.mkdir(parents=True, exist_ok=True)
+    for f in range(scene.num_frames):
+        img, res, gl = render_frame(scene, tex, f, r_frames)
+        if image_dir is not None:
+            img.save(image_dir / f"{f + first:06d}.jpg", quality=JPEG_QUALITY)
+        glints.append(gl)
+        step = scene.preroll + f
+        for r in res:
+            x0, y0, x1, y1 = r.extent
+            raw = max((x1 - x0) * (y1 - y0), 1e-9)
+            cx0, cy0, cx1, cy1 = max(x0, 0.0), max(y0, 0.0), min(x1, float(W)), min(y1, float(H))
+            if cx1 - cx0 < 1.0 or cy1 - cy0 < 1.0:
+                continue
+            inside = (cx1 - cx0) * (cy1 - cy0) / raw
+            if inside < MIN_INSIDE:
+                continue
+            vis = r.visible / r.area if r.area > 0 else 1.0
+            b = scene.boats[r.index]
+            ign = (max(cx1 - cx0, cy1 - cy0) < MIN_SIZE_PX or inside < IGNORE_INSIDE or vis < MIN_VISIBILITY)
+            hd = float(b.heading[step])
+            rows.append((f + first, b.track_id, cx0, cy0, cx1 - cx0, cy1 - cy0, hd,
+                         float(heading_to_yaw(hd, cam.heading[f])), ign, vis, r.distance))
+    a = np.array(rows, dtype=np.float64).reshape(-1, 11)
+    yaw = a[:, 7].copy()
+    # a few unlabelled runs (the annotator skipped some frames of some tracks)
+    for tid in np.unique(a[:, 1]):
+        if r_labels.random() < 0.15:
+            m = np.nonzero(a[:, 1] == tid)[0]
+            if len(m) > 6:
+                ln = int(r_labels.integers(3, min(15, len(m) // 2) + 1))
+                s0 = int(r_labels.integers(0, len(m) - ln + 1))
+                yaw[m[s0:s0 + ln]] = np.nan
+    boxes = BoxTable.from_columns(frame=a[:, 0], track_id=a[:, 1], bbox=a[:, 2:6], yaw=yaw, heading=a[:, 6],
+                                  ignore=a[:, 8].astype(bool), category_id=np.ones(len(a)),
+                                  extra={"visibility": np.round(a[:, 9], 4), "distance": np.round(a[:, 10], 3)})
+    boxes.bbox = np.round(boxes.bbox, 2)
+    boxes.yaw = np.round(boxes.yaw, 3)
+    boxes.heading = np.round(boxes.heading, 3)
+    lat, lon = offset_to_gps(scene.lat0, scene.lon0, cam.east, cam.north)
+    fi = np.arange(scene.num_frames, dtype=np.int64) + first
+    sub = "img1/" if usv else ""
+    meta = {
+        "altitude": np.round(cam.altitude, 3), "gimbal_pitch": np.round(cam.pitch, 3),
+        "gimbal_heading": np.round(cam.heading, 3), "gimbal_roll": np.round(cam.roll, 3),
+        "compass_heading": np.round(cam.compass, 3), "latitude": np.round(lat, 8), "longitude": np.round(lon, 8),
+        "speed": np.round(cam.speed, 3), "timestamp": np.round(cam.timestamp, 4),
+    }
+    frames = FrameTable(fi, np.full(len(fi), -1, np.int64), [f"{scene.name}/{sub}{i:06d}.jpg" for i in fi], meta)
+    info = VideoInfo(id=index + 1, name=scene.name, width=W, height=H, fps=scene.fps, camera=scene.K)
+    det = public_detections(boxes, glints, r_det, first, W, H)
+    return Video(info, frames, boxes), det
+
+
+def public_detections(gt: BoxTable, glints, rng, first: int, W: int, H: int) -> BoxTable:
+    """Detector-like boxes: ground truth jittered (scaled with size), missed more often when small
+    or occluded, plus false positives on sun glint; ``extra["score"]`` is the confidence."""
+    n = len(gt)
+    w, h = gt.bbox[:, 2], gt.bbox[:, 3]
+    size = np.sqrt(w * h)
+    vis = gt.extra["visibility"]
+    p_det = np.clip(0.97 - 0.8 * np.exp(-size / 7.0) - 0.6 * (1 - vis) ** 2, 0.03, 0.98)
+    hit = rng.random(n) < p_det
+    jit = rng.normal(0.0, 1.0, (n, 4)) * (0.04 * np.stack([w, h, w, h], 1) + 0.3)
+    x = gt.bbox[:, 0] + jit[:, 0]
+    y = gt.bbox[:, 1] + jit[:, 1]
+    ww = np.maximum(w + jit[:, 2], 1.0)
+    hh = np.maximum(h + jit[:, 3], 1.0)
+    score = np.clip(0.3 + 0.65 * p_det + rng.normal(0, 0.08, n), 0.05, 0.99)
+    fr = [gt.frame[hit]]
+    bb = [np.stack([x, y, ww, hh], 1)[hit]]
+    sc = [score[hit]]
+    for f, gl in enumerate(glints):
+        k = int(rng.poisson(0.08 + (0.5 if len(gl) else 0.0)))
+        for _ in range(k):
+            if len(gl) and rng.random() < 0.85:
+                cu, cv = gl[int(rng.integers(len(gl)))][:2]
+            else:
+                cu, cv = rng.uniform(0, W), rng.uniform(0, H)
+            s = rng.uniform(3, 16)
+            bw, bh = s * rng.uniform(1.0, 2.5), s
+            fr.append(np.array([f + first]))
+            bb.append(np.array([[cu - bw / 2, cv - bh / 2, bw, bh]]))
+            sc.append(np.array([rng.uniform(0.05, 0.5)]))
+    fr_a = np.concatenate(fr)
+    bb_a = np.round(np.concatenate(bb), 2)
+    bb_a[:, 0] = np.clip(bb_a[:, 0], 0, W - 1)
+    bb_a[:, 1] = np.clip(bb_a[:, 1], 0, H - 1)
+    return BoxTable.from_columns(frame=fr_a, track_id=np.full(len(fr_a), -1), bbox=bb_a,
+                                 extra={"score": np.round(np.concatenate(sc), 3)})
+
+
+def _render_job(job):
+    seed, dataset, split, index, preset, image_dir = job
+    return render_video(seed, dataset, split, index, preset, Path(image_dir) if image_dir else None)
+
+
+# --- a split and the benchmark ----------------------------------------------------------------
+
+def _number(videos: list[Video]) -> None:
+    """Image ids and annotation ids, 1-based, consecutive over the split (in video order)."""
+    next_img, next_ann = 1, 1
+    for v in videos:
+        n = len(v.frames)
+        v.frames.image_id = np.arange(next_img, next_img + n, dtype=np.int64)
+        next_img += n
+        m = len(v.boxes)
+        v.boxes.ann_id = np.arange(next_ann, next_ann + m, dtype=np.int64)
+        next_ann += m
+
+
+def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DATASETS,
+                    progress: bool = False, workers: int | None = None) -> dict:
+    """Write the synthetic benchmark under ``out_dir`` (``synth-uav``, ``synth-usv``).
+
+    ``workers``: processes to render with (default: the CPUs available, at most one per video);
+    the files do not depend on it. Returns ``{dataset: {split: {"videos", "frames", "boxes",
+    "labelled", "ignored"}}}``.
+    """
+    from boatbench.dataset.boarient import save_boarient
+    from boatbench.dataset.coco_video import save_coco_video
+    from boatbench.dataset.motchallenge import save_mot_boxes
+
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r} (expected one of {', '.join(PRESETS)})")
+    out = Path(out_dir)
+    jobs, where = [], []
+    for ds in datasets:
+        if ds not in PRESETS[preset]:
+            raise ValueError(f"unknown synthetic dataset {ds!r} (expected one of {', '.join(DATASETS)})")
+        p = PRESETS[preset][ds]
+        root = out / ds
+        if root.exists():
+            shutil.rmtree(root)
+        for split in SPLITS:
+            for i in range(p.videos[split]):
+                name = video_name(ds, split, i)
+                img_dir = root / "images" / name if ds == "synth-uav" else root / split / name / "img1"
+                jobs.append((int(seed), ds, split, i, p, str(img_dir)))
+                where.append((ds, split))
+    if workers is None:
+        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    workers = max(1, min(int(workers), len(jobs)))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), desc="synth videos", unit="video")
+    results = []
+    if workers == 1:
+        for j in jobs:
+            results.append(_render_job(j))
+            if bar:
+                bar.update(1)
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+            for r in ex.map(_render_job, jobs, chunksize=1):
+                results.append(r)
+                if bar:
+                    bar.update(1)
+    if bar:
+        bar.close()
+    summary: dict = {}
+    for ds in datasets:
+        root = out / ds
+        for split in SPLITS:
+            sel = [r for r, w in zip(results, where) if w == (ds, split)]
+            videos = [v for v, _ in sel]
+            dets = {v.name: d for v, d in sel}
+            _number(videos)
+            dset = Dataset(ds, split, {v.name: v for v in videos},
+                           info={"description": f"boatbench synthetic {ds}", "version": "1.0",
+                                 "generator": "boatbench.synth", "preset": preset, "seed": int(seed)})
+            if ds == "synth-uav":
+                save_coco_video(dset, root / "annotations" / f"instances_{split}.json")
+                for name, d in dets.items():
+                    save_mot_boxes(root / "detections" / split / f"{name}.txt", d, kind="det")
+            else:
+                save_boarient(dset, root / split, detections=dets)
+            summary.setdefault(ds, {})[split] = {
+                "videos": len(videos), "frames": sum(len(v.frames) for v in videos),
+                "boxes": dset.num_boxes, "labelled": dset.num_labelled,
+                "ignored": int(sum(v.boxes.ignore.sum() for v in videos)),
+            }
+    return summary

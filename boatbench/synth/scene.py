@@ -1,0 +1,294 @@
+"""Scenes of the synthetic benchmark: camera paths, boats and their motions, light and sea.
+
+Everything is drawn from one ``numpy.random.Generator`` per video, so a video is a pure function
+of its seed. World frame: a fixed east-north-up frame in metres for the whole video (the
+camera moves in it); the camera module's frame (origin below the camera) is this frame shifted
+by the camera's (east, north). Angles in degrees, compass convention (clockwise from north).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from boatbench.camera import Intrinsics, pixel_to_ground
+from boatbench.synth.hulls import HULL_TYPES, Mesh, make_hull
+
+#: Seconds of past track kept before frame 0, for the wakes of the first frames.
+WAKE_SECONDS = 8.0
+
+MOTIONS = ("straight", "turning", "accelerating", "stationary", "drifting")
+
+
+@dataclass
+class CameraPath:
+    """Per-frame camera pose and platform state (arrays of length F)."""
+
+    east: np.ndarray
+    north: np.ndarray
+    altitude: np.ndarray       # m above the water
+    pitch: np.ndarray          # deg, positive down
+    heading: np.ndarray        # deg, where the camera looks (gimbal heading)
+    roll: np.ndarray           # deg, positive = image right side down
+    compass: np.ndarray        # deg, platform (drone / boat) heading
+    speed: np.ndarray          # m/s, platform ground speed
+    timestamp: np.ndarray      # s since the start
+
+
+@dataclass
+class Boat:
+    """A boat and its state at each of the P + F time steps (P = pre-roll steps for wakes)."""
+
+    track_id: int
+    mesh: Mesh
+    motion: str
+    east: np.ndarray
+    north: np.ndarray
+    heading: np.ndarray        # deg, compass heading of the bow
+    speed: np.ndarray          # m/s through the water (0 for stationary / drifting)
+    roll: np.ndarray           # deg, heel (positive = starboard down)
+    pitch: np.ndarray          # deg, bow up positive
+
+
+@dataclass
+class Scene:
+    kind: str                  # "uav" | "usv"
+    name: str
+    fps: float
+    width: int
+    height: int
+    K: Intrinsics
+    cam: CameraPath
+    boats: list[Boat]
+    preroll: int               # P: boat arrays start P steps before frame 0
+    sun_azimuth: float
+    sun_elevation: float
+    sea: dict = field(default_factory=dict)
+    lat0: float = 0.0
+    lon0: float = 0.0
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.cam.east.shape[0])
+
+
+# --- camera paths ---------------------------------------------------------------------------
+
+def _smooth_noise(rng, n, dt, tau, sigma):
+    """Ornstein-Uhlenbeck-like smooth noise with correlation time ``tau`` s and std ``sigma``."""
+    a = np.exp(-dt / tau)
+    x = np.empty(n)
+    x[0] = rng.normal(0, sigma)
+    e = rng.normal(0, sigma * np.sqrt(1 - a * a), n)
+    for i in range(1, n):
+        x[i] = a * x[i - 1] + e[i]
+    return x
+
+
+def uav_path(rng, n, fps) -> CameraPath:
+    """A drone: altitude 20-120 m, gimbal pitch 30-90 deg, hovering, flying or circling."""
+    dt = 1.0 / fps
+    t = np.arange(n) * dt
+    alt0 = rng.uniform(20, 120)
+    alt = np.clip(alt0 + np.cumsum(_smooth_noise(rng, n, dt, 5.0, 0.6)) * dt, 20, 120)
+    p0 = rng.uniform(30, 90) if rng.random() < 0.8 else rng.uniform(75, 90)
+    pitch = np.clip(p0 + np.cumsum(_smooth_noise(rng, n, dt, 4.0, 1.0)) * dt, 30, 90)
+    mode = rng.choice(["hover", "fly", "circle"], p=[0.35, 0.45, 0.2])
+    h0 = rng.uniform(0, 360)
+    if mode == "hover":
+        rate = rng.choice([0.0, rng.uniform(-6, 6)]) + _smooth_noise(rng, n, dt, 3.0, 1.0)
+        speed = np.abs(rng.uniform(0, 1.0) + _smooth_noise(rng, n, dt, 4.0, 0.2))
+        course_off = rng.uniform(0, 360)
+    elif mode == "fly":
+        rate = _smooth_noise(rng, n, dt, 4.0, 2.0)
+        speed = np.abs(rng.uniform(2, 10) + _smooth_noise(rng, n, dt, 5.0, 0.5))
+        course_off = rng.choice([0.0, 0.0, 90.0, -90.0, rng.uniform(-30, 30)])
+    else:
+        rate = rng.choice([-1, 1]) * rng.uniform(4, 12) + _smooth_noise(rng, n, dt, 3.0, 0.5)
+        speed = np.abs(rng.uniform(3, 8) + _smooth_noise(rng, n, dt, 5.0, 0.3))
+        course_off = rng.choice([90.0, -90.0])
+    compass = np.mod(h0 + np.cumsum(rate) * dt, 360)
+    course = np.deg2rad(compass + course_off)
+    east = np.cumsum(speed * np.sin(course)) * dt
+    north = np.cumsum(speed * np.cos(course)) * dt
+    gimbal_off = 0.0 if rng.random() < 0.7 else rng.uniform(-20, 20)
+    heading = np.mod(compass + gimbal_off, 360)
+    return CameraPath(east, north, alt, pitch, heading, np.zeros(n), compass, speed, t)
+
+
+def usv_path(rng, n, fps) -> CameraPath:
+    """A camera 1-3 m above the water on a small boat: roll and pitch from the waves."""
+    dt = 1.0 / fps
+    t = np.arange(n) * dt
+    h_cam = rng.uniform(1.0, 3.0)
+    sea_state = rng.uniform(0.3, 1.0)
+    ph = rng.uniform(0, 2 * np.pi, 6)
+    roll = sea_state * (rng.uniform(1.5, 7) * np.sin(2 * np.pi * t / rng.uniform(3, 7) + ph[0])
+                        + rng.uniform(0.5, 2) * np.sin(2 * np.pi * t / rng.uniform(1.2, 2.5) + ph[1]))
+    pitch = (rng.uniform(-0.5, 3.0) + sea_state * (rng.uniform(0.5, 2.5) * np.sin(2 * np.pi * t / rng.uniform(2, 5) + ph[2])
+                                                   + 0.5 * np.sin(2 * np.pi * t / rng.uniform(0.8, 1.5) + ph[3])))
+    alt = h_cam + sea_state * rng.uniform(0.03, 0.2) * np.sin(2 * np.pi * t / rng.uniform(2, 5) + ph[4])
+    v0 = rng.choice([0.0, rng.uniform(0.5, 2.0), rng.uniform(2.0, 6.0)])
+    speed = np.abs(v0 + _smooth_noise(rng, n, dt, 5.0, 0.2 * (v0 > 0)))
+    rate = (rng.uniform(-3, 3) if rng.random() < 0.5 else 0.0) + _smooth_noise(rng, n, dt, 4.0, 0.7)
+    compass = np.mod(rng.uniform(0, 360) + np.cumsum(rate) * dt, 360)
+    yaw_wave = sea_state * rng.uniform(0.3, 1.5) * np.sin(2 * np.pi * t / rng.uniform(3, 6) + ph[5])
+    heading = np.mod(compass + yaw_wave, 360)
+    c = np.deg2rad(compass)
+    east = np.cumsum(speed * np.sin(c)) * dt
+    north = np.cumsum(speed * np.cos(c)) * dt
+    return CameraPath(east, north, alt, pitch, heading, roll, compass, speed, t)
+
+
+# --- boat motions -----------------------------------------------------------------------------
+
+_SPEEDS = {"motorboat": (3, 12), "sailboat": (1.5, 5), "dinghy": (0.5, 2.5), "rib": (4, 15),
+           "canoe": (0.7, 2.0), "ferry": (3, 7)}
+
+
+def _simulate(rng, mesh: Mesh, motion: str, n: int, dt: float):
+    """Track of one boat starting at the origin: east, north, heading, speed (length n)."""
+    lo, hi = _SPEEDS[mesh.hull_type]
+    h = np.empty(n)
+    h0 = rng.uniform(0, 360)
+    drift = np.zeros(2)
+    if motion == "straight":
+        v = np.full(n, rng.uniform(lo, hi))
+        rate = _smooth_noise(rng, n, dt, 3.0, 0.7)
+    elif motion == "turning":
+        v = np.full(n, rng.uniform(lo, hi))
+        r = rng.choice([-1, 1]) * rng.uniform(3, 15) * min(1.0, 6.0 / max(v[0], 0.5))
+        start = rng.uniform(0, n * dt)
+        tt = np.arange(n) * dt
+        rate = np.where(tt > start, r, 0.0) + _smooth_noise(rng, n, dt, 3.0, 0.5)
+    elif motion == "accelerating":
+        a, b = sorted(rng.uniform(0, hi, 2)) if rng.random() < 0.5 else sorted(rng.uniform(0, hi, 2))[::-1]
+        v = np.linspace(a, b, n)
+        rate = _smooth_noise(rng, n, dt, 3.0, 0.7)
+    elif motion == "stationary":
+        v = np.zeros(n)
+        rate = _smooth_noise(rng, n, dt, 8.0, 0.4)
+    else:  # drifting: moved by wind and current, the bow pointing anywhere
+        v = np.zeros(n)
+        rate = rng.uniform(-3, 3) + _smooth_noise(rng, n, dt, 5.0, 0.5)
+        d = np.deg2rad(rng.uniform(0, 360))
+        drift = rng.uniform(0.1, 0.6) * np.array([np.sin(d), np.cos(d)])
+    h = np.mod(h0 + np.cumsum(rate) * dt, 360)
+    hr = np.deg2rad(h)
+    ve = v * np.sin(hr) + drift[0]
+    vn = v * np.cos(hr) + drift[1]
+    east = np.concatenate([[0.0], np.cumsum(ve[:-1]) * dt])
+    north = np.concatenate([[0.0], np.cumsum(vn[:-1]) * dt])
+    return east, north, h, v, rate
+
+
+def _make_boat(rng, track_id, hull_type, n, dt):
+    mesh = make_hull(hull_type, rng)
+    motion = str(rng.choice(MOTIONS, p=[0.3, 0.2, 0.12, 0.2, 0.18]))
+    if hull_type == "ferry" and motion == "drifting":
+        motion = "straight"
+    e, nn, h, v, rate = _simulate(rng, mesh, motion, n, dt)
+    tt = np.arange(n) * dt
+    small = 4.0 / mesh.length
+    roll = (small * rng.uniform(1, 5) * np.sin(2 * np.pi * tt / rng.uniform(2, 5) + rng.uniform(0, 6.3))
+            + np.clip(-rate * v * 0.08, -10, 10))
+    pitch = (small * rng.uniform(0.5, 2.5) * np.sin(2 * np.pi * tt / rng.uniform(1.5, 4) + rng.uniform(0, 6.3))
+             + np.clip(v, 0, 12) * 0.25 * (mesh.hull_type in ("motorboat", "rib")))
+    return Boat(track_id, mesh, motion, e, nn, h, v, roll, pitch)
+
+
+def _hull_weights(kind):
+    w = {"motorboat": 0.24, "sailboat": 0.14, "dinghy": 0.15, "rib": 0.15, "canoe": 0.22, "ferry": 0.10}
+    if kind == "uav":
+        w["ferry"] = 0.05
+    p = np.array([w[h] for h in HULL_TYPES])
+    return p / p.sum()
+
+
+def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, width: int, height: int,
+               fps: float, num_boats: tuple[int, int], track_id_base: int = 0) -> Scene:
+    """A random scene: camera path, boats placed to pass through the view, light and sea."""
+    dt = 1.0 / fps
+    if kind == "uav":
+        K = Intrinsics.from_fov(width, height, rng.uniform(60, 80))
+        cam = uav_path(rng, num_frames, fps)
+    else:
+        K = Intrinsics.from_fov(width, height, rng.uniform(65, 90))
+        cam = usv_path(rng, num_frames, fps)
+    pre = int(round(WAKE_SECONDS * fps))
+    n = pre + num_frames
+    boats: list[Boat] = []
+    k = int(rng.integers(num_boats[0], num_boats[1] + 1))
+    hw = _hull_weights(kind)
+    anchors = []
+    tries = 0
+    while len(boats) < k and tries < 20 * k:
+        tries += 1
+        ht = str(rng.choice(HULL_TYPES, p=hw))
+        b = _make_boat(rng, track_id_base + len(boats) + 1, ht, n, dt)
+        fr = int(rng.integers(0, num_frames))      # the frame at which the boat is at its anchor
+        if kind == "uav":
+            u = rng.uniform(-0.1, 1.1) * width
+            v = rng.uniform(-0.1, 1.1) * height
+            ge, gn = pixel_to_ground(u, v, K, cam.altitude[fr], cam.pitch[fr], cam.heading[fr], cam.roll[fr])
+            if not np.isfinite(ge) or np.hypot(ge, gn) > 1200:
+                continue
+            ae, an = cam.east[fr] + ge, cam.north[fr] + gn
+        else:
+            half = np.rad2deg(np.arctan(width / 2 / K.fx))
+            bearing = cam.heading[fr] + rng.uniform(-half - 8, half + 8)
+            lo = 12.0 + 1.5 * b.mesh.length
+            hi = 150.0 if b.mesh.length < 6 else 500.0
+            r = float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+            ae = cam.east[fr] + r * np.sin(np.deg2rad(bearing))
+            an = cam.north[fr] + r * np.cos(np.deg2rad(bearing))
+        if any(np.hypot(ae - e, an - nn) < (b.mesh.length + L) * 0.8 for e, nn, L in anchors):
+            continue
+        i = pre + fr
+        b.east = b.east - b.east[i] + ae
+        b.north = b.north - b.north[i] + an
+        if kind == "usv":
+            # keep boats off the camera: drop those that come within 10 m or pass behind it
+            de = b.east[pre:] - cam.east
+            dn = b.north[pre:] - cam.north
+            if np.min(np.hypot(de, dn)) < 10.0 + b.mesh.length:
+                continue
+        anchors.append((ae, an, b.mesh.length))
+        boats.append(b)
+    for j, b in enumerate(boats):
+        b.track_id = track_id_base + j + 1
+    # light and sea
+    overcast = rng.random() < 0.3
+    sun_el = rng.uniform(15, 65)
+    sun_az = rng.uniform(0, 360)
+    if kind == "usv" and rng.random() < 0.35:      # looking towards a low sun: glint and low contrast
+        sun_az = float(np.mod(cam.heading[0] + rng.uniform(-25, 25), 360))
+        sun_el = rng.uniform(8, 25)
+    water_choices = [(0.05, 0.16, 0.25), (0.06, 0.2, 0.22), (0.12, 0.2, 0.22), (0.1, 0.15, 0.2), (0.04, 0.12, 0.2)]
+    water = np.array(water_choices[rng.integers(len(water_choices))]) * rng.uniform(0.8, 1.3)
+    sea = {
+        "water": water,
+        "sky_zenith": np.array([0.35, 0.5, 0.75]) if not overcast else np.array([0.62, 0.64, 0.66]),
+        "sky_horizon": np.array([0.75, 0.82, 0.9]) if not overcast else np.array([0.75, 0.76, 0.77]),
+        "sun_strength": 0.25 if overcast else 1.0,
+        "glint": (0.3 if overcast else rng.uniform(0.8, 2.5)),
+        "shininess": float(rng.uniform(60, 250)),
+        "wind_dir": float(rng.uniform(0, 360)),
+        "wind": float(rng.uniform(0.3, 1.0)),
+        "ripple_scale": float(rng.uniform(0.15, 0.35)),     # m per texel
+        "swell_scale": float(rng.uniform(1.5, 4.0)),
+        "haze_dist": float(rng.uniform(600, 3000) if not overcast else rng.uniform(300, 1200)),
+        "haze": np.array([0.72, 0.76, 0.8]) if not overcast else np.array([0.7, 0.71, 0.72]),
+        "whitecaps": float(rng.uniform(0.0, 1.0) ** 2),
+        "coast": (rng.random() < 0.6) if kind == "usv" else False,
+        "coast_dist": float(rng.uniform(1500, 5000)),
+        "coast_seed": int(rng.integers(1 << 30)),
+        "coast_color": np.array([0.2, 0.28, 0.18]) * rng.uniform(0.7, 1.2),
+        "noise": float(rng.uniform(0.004, 0.015)),
+        "exposure": float(rng.uniform(0.85, 1.15)),
+        "tex_seed": int(rng.integers(1 << 30)),
+    }
+    lat0 = 47.65 + rng.uniform(-0.05, 0.05)
+    lon0 = 9.25 + rng.uniform(-0.1, 0.1)
+    return Scene(kind, name, fps, width, height, K, cam, boats, pre, float(sun_az), float(sun_el), sea, lat0, lon0)

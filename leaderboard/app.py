@@ -1,0 +1,471 @@
+"""The web application (FastAPI): HTML pages for people, a JSON API for scripts.
+
+Pages render server-side with Jinja2 (no JavaScript needed). Authentication is a team's API
+token: ``Authorization: Bearer`` for the API; the upload form takes the token and keeps it in an
+HttpOnly, SameSite=Strict cookie so the team can follow its results. Nothing under the data root
+or the file store is ever served; the only static files are the stylesheet.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from urllib.parse import urlsplit
+
+from fastapi import FastAPI, File, Form, Request, UploadFile
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+from fastapi.staticfiles import StaticFiles
+from fastapi.templating import Jinja2Templates
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from boatbench import __version__
+from boatbench.leaderboard import ranking
+from boatbench.leaderboard.security import RateLimiter
+from boatbench.leaderboard.service import Board, NotFound, Principal, ServiceError
+
+HERE = Path(__file__).resolve().parent
+COOKIE = "bb_token"
+SECURITY_HEADERS = {
+    "X-Content-Type-Options": "nosniff",
+    "X-Frame-Options": "DENY",
+    "Referrer-Policy": "same-origin",
+    "Cross-Origin-Opener-Policy": "same-origin",
+    "Cross-Origin-Resource-Policy": "same-origin",
+    "Permissions-Policy": "camera=(), microphone=(), geolocation=()",
+    "Content-Security-Policy": ("default-src 'none'; style-src 'self'; img-src 'self'; "
+                                "form-action 'self'; frame-ancestors 'none'; base-uri 'none'"),
+}
+
+
+@dataclass
+class Settings:
+    url: str
+    storage: str
+    upload_rate: int = 30          # uploads per token per minute
+    request_rate: int = 600        # API requests per token per minute
+    bad_token_rate: int = 30       # failed sign-ins per client address per minute
+    max_request_bytes: int = 200 << 20
+    secure_cookies: bool = False   # set behind HTTPS
+
+
+class BodyLimit:
+    """ASGI middleware: answer 413 to request bodies over ``limit`` bytes, before parsing them."""
+
+    def __init__(self, app, limit: int):
+        self.app = app
+        self.limit = limit
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        for k, v in scope.get("headers", []):
+            if k == b"content-length" and v.isdigit() and int(v) > self.limit:
+                return await _plain(send, 413, b"request body too large")
+        seen = 0
+        started = False
+
+        class TooLarge(Exception):
+            pass
+
+        async def limited_receive():
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.limit:
+                    raise TooLarge
+            return message
+
+        async def tracking_send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, limited_receive, tracking_send)
+        except TooLarge:
+            if not started:
+                await _plain(send, 413, b"request body too large")
+
+
+async def _plain(send, status: int, body: bytes):
+    headers = [(b"content-type", b"text/plain; charset=utf-8"), (b"content-length", str(len(body)).encode())]
+    headers += [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+    await send({"type": "http.response.start", "status": status, "headers": headers})
+    await send({"type": "http.response.body", "body": body})
+
+
+def _fmt_time(t: float | None) -> str:
+    return "" if t is None else time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(t))
+
+
+def _fmt_value(v, key: str = "") -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "–"
+        if v.is_integer() and abs(v) >= 1000:
+            return str(int(v))
+        return f"{v:.2f}" if abs(v) < 1000 else f"{v:.0f}"
+    return str(v)
+
+
+def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
+    board = board or Board(settings.url, settings.storage)
+    app = FastAPI(title="boatbench leaderboard", version=__version__, docs_url=None,
+                  redoc_url=None, openapi_url="/api/openapi.json")
+    app.state.board = board
+    templates = Jinja2Templates(directory=str(HERE / "templates"))
+    templates.env.filters["time"] = _fmt_time
+    templates.env.filters["value"] = _fmt_value
+    templates.env.filters["fromjson"] = json.loads
+    templates.env.globals.update(label=ranking.label, describe=ranking.describe, ranking_of=ranking.ranking,
+                                 version=__version__)
+    app.mount("/static", StaticFiles(directory=str(HERE / "static")), name="static")
+    uploads = RateLimiter(settings.upload_rate)
+    requests_ = RateLimiter(settings.request_rate)
+    bad_tokens = RateLimiter(settings.bad_token_rate)
+
+    @app.middleware("http")
+    async def headers(request: Request, call_next):
+        response = await call_next(request)
+        for k, v in SECURITY_HEADERS.items():
+            response.headers.setdefault(k, v)
+        if request.url.path.startswith("/static/"):
+            response.headers.setdefault("Cache-Control", "public, max-age=3600")
+        else:
+            response.headers.setdefault("Cache-Control", "no-store")
+        return response
+
+    app.add_middleware(BodyLimit, limit=settings.max_request_bytes)
+
+    # ---- helpers ---------------------------------------------------------------------------
+    def client(request: Request) -> str:
+        return request.client.host if request.client else "?"
+
+    def principal_from(request: Request, token: str | None, *, api: bool) -> Principal | None:
+        if not token:
+            return None
+        who = board.authenticate(token)
+        if who is None:
+            wait = bad_tokens.hit(client(request))
+            if wait:
+                raise ServiceError("too many failed sign-ins; try again later", 429)
+            raise ServiceError("unknown or revoked token", 401)
+        if api:
+            wait = requests_.hit(f"t{who.token_id}")
+            if wait:
+                raise ServiceError(f"rate limit: try again in {wait:.0f} s", 429)
+        return who
+
+    def bearer(request: Request) -> str | None:
+        h = request.headers.get("authorization", "")
+        return h[7:].strip() if h[:7].lower() == "bearer " else None
+
+    def api_principal(request: Request, required: bool = True) -> Principal | None:
+        who = principal_from(request, bearer(request), api=True)
+        if who is None and required:
+            raise ServiceError("missing token (send 'Authorization: Bearer TOKEN')", 401)
+        return who
+
+    def page_principal(request: Request) -> Principal | None:
+        try:
+            return board.authenticate(request.cookies.get(COOKIE))
+        except Exception:
+            return None
+
+    def require_admin(request: Request) -> Principal:
+        who = api_principal(request)
+        if not who.admin:
+            raise ServiceError("this needs an admin token", 403)
+        return who
+
+    def same_origin(request: Request) -> bool:
+        origin = request.headers.get("origin")
+        if origin is None:          # not a browser form post; the cookie is SameSite=Strict anyway
+            return True
+        return origin != "null" and urlsplit(origin).netloc == request.headers.get("host")
+
+    def render(request: Request, name: str, status: int = 200, **ctx):
+        ctx.setdefault("who", page_principal(request))
+        return templates.TemplateResponse(request, name, ctx, status_code=status)
+
+    def sub_view(sub, ph, who) -> dict:
+        out = {"id": sub.id, "phase_id": sub.phase_id, "team": sub.team_name, "baseline": bool(sub.baseline),
+               "status": sub.status, "filename": sub.filename, "size": sub.size, "kind": sub.kind,
+               "method": sub.method, "submitted_at": sub.created_at, "started_at": sub.started_at,
+               "finished_at": sub.finished_at, "attempts": sub.attempts,
+               "error": json.loads(sub.error) if sub.error else None,
+               "metrics": json.loads(sub.metrics) if sub.metrics else None}
+        if sub.status == "finished" and sub.results:
+            out["results"] = json.loads(sub.results)
+        out["plots"] = sorted(json.loads(sub.plots)) if sub.plots else []
+        if who is not None and who.admin:
+            out["internal_error"] = sub.internal_error
+            out["worker"] = sub.worker
+            out["scored_count"] = sub.scored_count
+        return out
+
+    def visible_board(ph, who) -> bool:
+        return bool(ph.public) or (who is not None and who.admin)
+
+    def do_submit(phase_id: int, who: Principal, upload: UploadFile) -> int:
+        if who.admin and who.team_id is None:
+            raise ServiceError("admin tokens cannot submit; use a team token "
+                               "(or 'boatbench leaderboard admin submit')", 403)
+        wait = uploads.hit(f"t{who.token_id}")
+        if wait:
+            raise ServiceError(f"upload rate limit: try again in {wait:.0f} s", 429)
+        ph = board.phase(phase_id)
+        data = upload.file.read(ph.max_bytes + 1)
+        return board.submit(phase_id, who.team_id, upload.filename, data)
+
+    # ---- errors ----------------------------------------------------------------------------
+    @app.exception_handler(ServiceError)
+    async def service_error(request: Request, exc: ServiceError):
+        if request.url.path.startswith("/api/"):
+            headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+            return JSONResponse({"error": str(exc)}, status_code=exc.status, headers=headers)
+        return render(request, "error.html", status=exc.status, message=str(exc), code=exc.status)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(request: Request, exc: StarletteHTTPException):
+        if request.url.path.startswith("/api/") or request.url.path.startswith("/static/"):
+            return JSONResponse({"error": str(exc.detail)}, status_code=exc.status_code)
+        return render(request, "error.html", status=exc.status_code, message=str(exc.detail), code=exc.status_code)
+
+    # ---- pages -----------------------------------------------------------------------------
+    @app.get("/", response_class=HTMLResponse)
+    def index(request: Request):
+        items = [(ch, board.phases(ch.id)) for ch in board.challenges()]
+        return render(request, "index.html", items=items)
+
+    @app.get("/challenges/{slug}", response_class=HTMLResponse)
+    def challenge_page(request: Request, slug: str):
+        ch = board.challenge(slug)
+        return render(request, "challenge.html", ch=ch, phases=board.phases(ch.id))
+
+    def phase_context(request: Request, phase_id: int, who: Principal | None) -> dict:
+        ph = board.phase(phase_id)
+        ch = board.challenge(ph.challenge_id)
+        ctx = {"ph": ph, "ch": ch, "who": who, "ranking": ranking.ranking(ph.task),
+               "board": board.leaderboard(phase_id) if visible_board(ph, who) else None}
+        if who is not None and who.team_id is not None:
+            ctx["mine"] = board.submissions(phase_id, who.team_id, limit=50)
+            ctx["usage"] = board.usage(phase_id, who.team_id)
+        return ctx
+
+    @app.get("/phases/{phase_id}", response_class=HTMLResponse)
+    def phase_page(request: Request, phase_id: int):
+        who = page_principal(request)
+        return render(request, "phase.html", **phase_context(request, phase_id, who))
+
+    @app.post("/phases/{phase_id}/submit")
+    def phase_submit(request: Request, phase_id: int, file: UploadFile = File(...), token: str = Form("")):
+        token = token.strip()
+        from_cookie = not token
+        if from_cookie:
+            if not same_origin(request):
+                raise ServiceError("cross-site form posts are refused", 403)
+            token = request.cookies.get(COOKIE, "")
+        try:
+            who = principal_from(request, token, api=False)
+            if who is None:
+                raise ServiceError("enter your team's token", 401)
+            sub_id = do_submit(phase_id, who, file)
+        except ServiceError as exc:
+            if isinstance(exc, NotFound):
+                raise
+            ctx = phase_context(request, phase_id, page_principal(request))
+            return render(request, "phase.html", status=exc.status, form_error=str(exc), **ctx)
+        resp = RedirectResponse(f"/submissions/{sub_id}", status_code=303)
+        if not from_cookie:
+            resp.set_cookie(COOKIE, token, httponly=True, samesite="strict", secure=settings.secure_cookies,
+                            max_age=30 * 86400, path="/")
+        return resp
+
+    @app.get("/submissions/{sub_id}", response_class=HTMLResponse)
+    def submission_page(request: Request, sub_id: int):
+        who = page_principal(request)
+        sub = board.submission(sub_id)
+        ph = board.phase(sub.phase_id)
+        if not board.can_view(who, sub, ph):
+            raise NotFound(f"no submission {sub_id} visible to you (sign in with your team's token)")
+        view = sub_view(sub, ph, who)
+        return render(request, "submission.html", s=view, ph=ph, ch=board.challenge(ph.challenge_id),
+                      keys=[k for k, _ in ranking.ranking(ph.task)],
+                      can_download=board.can_download(who, sub))
+
+    @app.get("/submissions/{sub_id}/plots/{name}.png")
+    def submission_plot(request: Request, sub_id: int, name: str):
+        who = page_principal(request) or _try_bearer(request)
+        sub = board.submission(sub_id)
+        ph = board.phase(sub.phase_id)
+        plots = json.loads(sub.plots) if sub.plots else {}
+        if not board.can_view(who, sub, ph) or name not in plots:
+            raise NotFound("no such plot")
+        return Response(board.files.get(plots[name]), media_type="image/png")
+
+    @app.get("/submissions/{sub_id}/file")
+    def submission_file(request: Request, sub_id: int):
+        who = page_principal(request) or _try_bearer(request)
+        sub = board.submission(sub_id)
+        if not board.can_download(who, sub):
+            raise NotFound(f"no submission {sub_id} visible to you")
+        ext = "zip" if sub.kind == "zip" else "json"
+        return Response(board.files.get(sub.sha256), media_type="application/octet-stream",
+                        headers={"Content-Disposition": f'attachment; filename="submission-{sub.id}.{ext}"'})
+
+    def _try_bearer(request: Request) -> Principal | None:
+        tok = bearer(request)
+        return board.authenticate(tok) if tok else None
+
+    @app.get("/login", response_class=HTMLResponse)
+    def login_page(request: Request, next: str = "/"):
+        return render(request, "login.html", next=_safe_next(next))
+
+    @app.post("/login")
+    def login(request: Request, token: str = Form(...), next: str = Form("/")):
+        try:
+            who = principal_from(request, token.strip(), api=False)
+        except ServiceError as exc:
+            return render(request, "login.html", status=exc.status, form_error=str(exc), next=_safe_next(next))
+        if who is None:
+            return render(request, "login.html", status=401, form_error="enter a token", next=_safe_next(next))
+        resp = RedirectResponse(_safe_next(next), status_code=303)
+        resp.set_cookie(COOKIE, token.strip(), httponly=True, samesite="strict", secure=settings.secure_cookies,
+                        max_age=30 * 86400, path="/")
+        return resp
+
+    @app.post("/logout")
+    def logout(request: Request):
+        resp = RedirectResponse("/", status_code=303)
+        resp.delete_cookie(COOKIE, path="/")
+        return resp
+
+    @app.get("/phases/{phase_id}/leaderboard.csv")
+    def leaderboard_csv(request: Request, phase_id: int):
+        who = page_principal(request) or _try_bearer(request)
+        ph = board.phase(phase_id)
+        if not visible_board(ph, who):
+            raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
+        lb = board.leaderboard(phase_id)
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(["rank", "team", "baseline", "method", "submission_id", "submitted_at"] + lb["columns"])
+        for r in lb["rows"]:
+            w.writerow([r["rank"], r["team"], int(r["baseline"]), r["method"], r["submission_id"],
+                        _fmt_time(r["submitted_at"])] + [_csv_value(r["metrics"].get(k)) for k in lb["columns"]])
+        return Response(buf.getvalue(), media_type="text/csv; charset=utf-8",
+                        headers={"Content-Disposition": f'attachment; filename="leaderboard-{phase_id}.csv"'})
+
+    @app.get("/phases/{phase_id}/leaderboard.json")
+    def leaderboard_json(request: Request, phase_id: int):
+        who = page_principal(request) or _try_bearer(request)
+        return _leaderboard_payload(phase_id, who)
+
+    def _leaderboard_payload(phase_id: int, who) -> dict:
+        ph = board.phase(phase_id)
+        if not visible_board(ph, who):
+            raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
+        lb = board.leaderboard(phase_id)
+        return {"phase": _phase_json(ph), "ranking": [{"metric": k, "order": o} for k, o in lb["ranking"]],
+                "columns": lb["columns"],
+                "rows": [{k: v for k, v in r.items() if k != "team_id"} | {"submitted_at": _fmt_time(r["submitted_at"])}
+                         for r in lb["rows"]]}
+
+    # ---- JSON API --------------------------------------------------------------------------
+    @app.get("/api/health")
+    def health():
+        return {"ok": True, "version": __version__, "queue": board.counts()}
+
+    @app.get("/api/challenges")
+    def api_challenges():
+        return [{"slug": ch.slug, "title": ch.title, "description": ch.description,
+                 "phases": [_phase_json(p) for p in board.phases(ch.id)]} for ch in board.challenges()]
+
+    @app.get("/api/phases/{phase_id}")
+    def api_phase(phase_id: int):
+        return _phase_json(board.phase(phase_id))
+
+    @app.post("/api/phases/{phase_id}/submissions", status_code=201)
+    def api_submit(request: Request, phase_id: int, file: UploadFile = File(...)):
+        who = api_principal(request)
+        sub_id = do_submit(phase_id, who, file)
+        return {"id": sub_id, "status": "queued", "url": f"/submissions/{sub_id}",
+                "api": f"/api/submissions/{sub_id}"}
+
+    @app.get("/api/phases/{phase_id}/submissions")
+    def api_list(request: Request, phase_id: int):
+        who = api_principal(request)
+        board.phase(phase_id)
+        rows = board.submissions(phase_id, None if who.admin else who.team_id, limit=1000)
+        return [{"id": r.id, "team": r.team_name, "status": r.status, "method": r.method,
+                 "filename": r.filename, "submitted_at": _fmt_time(r.created_at),
+                 "metrics": json.loads(r.metrics) if r.metrics else None,
+                 "error": json.loads(r.error) if r.error else None} for r in rows]
+
+    @app.get("/api/submissions/{sub_id}")
+    def api_submission(request: Request, sub_id: int):
+        who = api_principal(request, required=False)
+        sub = board.submission(sub_id)
+        ph = board.phase(sub.phase_id)
+        if not board.can_view(who, sub, ph):
+            raise NotFound(f"no submission {sub_id} visible to you")
+        return sub_view(sub, ph, who)
+
+    @app.get("/api/phases/{phase_id}/leaderboard")
+    def api_leaderboard(request: Request, phase_id: int):
+        return _leaderboard_payload(phase_id, api_principal(request, required=False))
+
+    @app.post("/api/admin/phases/{phase_id}/reveal")
+    def api_reveal(request: Request, phase_id: int):
+        require_admin(request)
+        board.set_public(phase_id, True)
+        return {"phase": phase_id, "public": True}
+
+    @app.post("/api/admin/phases/{phase_id}/hide")
+    def api_hide(request: Request, phase_id: int):
+        require_admin(request)
+        board.set_public(phase_id, False)
+        return {"phase": phase_id, "public": False}
+
+    @app.post("/api/admin/phases/{phase_id}/rescore")
+    def api_rescore(request: Request, phase_id: int):
+        require_admin(request)
+        return {"phase": phase_id, "queued": board.rescore(phase_id)}
+
+    return app
+
+
+def _phase_json(ph) -> dict:
+    return {"id": ph.id, "slug": ph.slug, "title": ph.title, "description": ph.description,
+            "dataset": ph.dataset, "split": ph.split, "task": ph.task, "rule": ph.rule,
+            "public": bool(ph.public), "max_per_day": ph.max_per_day, "max_total": ph.max_total,
+            "max_attempts": ph.max_attempts, "max_bytes": ph.max_bytes,
+            "ranking": [{"metric": k, "order": o} for k, o in ranking.ranking(ph.task)],
+            "opens_at": _fmt_time(ph.opens_at) or None, "closes_at": _fmt_time(ph.closes_at) or None}
+
+
+def _csv_value(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    return repr(v) if isinstance(v, float) else str(v)
+
+
+def _safe_next(target: str) -> str:
+    """Only local paths after sign-in (no open redirect)."""
+    if not target.startswith("/") or target.startswith("//") or "\\" in target:
+        return "/"
+    return target

@@ -1,0 +1,102 @@
+"""How a phase ranks submissions: the ordered metrics of ``boatbench.scoring.registry.RANKING``.
+
+The results object of a submission is flattened to ``{"<family>.<metric>": value}`` once, when
+it is scored; the leaderboard only reads that flat dict.
+"""
+
+from __future__ import annotations
+
+import math
+
+# Used only while the scoring registry is not importable (DESIGN.md §4).
+_FALLBACK_RANKING = {
+    "yaw": [("acc30", "desc"), ("median_error", "asc")],
+    "tracking": [("HOTA", "desc"), ("MOTA", "desc")],
+}
+# Columns shown besides the ranking metrics, when present in the results.
+DISPLAY = {
+    "yaw": ["yaw.acc30", "yaw.acc15", "yaw.median_error", "yaw.mean_error", "yaw.loglik",
+            "yaw.flip_rate", "yaw.jitter", "yaw.n", "yaw.n_missing"],
+    "tracking": ["tracking.HOTA", "tracking.MOTA", "tracking.IDF1", "tracking.MOTP", "tracking.DetA",
+                 "tracking.AssA", "tracking.MT", "tracking.ML", "tracking.FP", "tracking.FN",
+                 "tracking.IDSW", "tracking.Frag", "yaw.acc30", "yaw.median_error"],
+}
+_LOWER_IS_BETTER = {"median_error", "mean_error", "flip_rate", "jitter", "n_missing", "FP", "FN",
+                    "IDSW", "Frag", "ML"}
+
+
+def ranking(task: str) -> list[tuple[str, str]]:
+    """``[("<family>.<metric>", "desc"|"asc"), ...]`` for ``task``, most important first."""
+    try:
+        from boatbench.scoring.registry import RANKING, RANKING_FAMILY
+        rules, family = RANKING[task], RANKING_FAMILY[task]
+    except (ImportError, AttributeError, KeyError):
+        rules, family = _FALLBACK_RANKING[task], task
+    out = []
+    for metric, order in rules:
+        order = "asc" if str(order).lower().startswith("asc") else "desc"
+        out.append((metric if "." in metric else f"{family}.{metric}", order))
+    return out
+
+
+def label(key: str) -> str:
+    """Column header for ``family.metric`` (the registry's short label, else the key)."""
+    family, _, metric = key.partition(".")
+    try:
+        from boatbench.scoring.registry import METRICS_BY_FAMILY
+        m = METRICS_BY_FAMILY[family][metric]
+        return f"{metric} {m.arrow}".strip()
+    except (ImportError, KeyError, AttributeError):
+        return metric
+
+
+def describe(key: str) -> str:
+    family, _, metric = key.partition(".")
+    try:
+        from boatbench.scoring.registry import METRICS_BY_FAMILY
+        m = METRICS_BY_FAMILY[family][metric]
+        return f"{m.description} [{m.unit}]"
+    except (ImportError, KeyError, AttributeError):
+        return key
+
+
+def higher_is_better(key: str) -> bool | None:
+    family, _, metric = key.partition(".")
+    try:
+        from boatbench.scoring.registry import METRICS_BY_FAMILY
+        return METRICS_BY_FAMILY[family][metric].higher_is_better
+    except (ImportError, KeyError, AttributeError):
+        return metric not in _LOWER_IS_BETTER
+
+
+def flatten_metrics(results: dict) -> dict[str, float]:
+    """``results["metrics"]`` as ``{"yaw.acc30": 71.2, "tracking.HOTA": ...}`` (numbers only)."""
+    flat = {}
+    for family, values in (results.get("metrics") or {}).items():
+        if isinstance(values, dict):
+            for name, value in values.items():
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    flat[f"{family}.{name}"] = value
+    return flat
+
+
+def sort_key(metrics: dict, rules: list[tuple[str, str]]) -> tuple:
+    """Smaller is better; missing or NaN values rank last."""
+    key = []
+    for name, order in rules:
+        v = metrics.get(name)
+        if v is None or (isinstance(v, float) and math.isnan(v)):
+            key.append((1, 0.0))
+        else:
+            key.append((0, -v if order == "desc" else v))
+    return tuple(key)
+
+
+def columns(task: str, rows_metrics: list[dict]) -> list[str]:
+    """The metric columns of a leaderboard: ranking metrics first, then the displayed ones present."""
+    cols = [k for k, _ in ranking(task)]
+    present = set().union(*rows_metrics) if rows_metrics else set()
+    for k in DISPLAY.get(task, []):
+        if k not in cols and (k in present or not rows_metrics):
+            cols.append(k)
+    return cols

@@ -1,0 +1,365 @@
+"""The challenge service: challenges, phases, teams, tokens, submissions and the leaderboard.
+
+:class:`Board` is the one object the web app, the workers and the admin commands share. It owns
+a database engine and a :class:`~boatbench.leaderboard.storage.BlobStore`; it never scores (that
+is :mod:`boatbench.leaderboard.worker`'s job) and never prints.
+"""
+
+from __future__ import annotations
+
+import calendar
+import json
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from sqlalchemy import and_, func, insert, or_, select, update
+
+from boatbench.leaderboard import db, ranking
+from boatbench.leaderboard.security import (UploadRejected, check_zip, display_filename,
+                                            hash_token, new_token, sniff_kind, token_matches)
+from boatbench.leaderboard.storage import BlobStore
+from boatbench.leaderboard.tables import challenges, phases, submissions, teams, tokens
+
+TASKS = ("yaw", "tracking")
+RULES = ("best", "latest")
+STATUSES = ("queued", "running", "finished", "failed")
+_SLUG = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
+
+
+class ServiceError(Exception):
+    """A refused request; ``status`` is the HTTP status the web layer answers with."""
+
+    status = 400
+
+    def __init__(self, message: str, status: int | None = None):
+        super().__init__(message)
+        if status is not None:
+            self.status = status
+
+
+class NotFound(ServiceError):
+    status = 404
+
+
+class LimitReached(ServiceError):
+    status = 429
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who a token belongs to."""
+
+    token_id: int
+    admin: bool
+    team_id: int | None
+    team_name: str | None
+
+
+def _now() -> float:
+    return time.time()
+
+
+def utc_day_start(t: float) -> float:
+    """Start (00:00 UTC) of the day holding ``t``: the per-day limit resets then."""
+    g = time.gmtime(t)
+    return float(calendar.timegm((g.tm_year, g.tm_mon, g.tm_mday, 0, 0, 0)))
+
+
+def _check_slug(value: str, what: str) -> str:
+    if not _SLUG.match(value or ""):
+        raise ServiceError(f"{what} {value!r}: expected lower-case letters, digits, '-' or '_' (at most 64)")
+    return value
+
+
+class Board:
+    def __init__(self, url: str, storage: str | Path, *, migrate: bool = True):
+        self.url = db.normalize_url(url)
+        self.engine = db.make_engine(self.url)
+        if migrate:
+            db.upgrade(self.engine)
+        self.files = BlobStore(Path(storage) / "blobs")
+
+    def close(self) -> None:
+        self.engine.dispose()
+
+    # ---- challenges and phases -------------------------------------------------------------
+    def create_challenge(self, slug: str, title: str, description: str = "") -> int:
+        _check_slug(slug, "challenge")
+        with db.write(self.engine) as c:
+            if c.execute(select(challenges.c.id).where(challenges.c.slug == slug)).first():
+                raise ServiceError(f"challenge {slug!r} exists already")
+            return c.execute(insert(challenges).values(slug=slug, title=title, description=description,
+                                                       created_at=_now())).inserted_primary_key[0]
+
+    def add_phase(self, challenge: str, slug: str, *, dataset: str, split: str, task: str,
+                  title: str | None = None, description: str = "", public: bool = True,
+                  rule: str = "best", max_per_day: int | None = 5, max_total: int | None = None,
+                  max_attempts: int | None = None, max_bytes: int = 50 << 20,
+                  data_root: str | None = None, gt_file: str | None = None,
+                  opens_at: float | None = None, closes_at: float | None = None) -> int:
+        _check_slug(slug, "phase")
+        if task not in TASKS:
+            raise ServiceError(f"task {task!r}: expected one of {', '.join(TASKS)}")
+        if rule not in RULES:
+            raise ServiceError(f"rule {rule!r}: expected one of {', '.join(RULES)}")
+        with db.write(self.engine) as c:
+            ch = self._challenge(c, challenge)
+            if c.execute(select(phases.c.id).where(phases.c.challenge_id == ch.id, phases.c.slug == slug)).first():
+                raise ServiceError(f"phase {slug!r} exists already in {ch.slug!r}")
+            return c.execute(insert(phases).values(
+                challenge_id=ch.id, slug=slug, title=title or slug, description=description,
+                dataset=dataset, split=split, task=task, data_root=data_root, gt_file=gt_file,
+                rule=rule, public=public, max_per_day=max_per_day, max_total=max_total,
+                max_attempts=max_attempts, max_bytes=max_bytes, opens_at=opens_at,
+                closes_at=closes_at, score_version=1, created_at=_now())).inserted_primary_key[0]
+
+    def _challenge(self, c, ref) -> object:
+        col = challenges.c.id if isinstance(ref, int) or str(ref).isdigit() else challenges.c.slug
+        row = c.execute(select(challenges).where(col == (int(ref) if col is challenges.c.id else ref))).first()
+        if row is None:
+            raise NotFound(f"no challenge {ref!r}")
+        return row
+
+    def challenge(self, ref) -> object:
+        with db.read(self.engine) as c:
+            return self._challenge(c, ref)
+
+    def challenges(self) -> list:
+        with db.read(self.engine) as c:
+            return list(c.execute(select(challenges).order_by(challenges.c.id)))
+
+    def phases(self, challenge_id: int) -> list:
+        with db.read(self.engine) as c:
+            return list(c.execute(select(phases).where(phases.c.challenge_id == challenge_id).order_by(phases.c.id)))
+
+    def phase(self, phase_id: int) -> object:
+        with db.read(self.engine) as c:
+            row = c.execute(select(phases).where(phases.c.id == phase_id)).first()
+        if row is None:
+            raise NotFound(f"no phase {phase_id}")
+        return row
+
+    def find_phase(self, ref: str) -> object:
+        """A phase by id or by ``challenge/phase`` slug."""
+        if str(ref).isdigit():
+            return self.phase(int(ref))
+        if "/" not in str(ref):
+            raise NotFound(f"no phase {ref!r} (expected an id or CHALLENGE/PHASE)")
+        ch_slug, ph_slug = str(ref).split("/", 1)
+        with db.read(self.engine) as c:
+            ch = self._challenge(c, ch_slug)
+            row = c.execute(select(phases).where(phases.c.challenge_id == ch.id, phases.c.slug == ph_slug)).first()
+        if row is None:
+            raise NotFound(f"no phase {ref!r}")
+        return row
+
+    def set_public(self, phase_id: int, public: bool = True) -> None:
+        with db.write(self.engine) as c:
+            if c.execute(update(phases).where(phases.c.id == phase_id).values(public=public)).rowcount != 1:
+                raise NotFound(f"no phase {phase_id}")
+
+    def rescore(self, phase_id: int) -> int:
+        """Queue every submission of the phase again (after a ground-truth fix); returns how many."""
+        with db.write(self.engine) as c:
+            ph = c.execute(select(phases).where(phases.c.id == phase_id).with_for_update()).first()
+            if ph is None:
+                raise NotFound(f"no phase {phase_id}")
+            version = ph.score_version + 1
+            c.execute(update(phases).where(phases.c.id == phase_id).values(score_version=version))
+            return c.execute(update(submissions).where(submissions.c.phase_id == phase_id).values(
+                status="queued", lease_token=None, lease_expires=None, worker=None, attempts=0,
+                results=None, metrics=None, plots=None, error=None, internal_error=None,
+                started_at=None, finished_at=None, score_version=version)).rowcount
+
+    # ---- teams and tokens ------------------------------------------------------------------
+    def add_team(self, name: str, baseline: bool = False) -> int:
+        name = (name or "").strip()
+        if not name or len(name) > 100:
+            raise ServiceError("team name: expected 1 to 100 characters")
+        with db.write(self.engine) as c:
+            if c.execute(select(teams.c.id).where(teams.c.name == name)).first():
+                raise ServiceError(f"team {name!r} exists already")
+            return c.execute(insert(teams).values(name=name, baseline=baseline, created_at=_now())).inserted_primary_key[0]
+
+    def team(self, ref) -> object:
+        col = teams.c.id if isinstance(ref, int) else teams.c.name
+        with db.read(self.engine) as c:
+            row = c.execute(select(teams).where(col == ref)).first()
+        if row is None:
+            raise NotFound(f"no team {ref!r}")
+        return row
+
+    def teams(self) -> list:
+        with db.read(self.engine) as c:
+            return list(c.execute(select(teams).order_by(teams.c.id)))
+
+    def issue_token(self, team: str | int | None = None, *, admin: bool = False, label: str = "") -> str:
+        """A new token (returned once, stored hashed) for a team, or an admin token."""
+        if admin == (team is not None):
+            raise ServiceError("a token is either for one team or an admin token")
+        team_id = self.team(team).id if team is not None else None
+        token = new_token()
+        with db.write(self.engine) as c:
+            c.execute(insert(tokens).values(team_id=team_id, role="admin" if admin else "team",
+                                            token_hash=hash_token(token), label=label[:100],
+                                            created_at=_now()))
+        return token
+
+    def revoke_tokens(self, team: str | int) -> int:
+        tid = self.team(team).id
+        with db.write(self.engine) as c:
+            return c.execute(update(tokens).where(tokens.c.team_id == tid, tokens.c.revoked_at.is_(None))
+                             .values(revoked_at=_now())).rowcount
+
+    def authenticate(self, token: str | None) -> Principal | None:
+        if not token or len(token) > 200:
+            return None
+        digest = hash_token(token)
+        with db.read(self.engine) as c:
+            row = c.execute(select(tokens.c.id, tokens.c.role, tokens.c.team_id, tokens.c.token_hash,
+                                   tokens.c.revoked_at, teams.c.name)
+                            .select_from(tokens.outerjoin(teams, teams.c.id == tokens.c.team_id))
+                            .where(tokens.c.token_hash == digest)).first()
+        if row is None or row.revoked_at is not None or not token_matches(token, row.token_hash):
+            return None
+        return Principal(row.id, row.role == "admin", row.team_id, row.name)
+
+    # ---- submissions -----------------------------------------------------------------------
+    def submit(self, phase_id: int, team_id: int, filename: str | None, data: bytes, *,
+               enforce_limits: bool = True) -> int:
+        """Store an upload and queue it; raises :class:`ServiceError` when refused."""
+        ph = self.phase(phase_id)
+        if len(data) > ph.max_bytes:
+            raise ServiceError(f"file is {len(data)} bytes (expected at most {ph.max_bytes})", 413)
+        if not data:
+            raise ServiceError("file is empty (expected a submission JSON or a zip of MOT text files)")
+        kind = sniff_kind(data)
+        try:
+            if kind == "zip":
+                check_zip(data, max_uncompressed=max(ph.max_bytes * 20, 1 << 26))
+        except UploadRejected as exc:
+            raise ServiceError(str(exc)) from None
+        now = _now()
+        if enforce_limits:
+            if ph.opens_at is not None and now < ph.opens_at:
+                raise ServiceError("this phase is not open yet", 403)
+            if ph.closes_at is not None and now >= ph.closes_at:
+                raise ServiceError("this phase is closed", 403)
+        sha = self.files.put(data)
+        with db.write(self.engine) as c:
+            # Serialises one team's uploads on PostgreSQL (SQLite's BEGIN IMMEDIATE does it anyway).
+            c.execute(select(teams.c.id).where(teams.c.id == team_id).with_for_update()).first()
+            if enforce_limits:
+                self._check_limits(c, ph, team_id, now)
+            return c.execute(insert(submissions).values(
+                phase_id=phase_id, team_id=team_id, created_at=now, filename=display_filename(filename),
+                sha256=sha, size=len(data), kind=kind, method="", status="queued", attempts=0,
+                scored_count=0, score_version=ph.score_version)).inserted_primary_key[0]
+
+    def _check_limits(self, c, ph, team_id: int, now: float) -> None:
+        base = and_(submissions.c.phase_id == ph.id, submissions.c.team_id == team_id)
+        counted = and_(base, submissions.c.status != "failed")
+        if ph.max_attempts is not None:
+            n = c.execute(select(func.count()).where(base)).scalar_one()
+            if n >= ph.max_attempts:
+                raise LimitReached(f"limit reached: {n} of {ph.max_attempts} uploads in this phase "
+                                   "(failed ones included)")
+        if ph.max_total is not None:
+            n = c.execute(select(func.count()).where(counted)).scalar_one()
+            if n >= ph.max_total:
+                raise LimitReached(f"limit reached: {n} of {ph.max_total} submissions in this phase")
+        if ph.max_per_day is not None:
+            n = c.execute(select(func.count()).where(counted, submissions.c.created_at >= utc_day_start(now))).scalar_one()
+            if n >= ph.max_per_day:
+                raise LimitReached(f"limit reached: {n} of {ph.max_per_day} submissions today "
+                                   "(the day ends at 00:00 UTC; failed ones do not count)")
+
+    def usage(self, phase_id: int, team_id: int) -> dict:
+        """How much of each limit a team has used in a phase."""
+        ph = self.phase(phase_id)
+        base = and_(submissions.c.phase_id == ph.id, submissions.c.team_id == team_id)
+        counted = and_(base, submissions.c.status != "failed")
+        with db.read(self.engine) as c:
+            return {
+                "today": c.execute(select(func.count()).where(counted, submissions.c.created_at >= utc_day_start(_now()))).scalar_one(),
+                "total": c.execute(select(func.count()).where(counted)).scalar_one(),
+                "attempts": c.execute(select(func.count()).where(base)).scalar_one(),
+                "max_per_day": ph.max_per_day, "max_total": ph.max_total, "max_attempts": ph.max_attempts,
+            }
+
+    def submission(self, sub_id: int) -> object:
+        with db.read(self.engine) as c:
+            row = c.execute(select(submissions, teams.c.name.label("team_name"), teams.c.baseline)
+                            .join(teams, teams.c.id == submissions.c.team_id)
+                            .where(submissions.c.id == sub_id)).first()
+        if row is None:
+            raise NotFound(f"no submission {sub_id}")
+        return row
+
+    def submissions(self, phase_id: int | None = None, team_id: int | None = None, limit: int = 200) -> list:
+        q = (select(submissions.c.id, submissions.c.phase_id, submissions.c.team_id, submissions.c.created_at,
+                    submissions.c.filename, submissions.c.status, submissions.c.method, submissions.c.metrics,
+                    submissions.c.attempts, submissions.c.scored_count, submissions.c.error,
+                    teams.c.name.label("team_name"))
+             .join(teams, teams.c.id == submissions.c.team_id).order_by(submissions.c.id.desc()).limit(limit))
+        if phase_id is not None:
+            q = q.where(submissions.c.phase_id == phase_id)
+        if team_id is not None:
+            q = q.where(submissions.c.team_id == team_id)
+        with db.read(self.engine) as c:
+            return list(c.execute(q))
+
+    def counts(self) -> dict[str, int]:
+        with db.read(self.engine) as c:
+            rows = c.execute(select(submissions.c.status, func.count()).group_by(submissions.c.status))
+            return {s: n for s, n in rows}
+
+    # ---- visibility ------------------------------------------------------------------------
+    @staticmethod
+    def can_view(who: Principal | None, sub, ph) -> bool:
+        """Results of a submission: its team, the hosts, and everyone once the phase is public."""
+        if who is not None and (who.admin or who.team_id == sub.team_id):
+            return True
+        return bool(ph.public) and sub.status == "finished"
+
+    @staticmethod
+    def can_download(who: Principal | None, sub) -> bool:
+        """The uploaded file itself: its team and the hosts only."""
+        return who is not None and (who.admin or who.team_id == sub.team_id)
+
+    # ---- leaderboard -----------------------------------------------------------------------
+    def leaderboard(self, phase_id: int) -> dict:
+        """``{"phase", "columns", "ranking", "rows"}``; one row per team, by the phase's rule."""
+        ph = self.phase(phase_id)
+        rules = ranking.ranking(ph.task)
+        with db.read(self.engine) as c:
+            rows = list(c.execute(
+                select(submissions.c.id, submissions.c.team_id, submissions.c.created_at, submissions.c.method,
+                       submissions.c.metrics, teams.c.name, teams.c.baseline)
+                .join(teams, teams.c.id == submissions.c.team_id)
+                .where(submissions.c.phase_id == phase_id, submissions.c.status == "finished")
+                .order_by(submissions.c.id)))
+        chosen: dict[int, dict] = {}
+        n_by_team: dict[int, int] = {}
+        for r in rows:
+            m = json.loads(r.metrics or "{}")
+            entry = {"submission_id": r.id, "team": r.name, "team_id": r.team_id, "baseline": bool(r.baseline),
+                     "method": r.method, "submitted_at": r.created_at, "metrics": m,
+                     "_key": ranking.sort_key(m, rules)}
+            n_by_team[r.team_id] = n_by_team.get(r.team_id, 0) + 1
+            prev = chosen.get(r.team_id)
+            if prev is None or (ph.rule == "latest") or (ph.rule == "best" and entry["_key"] < prev["_key"]):
+                chosen[r.team_id] = entry
+        ordered = sorted(chosen.values(), key=lambda e: (e["_key"], e["submitted_at"]))
+        out, last_key, rank = [], None, 0
+        for i, e in enumerate(ordered, 1):
+            if e["_key"] != last_key:
+                rank, last_key = i, e["_key"]
+            e = {k: v for k, v in e.items() if k != "_key"}
+            e["rank"] = rank
+            e["n_submissions"] = n_by_team[e["team_id"]]
+            out.append(e)
+        return {"phase": ph, "ranking": rules, "columns": ranking.columns(ph.task, [e["metrics"] for e in out]),
+                "rows": out}

@@ -1,0 +1,95 @@
+"""The leaderboard's database tables (SQLAlchemy Core), the single source for the schema.
+
+Times are seconds since the epoch (UTC) as floats, so SQLite and PostgreSQL compare them the
+same way. JSON payloads are stored as text. The migration in ``migrations/versions`` creates
+exactly these tables; a test checks that the two agree.
+"""
+
+from __future__ import annotations
+
+from sqlalchemy import (Boolean, Column, Float, ForeignKey, Index, Integer, MetaData, String,
+                        Table, Text, UniqueConstraint)
+
+metadata = MetaData()
+
+challenges = Table(
+    "challenges", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("slug", String(64), nullable=False, unique=True),
+    Column("title", String(200), nullable=False),
+    Column("description", Text, nullable=False, default=""),
+    Column("created_at", Float, nullable=False),
+)
+
+phases = Table(
+    "phases", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("challenge_id", Integer, ForeignKey("challenges.id", ondelete="CASCADE"), nullable=False),
+    Column("slug", String(64), nullable=False),
+    Column("title", String(200), nullable=False),
+    Column("description", Text, nullable=False, default=""),
+    Column("dataset", String(64), nullable=False),
+    Column("split", String(64), nullable=False),
+    Column("task", String(32), nullable=False),
+    Column("data_root", Text, nullable=True),     # None: the default data root
+    Column("gt_file", Text, nullable=True),       # overrides data_root's ground truth
+    Column("rule", String(16), nullable=False, default="best"),   # best | latest
+    Column("public", Boolean, nullable=False, default=True),     # leaderboard visible to all
+    Column("max_per_day", Integer, nullable=True),    # None: unlimited
+    Column("max_total", Integer, nullable=True),
+    Column("max_attempts", Integer, nullable=True),   # all uploads, failed ones included
+    Column("max_bytes", Integer, nullable=False, default=50 << 20),
+    Column("opens_at", Float, nullable=True),
+    Column("closes_at", Float, nullable=True),
+    Column("score_version", Integer, nullable=False, default=1),
+    Column("created_at", Float, nullable=False),
+    UniqueConstraint("challenge_id", "slug", name="uq_phase_slug"),
+)
+
+teams = Table(
+    "teams", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("name", String(100), nullable=False, unique=True),
+    Column("baseline", Boolean, nullable=False, default=False),
+    Column("created_at", Float, nullable=False),
+)
+
+tokens = Table(
+    "tokens", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=True),
+    Column("role", String(16), nullable=False),          # team | admin
+    Column("token_hash", String(64), nullable=False, unique=True),  # sha256 hex of the token
+    Column("label", String(100), nullable=False, default=""),
+    Column("created_at", Float, nullable=False),
+    Column("revoked_at", Float, nullable=True),
+)
+
+submissions = Table(
+    "submissions", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("phase_id", Integer, ForeignKey("phases.id", ondelete="CASCADE"), nullable=False),
+    Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=False),
+    Column("created_at", Float, nullable=False),
+    Column("filename", String(200), nullable=False),   # display only, never a path
+    Column("sha256", String(64), nullable=False),
+    Column("size", Integer, nullable=False),
+    Column("kind", String(8), nullable=False),          # json | zip
+    Column("method", String(200), nullable=False, default=""),
+    Column("status", String(16), nullable=False),       # queued | running | finished | failed
+    Column("error", Text, nullable=True),               # JSON list of lines shown to the team
+    Column("internal_error", Text, nullable=True),      # traceback, hosts only
+    Column("results", Text, nullable=True),             # the scorer's results object (JSON)
+    Column("metrics", Text, nullable=True),             # flat {family.metric: value} for ranking
+    Column("plots", Text, nullable=True),               # JSON {name: sha256 of a PNG}
+    Column("lease_token", String(64), nullable=True),
+    Column("lease_expires", Float, nullable=True),
+    Column("worker", String(100), nullable=True),
+    Column("attempts", Integer, nullable=False, default=0),
+    Column("scored_count", Integer, nullable=False, default=0),
+    Column("score_version", Integer, nullable=False, default=1),
+    Column("started_at", Float, nullable=True),
+    Column("finished_at", Float, nullable=True),
+    Index("ix_submissions_queue", "status", "lease_expires"),
+    Index("ix_submissions_phase_team", "phase_id", "team_id"),
+)

@@ -1,0 +1,169 @@
+"""Shared pieces of the leaderboard tests: data, databases, submissions, a server subprocess.
+
+The database is SQLite (a file) or, when BOATBENCH_TEST_POSTGRES_URL is set, a fresh schema on
+that PostgreSQL server (dropped afterwards). The server is the real ``boatbench leaderboard
+serve`` on a loopback port; the workers are real processes scoring with the real scorer.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import secrets
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from urllib.parse import quote
+
+import pytest
+
+PG_ENV = "BOATBENCH_TEST_POSTGRES_URL"
+BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
+
+
+def make_data_root(tmp_path_factory) -> Path:
+    """The small synthetic synth-uav benchmark (val and test), written once per test process."""
+    from boatbench.synth import write_benchmark
+
+    root = tmp_path_factory.mktemp("lbdata")
+    write_benchmark(root, preset="small", seed=0, datasets=("synth-uav",), workers=1)
+    return root
+
+
+def labelled_annotations(data_root: Path, split: str) -> list[dict]:
+    doc = json.loads((data_root / "synth-uav" / "annotations" / f"instances_{split}.json").read_text())
+    return [a for a in doc["annotations"] if a.get("yaw") is not None and not a.get("ignore")]
+
+
+def yaw_submission(data_root: Path, split: str, offset: float, name: str = "test-method") -> bytes:
+    """Every labelled box predicted at truth + ``offset`` degrees, so every error is |offset| (<= 180)."""
+    preds = [{"annotation_id": a["id"], "yaw": (a["yaw"] + offset) % 360.0}
+             for a in labelled_annotations(data_root, split)]
+    return json.dumps({"dataset": "synth-uav", "split": split, "task": "yaw",
+                       "method": {"name": name}, "predictions": preds}).encode()
+
+
+def bad_submission(data_root: Path, split: str = "val") -> bytes:
+    a = labelled_annotations(data_root, split)[0]
+    return json.dumps({"dataset": "synth-uav", "split": split, "task": "yaw", "method": {"name": "bad"},
+                       "predictions": [{"annotation_id": a["id"], "yaw": "abc"}]}).encode()
+
+
+class Database:
+    """A URL to a fresh, empty database of one backend."""
+
+    def __init__(self, backend: str, tmp_path: Path):
+        self.backend = backend
+        self.schema = None
+        if backend == "sqlite":
+            self.url = f"sqlite:///{tmp_path / 'lb.db'}"
+            return
+        base = os.environ.get(PG_ENV)
+        if not base:
+            pytest.skip(f"PostgreSQL tests need {PG_ENV}=postgresql+psycopg://USER:PW@HOST/DB (unset)")
+        from sqlalchemy import create_engine, text
+
+        from boatbench.leaderboard.db import normalize_url
+
+        base = normalize_url(base)
+        self.schema = "bbt_" + secrets.token_hex(6)
+        self._admin = create_engine(base)
+        with self._admin.begin() as c:
+            c.execute(text(f'CREATE SCHEMA "{self.schema}"'))
+        sep = "&" if "?" in base else "?"
+        self.url = f"{base}{sep}options={quote('-csearch_path=' + self.schema)}"
+
+    def drop(self) -> None:
+        if self.schema:
+            from sqlalchemy import text
+
+            with self._admin.begin() as c:
+                c.execute(text(f'DROP SCHEMA "{self.schema}" CASCADE'))
+            self._admin.dispose()
+
+
+class Server:
+    """``boatbench leaderboard serve`` in a subprocess on 127.0.0.1, any free port."""
+
+    def __init__(self, url: str, storage: Path, workers: int = 1, extra: list[str] | None = None,
+                 env: dict | None = None):
+        cmd = [sys.executable, "-m", "boatbench", "leaderboard", "serve", "--db", url, "--storage", str(storage),
+               "--port", "0", "--workers", str(workers)] + list(extra or [])
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     env=dict(os.environ, **(env or {})))
+        self.lines: list[str] = []
+        self.base = self._wait_for_address(60)
+        threading.Thread(target=self._drain, daemon=True).start()
+
+    def _wait_for_address(self, timeout: float) -> str:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            line = self.proc.stdout.readline()
+            if not line:
+                if self.proc.poll() is not None:
+                    break
+                continue
+            self.lines.append(line)
+            m = re.search(r"serving at (http://127\.0\.0\.1:\d+)/", line)
+            if m:
+                return m.group(1)
+        self.stop()
+        raise RuntimeError("server did not start:\n" + "".join(self.lines))
+
+    def _drain(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+
+
+def start_worker(url: str, storage: Path, name: str, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "boatbench", "leaderboard", "worker", "--db", url,
+                             "--storage", str(storage), "--name", name, "--poll", "0.2", *extra],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def wait_status(client, sub_id: int, statuses=("finished", "failed"), timeout: float = 60.0,
+                headers: dict | None = None) -> dict:
+    end = time.monotonic() + timeout
+    while True:
+        r = client.get(f"/api/submissions/{sub_id}", headers=headers)
+        r.raise_for_status()
+        body = r.json()
+        if body["status"] in statuses:
+            return body
+        if time.monotonic() > end:
+            raise AssertionError(f"submission {sub_id} still {body['status']} after {timeout} s")
+        time.sleep(0.2)
+
+
+def setup_challenge(url: str, storage: Path, data_root: Path, **phase_kw) -> dict:
+    """A challenge with a public dev phase (val) and a private test phase, two teams, a baseline team."""
+    from boatbench.leaderboard.service import Board
+
+    b = Board(url, storage)
+    b.create_challenge("boats", "Boat yaw test challenge", "for the tests")
+    kw = dict(max_per_day=20, max_total=None, max_attempts=None)
+    kw.update(phase_kw)
+    dev = b.add_phase("boats", "dev", dataset="synth-uav", split="val", task="yaw", public=True,
+                      data_root=str(data_root), **kw)
+    test = b.add_phase("boats", "test", dataset="synth-uav", split="test", task="yaw", public=False,
+                       data_root=str(data_root), **kw)
+    ids = {n: b.add_team(n) for n in ("alpha", "bravo")}
+    ids["baselines"] = b.add_team("baselines", baseline=True)
+    out = {"dev": dev, "test": test, "team_ids": ids,
+           "tokens": {n: b.issue_token(n) for n in ("alpha", "bravo")},
+           "admin": b.issue_token(admin=True)}
+    b.close()
+    return out

@@ -1,0 +1,150 @@
+"""Yaw metrics on tiny hand-computed cases (the arithmetic is written next to each expectation)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from boatbench.scoring import yaw_metrics as ym
+
+
+def test_error_wraps_around_zero():
+    # 359 vs 1: |359 - 1| = 358, min(358, 360 - 358) = 2
+    assert ym.yaw_errors([359.0], [1.0])[0] == pytest.approx(2.0)
+    # -90 vs 270 are the same angle; 720 + 10 vs 10 too
+    assert ym.yaw_errors([-90.0, 730.0], [270.0, 10.0]) == pytest.approx([0.0, 0.0])
+
+
+def test_missing_prediction_counts_180():
+    assert ym.yaw_errors([np.nan], [42.0])[0] == 180.0
+
+
+def test_acc30_is_inclusive():
+    err = np.array([30.0, 30.000001, 15.0, 0.0])
+    # <= 30: 30.0, 15.0, 0.0 -> 3 of 4 = 75 %; <= 15: 15.0, 0.0 -> 2 of 4 = 50 %
+    assert ym.accuracy_at(err, 30.0) == 75.0
+    assert ym.accuracy_at(err, 15.0) == 50.0
+    assert ym.accuracy_at([], 30.0) is None
+
+
+def test_finalize_with_missing():
+    # gt 10, 20, 30, 40; predictions 10 (err 0), 60 (err 40), missing (180), 41 (err 1)
+    st = ym.video_stats(gt_yaw=[10, 20, 30, 40], pred_yaw=[10, 60, np.nan, 41], track_id=[1, 2, 3, 4],
+                        frame=[1, 1, 1, 1], bbox=np.full((4, 4), 10.0))
+    m = ym.finalize(st)
+    assert m["n"] == 4 and m["n_missing"] == 1
+    assert m["acc30"] == 50.0                         # errors 0, 1 of [0, 40, 180, 1]
+    assert m["median_error"] == pytest.approx(20.5)   # sorted 0, 1, 40, 180 -> (1 + 40) / 2
+    assert m["mean_error"] == pytest.approx(221 / 4)  # (0 + 40 + 180 + 1) / 4
+    # AOS: ((1+cos 0)/2 + (1+cos 40)/2 + 0 + (1+cos 1)/2) / 4
+    aos = ((1 + 1) / 2 + (1 + math.cos(math.radians(40))) / 2 + (1 + math.cos(math.radians(1))) / 2) / 4
+    assert m["yaw_aos"] == pytest.approx(100 * aos)
+    # the tracking-task view scores only the 3 predicted boxes
+    t = ym.finalize(st, count_missing=False)
+    assert t["n"] == 3 and t["n_missing"] == 1 and t["median_error"] == 1.0
+    assert t["yaw_aos"] == pytest.approx(100 * aos)   # same denominator: all labelled boxes
+
+
+def test_loglik_uniform_and_peaked():
+    B = 72
+    uniform = np.full((3, B), 1.0 / B)
+    st = ym.video_stats(gt_yaw=[0, 100, 200], pred_yaw=[0, 0, 0], track_id=[1, 2, 3], frame=[1, 1, 1],
+                        bbox=np.ones((3, 4)), yaw_probs=uniform, has_probs=True, yaw_bins=B)
+    m = ym.finalize(st)
+    # log((1/72) * 72 / (2 pi)) = log(1 / (2 pi)) = -1.8379
+    assert m["loglik"] == pytest.approx(-math.log(2 * math.pi)) and m["loglik"] == pytest.approx(-1.8379, abs=1e-4)
+    # all mass in the true bin: log(1 * 72 / 2pi) = log(11.459) = 2.4388
+    p = np.zeros((1, B)); p[0, 5] = 1.0    # bin 5 is centred at 25 deg, covers [22.5, 27.5)
+    st = ym.video_stats(gt_yaw=[24.0], pred_yaw=[25.0], track_id=[1], frame=[1], bbox=np.ones((1, 4)),
+                        yaw_probs=p, has_probs=True, yaw_bins=B)
+    assert ym.finalize(st)["loglik"] == pytest.approx(math.log(72 / (2 * math.pi)))
+    # the truth in an empty bin is floored: log(1e-9 * 72 / 2pi)
+    st = ym.video_stats(gt_yaw=[90.0], pred_yaw=[25.0], track_id=[1], frame=[1], bbox=np.ones((1, 4)),
+                        yaw_probs=p, has_probs=True, yaw_bins=B)
+    assert ym.finalize(st)["loglik"] == pytest.approx(math.log(1e-9 * 72 / (2 * math.pi)))
+
+
+def test_missing_distribution_scores_the_floor():
+    B = 4
+    p = np.array([[0.25] * 4, [np.nan] * 4])
+    st = ym.video_stats(gt_yaw=[0, 0], pred_yaw=[0, np.nan], track_id=[1, 2], frame=[1, 1], bbox=np.ones((2, 4)),
+                        yaw_probs=p, has_probs=True, yaw_bins=B)
+    # (log(0.25 * 4 / 2pi) + log(1e-9 * 4 / 2pi)) / 2
+    expect = (math.log(1 / (2 * math.pi)) + math.log(1e-9 * 4 / (2 * math.pi))) / 2
+    assert ym.finalize(st)["loglik"] == pytest.approx(expect)
+
+
+def test_hpd_coverage():
+    # 4 bins (0, 90, 180, 270), p = [0.5, 0.3, 0.15, 0.05].
+    p = np.array([[0.5, 0.3, 0.15, 0.05]] * 4)
+    gt = [0.0, 90.0, 180.0, 270.0]
+    st = ym.video_stats(gt_yaw=gt, pred_yaw=[0] * 4, track_id=[1, 2, 3, 4], frame=[1] * 4, bbox=np.ones((4, 4)),
+                        yaw_probs=p, has_probs=True, yaw_bins=4)
+    m = ym.finalize(st)
+    # mass strictly above the true bin: 0, 0.5, 0.8, 0.95.
+    # 50 % set: above < 0.5 -> only bin 0 -> 1 of 4 = 25 %; 90 % set: above < 0.9 -> bins 0,1,2 -> 75 %
+    assert m["coverage50"] == 25.0 and m["coverage90"] == 75.0
+
+
+def test_flip_rate_and_jitter_on_a_tiny_track():
+    # one track, frames 1, 2, 4, 5 (3 is unlabelled: the pair is (2, 4)); truth 0, 10, 20, 100
+    gt = [0.0, 10.0, 20.0, 100.0]
+    pred = [0.0, 180.0, 25.0, 100.0]
+    st = ym.video_stats(gt_yaw=gt, pred_yaw=pred, track_id=[7] * 4, frame=[1, 2, 4, 5], bbox=np.ones((4, 4)))
+    m = ym.finalize(st)
+    # pairs: (1,2) truth turns 10 (<30), prediction turns 180 (>90): flip
+    #        (2,4) truth turns 10 (<30), prediction turns err(180, 25) = 155 (>90): flip
+    #        (4,5) truth turns 80 (not < 30): not counted for flips
+    assert m["n_pairs"] == 3
+    assert m["flip_rate"] == pytest.approx(100.0)      # 2 of 2 steady pairs
+    # jitter: err(pred diff, gt diff): (180-0) vs 10 -> 170; (25-180 = -155) vs 10 -> 165; (75) vs 80 -> 5
+    assert m["jitter"] == pytest.approx(165.0)          # median of 170, 165, 5
+
+
+def test_pairs_skip_missing_predictions_and_other_tracks():
+    st = ym.video_stats(gt_yaw=[0, 0, 0, 0], pred_yaw=[0, np.nan, 0, 0], track_id=[1, 1, 1, 2],
+                        frame=[1, 2, 3, 1], bbox=np.ones((4, 4)))
+    # track 1 pairs (1,2) and (2,3) both touch the missing frame 2; track 2 has one box
+    assert ym.finalize(st)["n_pairs"] == 0 and ym.finalize(st)["flip_rate"] is None
+
+
+def test_empty_input_values_follow_the_registry():
+    from boatbench.scoring.registry import METRICS_BY_FAMILY
+
+    m = ym.finalize(ym.YawStats.empty())
+    for key, value in m.items():
+        assert value == METRICS_BY_FAMILY["yaw"][key].empty, key
+
+
+def test_pieces_equal_all_at_once():
+    rng = np.random.default_rng(3)
+    parts, allgt, allpred, alltrack, allframe = [], [], [], [], []
+    for v in range(5):
+        n = int(rng.integers(1, 30))
+        gt = rng.uniform(0, 360, n); pred = gt + rng.normal(0, 40, n)
+        pred[rng.random(n) < 0.1] = np.nan
+        track = rng.integers(1, 4, n); frame = np.arange(n)
+        parts.append(ym.video_stats(gt_yaw=gt, pred_yaw=pred, track_id=track, frame=frame, bbox=np.ones((n, 4))))
+        allgt.append(gt); allpred.append(pred); alltrack.append(track + 10 * v); allframe.append(frame)
+    pooled = ym.finalize(ym.combine(parts))
+    once = ym.finalize(ym.video_stats(gt_yaw=np.concatenate(allgt), pred_yaw=np.concatenate(allpred),
+                                      track_id=np.concatenate(alltrack), frame=np.concatenate(allframe),
+                                      bbox=np.ones((sum(map(len, allgt)), 4))))
+    assert pooled.keys() == once.keys()
+    for k in pooled:
+        assert pooled[k] == pytest.approx(once[k], rel=1e-12, abs=1e-12), k
+
+
+def test_subset_keeps_pairs_inside():
+    st = ym.video_stats(gt_yaw=[0, 10, 20], pred_yaw=[0, 10, 20], track_id=[1, 1, 1], frame=[1, 2, 3],
+                        bbox=np.array([[0, 0, 10, 10], [0, 0, 10, 10], [0, 0, 100, 100]], float))
+    small = st.subset(st.size == 0)
+    assert len(small) == 2 and small.pair_i.tolist() == [0] and small.pair_j.tolist() == [1]
+
+
+def test_size_and_distance_classes():
+    # areas 31*31 = 961 < 1024 (small), 32*32 = 1024 (medium), 96*96 = 9216 (large)
+    assert ym.size_class([[0, 0, 31, 31], [0, 0, 32, 32], [0, 0, 96, 96]]).tolist() == [0, 1, 2]
+    assert ym.distance_class([10.0, 50.0, 200.0, np.nan]).tolist() == [0, 1, 2, -1]

@@ -1,0 +1,170 @@
+"""The synthetic benchmark: layouts, label geometry, bow direction, determinism."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from boatbench.angles import yaw_error_deg, yaw_to_heading
+from boatbench.camera import gps_to_offset, world_to_pixel
+from boatbench.dataset.registry import load_public_detections, load_split
+from boatbench.synth import PRESETS, write_benchmark
+from boatbench.synth.generate import build_scene
+from boatbench.synth.render import SeaTextures, boat_world_center, render_frame
+
+SPLITS = ("train", "val", "test")
+DATASETS = ("synth-uav", "synth-usv")
+
+
+@pytest.mark.parametrize("ds", DATASETS)
+def test_small_preset_loads_every_split(synth_root, ds):
+    p = PRESETS["small"][ds]
+    for split in SPLITS:
+        d = load_split(ds, split, data_root=synth_root)
+        assert len(d) == p.videos[split]
+        assert d.num_labelled > 20
+        dets = load_public_detections(ds, split, data_root=synth_root)
+        assert set(dets) == set(d.videos)
+        for v in d:
+            assert len(v.frames) == p.frames
+            assert v.info.camera is not None and v.info.fps == p.fps
+            b = v.boxes
+            assert np.all(b.bbox[:, 2:] > 0)
+            assert np.all(b.bbox[:, 0] >= 0) and np.all(b.bbox[:, 0] + b.bbox[:, 2] <= p.width + 1e-6)
+            assert np.all(b.bbox[:, 1] >= 0) and np.all(b.bbox[:, 1] + b.bbox[:, 3] <= p.height + 1e-6)
+            vis = b.extra["visibility"]
+            assert np.all((vis >= 0) & (vis <= 1))
+            assert np.all(b.extra["distance"] > 0)
+            # every frame exists as an image file
+            root = Path(d.image_root)
+            assert all((root / fn).is_file() for fn in v.frames.file_name)
+            assert np.all(np.isfinite(dets[v.name].extra["score"]))
+
+
+def test_some_boxes_ignored_and_some_yaw_unlabelled(synth_root):
+    ign = unl = tot = 0
+    for ds in DATASETS:
+        for split in SPLITS:
+            for v in load_split(ds, split, data_root=synth_root):
+                ign += int(v.boxes.ignore.sum())
+                unl += int(np.isnan(v.boxes.yaw).sum())
+                tot += len(v.boxes)
+    assert 0 < ign < 0.3 * tot
+    assert 0 < unl < 0.2 * tot
+
+
+@pytest.mark.parametrize("ds", DATASETS)
+def test_heading_formula_holds(synth_root, ds):
+    """heading = (camera_heading + 180 + yaw) mod 360 with camera_heading = gimbal_heading."""
+    n = 0
+    for split in SPLITS:
+        for v in load_split(ds, split, data_root=synth_root):
+            cam_h = v.frame_meta_for_boxes("gimbal_heading")
+            ok = np.isfinite(v.boxes.yaw) & np.isfinite(cam_h)
+            err = yaw_error_deg(v.boxes.heading[ok], yaw_to_heading(v.boxes.yaw[ok], cam_h[ok]))
+            assert np.max(err) < 0.01
+            n += int(ok.sum())
+    assert n > 100
+
+
+@pytest.mark.parametrize("ds", DATASETS)
+def test_boxes_contain_projected_boat_centres(synth_root, ds):
+    """Project each boat's 3D centre with the frame metadata of the files (GPS, altitude, gimbal)."""
+    checked = 0
+    for split in ("train", "val"):
+        d = load_split(ds, split, data_root=synth_root)
+        for i, v in enumerate(d):
+            scene = build_scene(0, ds, split, i, PRESETS["small"][ds])
+            assert scene.name == v.name
+            first = int(v.frames.frame_index[0])
+            by_track = {b.track_id: j for j, b in enumerate(scene.boats)}
+            fr = v.frames
+            east, north = gps_to_offset(scene.lat0, scene.lon0, fr.column("latitude"), fr.column("longitude"))
+            b = v.boxes
+            inner = ((b.bbox[:, 0] > 1) & (b.bbox[:, 1] > 1) & (b.bbox[:, 0] + b.bbox[:, 2] < v.info.width - 1)
+                     & (b.bbox[:, 1] + b.bbox[:, 3] < v.info.height - 1))
+            for k in np.nonzero(inner)[0]:
+                f = int(b.frame[k]) - first
+                c = boat_world_center(scene, by_track[int(b.track_id[k])], scene.preroll + f)
+                rel = c - np.array([east[f], north[f], 0.0])
+                u, vv, z = world_to_pixel(rel, v.info.camera, fr.column("altitude")[f], fr.column("gimbal_pitch")[f],
+                                          fr.column("gimbal_heading")[f], fr.column("gimbal_roll")[f])
+                x, y, w, h = b.bbox[k]
+                tol = 0.6          # metadata and boxes are rounded in the files
+                assert z > 0
+                assert x - tol <= u <= x + w + tol and y - tol <= vv <= y + h + tol, (v.name, b.frame[k], b.track_id[k])
+                checked += 1
+    assert checked > 100
+
+
+def _bow_scene(yaw, cam_heading=30.0, hull="motorboat"):
+    from boatbench.synth.hulls import make_hull
+    from boatbench.synth.scene import Boat, CameraPath, make_scene
+
+    rng = np.random.default_rng(5)
+    scene = make_scene(rng, "uav", "bow", 1, 320, 320, 10.0, (1, 1))
+    one = np.ones(1)
+    scene.cam = CameraPath(0 * one, 0 * one, 40 * one, 90 * one, cam_heading * one, 0 * one, cam_heading * one,
+                           0 * one, 0 * one)
+    heading = float(yaw_to_heading(yaw, cam_heading))
+    mesh = make_hull(hull, np.random.default_rng(1))
+    scene.boats = [Boat(1, mesh, "stationary", 0 * one, 0 * one, heading * one, 0 * one, 0 * one, 0 * one)]
+    scene.preroll = 0
+    scene.sea["sun_strength"] = 0.25      # no shadow
+    scene.sea["glint"] = 0.0
+    return scene
+
+
+@pytest.mark.parametrize("yaw,direction", [(0, (0, 1)), (90, (-1, 0)), (180, (0, -1)), (270, (1, 0))])
+def test_bow_points_where_the_yaw_convention_says(yaw, direction):
+    """Downward camera: yaw 0 -> bow to the image bottom, 90 -> left, 180 -> top, 270 -> right.
+
+    Checked on the rendered pixels: the boat's silhouette is pointed at the bow, so of the two
+    halves of its mask along the expected axis, the bow half holds fewer pixels; and the far end of
+    the mask in the expected direction is where the bow vertex projects.
+    """
+    scene = _bow_scene(yaw)
+    tex = SeaTextures(1, 0.0)
+    with_boat, res, _ = render_frame(scene, tex, 0, np.random.default_rng(0))
+    boats = scene.boats
+    scene.boats = []
+    bare, _, _ = render_frame(scene, tex, 0, np.random.default_rng(0))
+    scene.boats = boats
+    diff = np.abs(np.asarray(with_boat, np.int32) - np.asarray(bare, np.int32)).sum(-1) > 30
+    ys, xs = np.nonzero(diff)
+    assert len(xs) > 200
+    cx, cy = xs.mean(), ys.mean()
+    dx, dy = direction
+    proj = (xs + 0.5 - cx) * dx + (ys + 0.5 - cy) * dy       # coordinate along the expected bow axis
+    mid = (proj.min() + proj.max()) / 2
+    bow_half = np.sum(proj > mid)
+    stern_half = np.sum(proj < mid)
+    assert bow_half < 0.85 * stern_half, (bow_half, stern_half)
+    # the mask extends farther along the bow direction than across it
+    across = (xs - cx) * dy - (ys - cy) * dx
+    assert np.ptp(proj) > 1.8 * np.ptp(across)
+
+
+def _digest(root: Path) -> dict[str, str]:
+    return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_deterministic_and_independent_of_workers(synth_root, tmp_path):
+    """Same seed -> byte-identical files, whether rendered serially or by a process pool."""
+    write_benchmark(tmp_path, preset="small", seed=0, datasets=("synth-uav",), workers=1)
+    a = _digest(tmp_path / "synth-uav")
+    b = _digest(Path(synth_root) / "synth-uav")
+    assert a == b and len(a) > 100
+
+
+def test_other_seed_differs(tmp_path):
+    from boatbench.synth.generate import render_video
+
+    p = PRESETS["small"]["synth-uav"]
+    v0, _ = render_video(0, "synth-uav", "train", 0, p, None)
+    v1, _ = render_video(1, "synth-uav", "train", 0, p, None)
+    assert not np.array_equal(v0.frames.meta["altitude"], v1.frames.meta["altitude"])
