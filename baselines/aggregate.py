@@ -43,20 +43,24 @@ class DRMParams:
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
 
 
-def distribution_mode_deg(probs: np.ndarray, window_deg: float = 15.0) -> np.ndarray:
-    """Mode of binned distributions (..., B), in degrees, refined below the bin width.
+def distribution_mode_deg(probs: np.ndarray) -> np.ndarray:
+    """Mode of binned distributions (..., B) in degrees, refined below the bin width.
 
-    The argmax bin, then the probability-weighted circular mean of the bins within
-    ``window_deg`` of it.
+    The argmax bin, shifted by the vertex of the parabola through the log-probabilities of it and
+    its two neighbours (exact for a Gaussian-shaped peak), at most half a bin.
     """
     p = np.asarray(probs, dtype=np.float64)
     B = p.shape[-1]
-    centres = np.arange(B) * (360.0 / B)
     top = np.argmax(p, axis=-1)
-    d = yaw_error_deg(centres, centres[top][..., None])           # (..., B)
-    w = np.where(d <= window_deg + 1e-9, p, 0.0)
-    out = circular_mean_deg(np.broadcast_to(centres, p.shape), weights=w, axis=-1)
-    return np.where(np.isnan(out), centres[top], out)
+    lg = np.log(np.maximum(p, 1e-300))
+    l0 = np.take_along_axis(lg, top[..., None], -1)[..., 0]
+    lm = np.take_along_axis(lg, ((top - 1) % B)[..., None], -1)[..., 0]
+    lp = np.take_along_axis(lg, ((top + 1) % B)[..., None], -1)[..., 0]
+    den = lm - 2.0 * l0 + lp
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(den < -1e-12, 0.5 * (lm - lp) / den, 0.0)
+    off = np.clip(np.nan_to_num(off), -0.5, 0.5)
+    return wrap_deg((top + off) * (360.0 / B))
 
 
 def segments(frames: np.ndarray, max_gap: int | None) -> list[slice]:

@@ -30,6 +30,21 @@ PIXEL_MEAN = (110.0, 120.0, 125.0)
 PIXEL_STD = (60.0, 60.0, 60.0)
 
 
+def set_threads(n: int | None = None) -> int:
+    """Set torch's CPU threads: ``n``, else ``$BOATBENCH_TORCH_THREADS``, else 1; at most 2.
+
+    One thread is the default: on a shared machine, two spinning threads per process slow
+    training down by up to ten times; on an idle two-core machine 2 is about 1.6 times faster.
+    """
+    import os
+
+    if n is None:
+        n = int(os.environ.get("BOATBENCH_TORCH_THREADS", "1") or 1)
+    n = max(1, min(int(n), 2))
+    torch.set_num_threads(n)
+    return n
+
+
 # --- backbone ------------------------------------------------------------------------------------
 
 class _Block(nn.Module):
@@ -74,7 +89,7 @@ class SmallResNet(nn.Module):
         self.register_buffer("std", torch.tensor(PIXEL_STD).view(1, 3, 1, 1))
 
     def forward(self, images_uint8_nhwc: torch.Tensor) -> torch.Tensor:
-        x = images_uint8_nhwc.permute(0, 3, 1, 2).float()
+        x = images_uint8_nhwc.permute(0, 3, 1, 2).float().contiguous()
         x = (x - self.mean) / self.std
         x = self.stages(self.stem(x))
         return x.mean(dim=(2, 3))

@@ -73,11 +73,10 @@ class _Models:
 
     def get(self, name: str):
         if name not in self.loaded:
-            import torch
-
             from boatbench.baselines.checkpoint import load_checkpoint
+            from boatbench.baselines.models import set_threads
 
-            torch.set_num_threads(min(2, torch.get_num_threads()))
+            set_threads()
             path = self.checkpoints.get(name) or _platform_checkpoint(name, self.dataset)
             self.loaded[name] = load_checkpoint(path, expect_method=name)
         return self.loaded[name]

@@ -27,9 +27,9 @@ VAL_SUBSET = 48          # labelled small-preset val crops whose predictions the
 
 DEFAULT_CONFIG = {
     "seed": 0,
-    "model": {"widths": [16, 32, 64, 128], "n_freq": 3, "train_level": 1, "eval_level": 3},
+    "model": {"widths": [16, 32, 64, 128], "n_freq": 3, "train_level": 1, "eval_level": 2},
     "train": {"epochs": 10, "batch_size": 64, "lr": 2e-3, "weight_decay": 1e-4, "warmup_steps": 100,
-              "jitter": 0.25, "shift": 4, "flip": True, "threads": 2, "max_train_crops": None},
+              "jitter": 0.25, "shift": 4, "flip": True, "threads": None, "max_train_crops": None},
     "data": {"crop_size": 64, "margin": 0.25, "default_elevation": 30.0},
     "eval": {"yaw_bins": 72, "refine_steps": 10, "val_max_crops": None},
 }
@@ -139,7 +139,9 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
     tc = cfg["train"]
     if epochs is not None:
         tc["epochs"] = int(epochs)
-    torch.set_num_threads(max(1, min(int(tc.get("threads", 2)), 2)))
+    from boatbench.baselines.models import set_threads
+
+    set_threads(tc.get("threads"))
     seed = int(cfg["seed"])
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)

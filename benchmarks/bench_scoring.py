@@ -106,12 +106,20 @@ def write_mot(seqs: list[TrackingSequence], root: Path) -> None:
 
 # --- measurements (each runs in its own process) ----------------------------------------------------
 
+def _status_mb(key: str) -> float:
+    """``VmRSS`` (now) or ``VmHWM`` (peak) of this process from /proc, in MiB."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
 def _rss_mb() -> float:
-    with open("/proc/self/status") as f:
-        for line in f:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024
-    return float("nan")
+    return _status_mb("VmRSS")
 
 
 def _fields(combined) -> dict:
@@ -163,7 +171,7 @@ def measure(kind: str, work: Path, workers: int) -> dict:
         combined = result["metrics"]["tracking"]
     else:
         raise SystemExit(f"unknown measurement {kind}")
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    peak = _status_mb("VmHWM")
     return {"seconds": seconds, "peak_rss_mb": peak, "rss_before_mb": before, "fields": _fields(combined)}
 
 
@@ -200,6 +208,46 @@ def _max_diff(a: dict, b: dict) -> float:
     return max(abs(float(a[k]) - float(b[k])) for k in TRACKING_FIELDS)
 
 
+def _best(repeat: int, run) -> dict:
+    """The fastest of ``repeat`` runs (the machine may be shared); all runs' seconds kept."""
+    runs = [run() for _ in range(max(1, repeat))]
+    ok = [r for r in runs if "error" not in r]
+    if not ok:
+        return runs[0]
+    best = dict(min(ok, key=lambda r: r["seconds"]))
+    best["all_seconds"] = [r["seconds"] for r in ok]
+    return best
+
+
+def _size_args(args) -> list[str]:
+    out = ["--videos", str(args.videos), "--frames", str(args.frames), "--objects", str(args.objects),
+           "--hostile-ids", str(args.hostile_ids), "--skip", *args.skip]
+    return out
+
+
+def prepare(args, work: Path) -> dict:
+    """Generate and write every input; returns their sizes."""
+    sizes = {}
+    seqs = large_sequences(args.videos, args.frames, args.objects, seed=0)
+    save_sequences(seqs, work / "large.npz")
+    sizes["case"] = {"videos": args.videos, "frames": args.frames, "gt_boxes": sum(len(s.gt_t) for s in seqs),
+                     "tracker_boxes": sum(len(s.tr_t) for s in seqs)}
+    if not {"cli", "evaluate"} <= set(args.skip):
+        write_coco_and_submission(seqs, work / "large_gt.json", work / "large_sub.json")
+    if "file" not in args.skip:
+        write_mot(seqs, work / "mot")
+    if args.hostile_ids and "hostile" not in args.skip:
+        frames = max(1, int(round(args.hostile_ids / args.objects)))
+        hostile = large_sequences(1, frames, args.objects, seed=1, distinct_ids=True)
+        save_sequences(hostile, work / "hostile.npz")
+        sizes["hostile"] = {"frames": frames, "gt_boxes": len(hostile[0].gt_t),
+                            "gt_ids": int(len(np.unique(hostile[0].gt_id))),
+                            "tracker_ids": int(len(np.unique(hostile[0].tr_id)))}
+        if not {"cli", "evaluate"} <= set(args.skip):
+            write_coco_and_submission(hostile, work / "hostile_gt.json", work / "hostile_sub.json")
+    return sizes
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--videos", type=int, default=20)
@@ -208,28 +256,30 @@ def main(argv=None) -> int:
     ap.add_argument("--hostile-ids", type=int, default=200_000, help="distinct tracker ids of the hostile case (0: skip)")
     ap.add_argument("--workers", type=int, default=2, help="processes for the fast engine's pool run")
     ap.add_argument("--skip", nargs="*", default=[], choices=("cli", "evaluate", "reference", "file", "fast", "hostile"))
+    ap.add_argument("--repeat", type=int, default=1, help="run each measurement N times, keep the fastest")
     ap.add_argument("--json", metavar="FILE", help="also write the figures there")
     ap.add_argument("--measure", help=argparse.SUPPRESS)
     ap.add_argument("--work", help=argparse.SUPPRESS)
+    ap.add_argument("--prepare", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.measure:
         print(json.dumps(measure(args.measure, Path(args.work), args.workers)))
         return 0
+    if args.prepare:
+        print(json.dumps(prepare(args, Path(args.work))))
+        return 0
 
-    report: dict = {"case": {}, "hostile": {}, "cpus": len(os.sched_getaffinity(0))}
+    report: dict = {"case": {}, "hostile": {}, "cpus": len(os.sched_getaffinity(0)), "repeat": args.repeat,
+                    "load_average_start": os.getloadavg()[0]}
     with tempfile.TemporaryDirectory(prefix="boatbench-bench-") as tmp:
         work = Path(tmp)
         t0 = time.perf_counter()
-        seqs = large_sequences(args.videos, args.frames, args.objects, seed=0)
-        save_sequences(seqs, work / "large.npz")
-        n_gt, n_tr = sum(len(s.gt_t) for s in seqs), sum(len(s.tr_t) for s in seqs)
-        report["case"]["size"] = {"videos": args.videos, "frames": args.frames, "gt_boxes": n_gt, "tracker_boxes": n_tr}
-        if not {"cli", "evaluate"} <= set(args.skip):
-            write_coco_and_submission(seqs, work / "large_gt.json", work / "large_sub.json")
-        if "file" not in args.skip:
-            write_mot(seqs, work / "mot")
-        print(f"case: {args.videos} videos x {args.frames} frames, {n_gt} gt boxes, {n_tr} tracker boxes "
-              f"(inputs written in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+        cmd = [sys.executable, __file__, "--prepare", "--work", str(work)] + _size_args(args)
+        sizes = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+        report["case"]["size"] = sizes["case"]
+        size = sizes["case"]
+        print(f"case: {size['videos']} videos x {size['frames']} frames, {size['gt_boxes']} gt boxes, "
+              f"{size['tracker_boxes']} tracker boxes (inputs written in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
         plan = [("reference", "(b) trackeval in memory (reference engine)"),
                 ("file", "(c) TrackEval file-based (Evaluator + MotChallenge2DBox)"),
                 ("fast", "(d) fast engine"),
@@ -241,25 +291,18 @@ def main(argv=None) -> int:
             if skip_map.get(kind, kind) in args.skip:
                 continue
             print(f"  running {label} ...", file=sys.stderr)
-            r = run_cli("large", work) if kind == "cli" else run_child(kind, work, args.workers)
+            r = _best(args.repeat, lambda: run_cli("large", work) if kind == "cli" else run_child(kind, work, args.workers))
             r["label"] = label
             report["case"][kind] = r
         if args.hostile_ids and "hostile" not in args.skip:
-            frames = max(1, int(round(args.hostile_ids / args.objects)))
-            hostile = large_sequences(1, frames, args.objects, seed=1, distinct_ids=True)
-            save_sequences(hostile, work / "hostile.npz")
-            report["hostile"]["size"] = {"frames": frames, "gt_boxes": len(hostile[0].gt_t),
-                                         "gt_ids": int(len(np.unique(hostile[0].gt_id))),
-                                         "tracker_ids": int(len(np.unique(hostile[0].tr_id)))}
-            if not {"cli", "evaluate"} <= set(args.skip):
-                write_coco_and_submission(hostile, work / "hostile_gt.json", work / "hostile_sub.json")
+            report["hostile"]["size"] = sizes["hostile"]
             for kind, label in [("hostile_fast", "fast engine"), ("hostile_evaluate", "boatbench.scoring.evaluate in process"),
                                 ("hostile_cli", "boatbench evaluate CLI, whole process")]:
                 base = kind.split("_", 1)[1]
                 if base in args.skip:
                     continue
                 print(f"  running hostile {label} ...", file=sys.stderr)
-                r = run_cli("hostile", work) if base == "cli" else run_child(kind, work, args.workers)
+                r = _best(args.repeat, lambda: run_cli("hostile", work) if base == "cli" else run_child(kind, work, args.workers))
                 r["label"] = label
                 report["hostile"][kind] = r
     _print_report(report)
@@ -271,11 +314,12 @@ def main(argv=None) -> int:
 def _print_report(report: dict) -> None:
     case = report["case"]
     size = case["size"]
-    print(f"Tracking scoring benchmark ({report['cpus']} CPUs visible)")
+    print(f"Tracking scoring benchmark ({report['cpus']} CPUs visible, best of {report['repeat']}, "
+          f"load average {report['load_average_start']:.1f} at start, {os.getloadavg()[0]:.1f} at end)")
     print(f"case: {size['videos']} videos x {size['frames']} frames, {size['gt_boxes']} gt boxes, "
           f"{size['tracker_boxes']} tracker boxes")
     ref = case.get("reference", {})
-    print(f"{'measurement':58s} {'seconds':>8s} {'x ref':>7s} {'peak MB':>8s} {'max |diff| vs ref':>18s}")
+    print(f"{'measurement':58s} {'seconds':>8s} {'x ref':>7s} {'peak MB':>8s} {'before':>7s} {'max |diff| vs ref':>18s}")
     for kind, r in case.items():
         if kind == "size":
             continue
@@ -284,7 +328,8 @@ def _print_report(report: dict) -> None:
             continue
         ratio = r["seconds"] / ref["seconds"] if "seconds" in ref else float("nan")
         diff = _max_diff(r["fields"], ref["fields"]) if "fields" in ref else float("nan")
-        print(f"{r['label']:58s} {r['seconds']:8.2f} {ratio:7.3f} {r['peak_rss_mb']:8.0f} {diff:18.2e}")
+        before = f"{r['rss_before_mb']:7.0f}" if "rss_before_mb" in r else f"{'-':>7s}"
+        print(f"{r['label']:58s} {r['seconds']:8.2f} {ratio:7.3f} {r['peak_rss_mb']:8.0f} {before} {diff:18.2e}")
     hostile = report.get("hostile", {})
     if hostile:
         s = hostile["size"]
@@ -298,7 +343,7 @@ def _print_report(report: dict) -> None:
                 print(f"  {r['label']:56s} failed: {r['error']}")
                 continue
             diff = _max_diff(r["fields"], fast["fields"]) if "fields" in fast else float("nan")
-            print(f"  {r['label']:56s} {r['seconds']:8.2f} s  peak {r['peak_rss_mb']:6.0f} MB  "
+            print(f"  {r['label']:56s} {r['seconds']:8.2f} s  peak {r['peak_rss_mb']:6.0f} MB (before {r.get('rss_before_mb', float('nan')):4.0f})  "
                   f"max |diff| vs fast {diff:.2e}")
     if "fields" in ref:
         print("reference combined fields:", json.dumps({k: round(v, 4) for k, v in ref["fields"].items()}))

@@ -25,6 +25,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from boatbench import __version__
 from boatbench.leaderboard import ranking
+from boatbench.leaderboard.plots import ORDER as PLOT_ORDER
 from boatbench.leaderboard.security import RateLimiter
 from boatbench.leaderboard.service import Board, NotFound, Principal, ServiceError
 
@@ -210,7 +211,8 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
                "metrics": json.loads(sub.metrics) if sub.metrics else None}
         if sub.status == "finished" and sub.results:
             out["results"] = json.loads(sub.results)
-        out["plots"] = sorted(json.loads(sub.plots)) if sub.plots else []
+        have = json.loads(sub.plots) if sub.plots else {}
+        out["plots"] = [k for k in PLOT_ORDER if k in have] + sorted(k for k in have if k not in PLOT_ORDER)
         if who is not None and who.admin:
             out["internal_error"] = sub.internal_error
             out["worker"] = sub.worker

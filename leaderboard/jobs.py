@@ -36,6 +36,7 @@ class Job:
     task: str
     data_root: str | None
     gt_file: str | None
+    score_version: int = 1
 
 
 def _claimable(now: float):
@@ -68,7 +69,7 @@ def claim(engine, worker: str, lease_s: float = DEFAULT_LEASE_S, max_tries: int 
                              phases.c.data_root, phases.c.gt_file)
                       .join(phases, phases.c.id == s.phase_id).where(s.id == row.id)).first()
     return Job(r.id, token, r.sha256, r.filename, r.kind, r.attempts, r.dataset, r.split, r.task,
-               r.data_root, r.gt_file)
+               r.data_root, r.gt_file, r.score_version)
 
 
 def _mine(job: Job):
@@ -100,3 +101,12 @@ def fail(engine, job: Job, lines: list[str], internal: str | None = None) -> boo
         return c.execute(update(submissions).where(_mine(job)).values(
             status="failed", error=json.dumps(lines), internal_error=internal, lease_token=None,
             lease_expires=None, finished_at=time.time())).rowcount == 1
+
+
+def attach_plots(engine, job: Job, plots: dict) -> bool:
+    """Add plots drawn after the result was written (only to that same scoring of the job)."""
+    s = submissions.c
+    with db.write(engine) as c:
+        return c.execute(update(submissions).where(
+            s.id == job.submission_id, s.score_version == job.score_version, s.status == "finished")
+            .values(plots=json.dumps(plots))).rowcount == 1

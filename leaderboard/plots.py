@@ -1,50 +1,22 @@
-"""Plots for a submission's result page, drawn from its results object (PNG bytes).
+"""Plots for a submission's result page: :func:`boatbench.scoring.plots.write_plots` as PNG bytes.
 
-If the scoring package ships ``boatbench.scoring.plots.per_video_figure`` it is used; otherwise
-matplotlib draws a per-video bar chart of the phase's ranking metrics here.
+The figures are the scorer's own (yaw error histogram, accuracy curve, yaw along the longest
+tracks, the ranking metrics per video), so the web page shows what ``boatbench evaluate --plots``
+would draw locally.
 """
 
 from __future__ import annotations
 
-import io
-import math
+import tempfile
+from pathlib import Path
 
-from boatbench.leaderboard import ranking
+ORDER = ("per_video", "error_histogram", "accuracy_curve", "tracks")
 
 
-def result_plots(results: dict) -> dict[str, bytes]:
-    """``{"per_video": png}``; empty when there is only one video or no numbers."""
-    task = results.get("task") or "yaw"
-    per_video = results.get("per_video") or {}
-    if not per_video:
-        return {}
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def result_plots(results: dict, stats=None, count_missing: bool | None = None) -> dict[str, bytes]:
+    """``{name: png bytes}`` for ``results`` and the per-box statistics ``stats`` (may be None)."""
+    from boatbench.scoring.plots import write_plots
 
-    keys = [k for k, _ in ranking.ranking(task)]
-    names = sorted(per_video)
-    fig, axes = plt.subplots(1, len(keys), figsize=(4.2 * len(keys), 0.35 * len(names) + 1.6),
-                             squeeze=False, dpi=100)
-    for ax, key in zip(axes[0], keys):
-        family, metric = key.split(".", 1)
-        values = []
-        for n in names:
-            v = ((per_video[n] or {}).get(family) or {}).get(metric)
-            values.append(float("nan") if v is None else float(v))
-        ok = [v for v in values if not math.isnan(v)]
-        ax.barh(range(len(names)), [0 if math.isnan(v) else v for v in values], color="#2b6cb0")
-        ax.set_yticks(range(len(names)), names, fontsize=8)
-        ax.invert_yaxis()
-        ax.set_title(ranking.label(key), fontsize=10)
-        ax.grid(axis="x", alpha=0.3)
-        if ok and max(ok) <= 100 and metric not in ("median_error", "mean_error"):
-            ax.set_xlim(0, 100)
-        elif metric in ("median_error", "mean_error"):
-            ax.set_xlim(0, 180)
-    fig.suptitle("per video", fontsize=10)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    return {"per_video": buf.getvalue()}
+    with tempfile.TemporaryDirectory(prefix="bb-plots-") as tmp:
+        paths = write_plots(results, tmp, stats=stats, count_missing=count_missing)
+        return {Path(p).stem: Path(p).read_bytes() for p in paths}

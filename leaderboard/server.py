@@ -37,7 +37,7 @@ class WorkerPool:
 
     def _spawn(self, i: int) -> subprocess.Popen:
         env = dict(os.environ, BOATBENCH_WORKER_NAME=f"{socket.gethostname()}:local{i}")
-        return subprocess.Popen(self.cmd, env=env, stdin=subprocess.DEVNULL)
+        return subprocess.Popen(self.cmd, env=env, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
 
     def _watch(self) -> None:
         while not self._stop.wait(1.0):
@@ -49,6 +49,8 @@ class WorkerPool:
         return [p.pid for p in self.procs if p is not None]
 
     def stop(self, grace: float = 10.0) -> None:
+        if self._stop.is_set():
+            return
         self._stop.set()
         for p in self.procs:
             if p is not None and p.poll() is None:
@@ -62,6 +64,16 @@ class WorkerPool:
             except subprocess.TimeoutExpired:
                 p.kill()   # its job's lease expires and another worker takes it
                 p.wait()
+
+
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the server process dies, however it dies (Linux)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def bind(host: str, port: int) -> socket.socket:
@@ -86,6 +98,8 @@ def serve(settings: Settings, *, host: str = "127.0.0.1", port: int = 8000, work
     pool = WorkerPool(workers, settings.url, settings.storage, worker_args) if workers > 0 else None
     if pool:
         pool.start()
+        # uvicorn re-raises SIGTERM/SIGINT after its shutdown, so stop the workers inside it.
+        app.router.add_event_handler("shutdown", pool.stop)
     announce(f"boatbench leaderboard: serving at http://{shown}:{p}/ "
              f"({workers} scoring worker{'s' if workers != 1 else ''}; Ctrl-C stops)")
     config = uvicorn.Config(app, log_level="warning", access_log=False, proxy_headers=False,

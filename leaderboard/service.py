@@ -169,7 +169,7 @@ class Board:
             version = ph.score_version + 1
             c.execute(update(phases).where(phases.c.id == phase_id).values(score_version=version))
             return c.execute(update(submissions).where(submissions.c.phase_id == phase_id).values(
-                status="queued", lease_token=None, lease_expires=None, worker=None, attempts=0,
+                status="queued", lease_token=None, lease_expires=None, worker=None, attempts=0, scored_count=0,
                 results=None, metrics=None, plots=None, error=None, internal_error=None,
                 started_at=None, finished_at=None, score_version=version)).rowcount
 

@@ -86,7 +86,7 @@ submissions = Table(
     Column("lease_expires", Float, nullable=True),
     Column("worker", String(100), nullable=True),
     Column("attempts", Integer, nullable=False, default=0),
-    Column("scored_count", Integer, nullable=False, default=0),
+    Column("scored_count", Integer, nullable=False, default=0),   # result writes in this score_version
     Column("score_version", Integer, nullable=False, default=1),
     Column("started_at", Float, nullable=True),
     Column("finished_at", Float, nullable=True),

@@ -9,7 +9,6 @@ checks it again.
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import signal
@@ -18,6 +17,7 @@ import tempfile
 import threading
 import time
 import traceback
+from collections import deque
 from pathlib import Path
 
 from boatbench.leaderboard import jobs, ranking
@@ -35,8 +35,11 @@ class Rejected(Exception):
 
 
 def score_file(data: bytes, filename: str, kind: str, *, dataset: str, split: str, task: str,
-               data_root: str | None = None, gt_file: str | None = None) -> dict:
-    """Score one upload with the real scorer; raises :class:`Rejected` for the team's mistakes."""
+               data_root: str | None = None, gt_file: str | None = None,
+               details: dict | None = None) -> dict:
+    """Score one upload with the real scorer; raises :class:`Rejected` for the team's mistakes.
+
+    ``details`` receives the scorer's per-box statistics (for the plots)."""
     from boatbench.errors import InputError
     from boatbench.scoring import evaluate
 
@@ -46,7 +49,8 @@ def score_file(data: bytes, filename: str, kind: str, *, dataset: str, split: st
         path = Path(tmp) / name
         path.write_bytes(data)
         try:
-            results = evaluate(str(path), dataset=dataset, split=split, data_root=data_root, gt_file=gt_file)
+            results = evaluate(str(path), dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
+                               details=details)
         except InputError as exc:
             raise Rejected([_strip(line, tmp) for line in exc.lines()]) from None
     if results.get("task") not in (None, task):
@@ -60,19 +64,18 @@ def _strip(line: str, folder: str) -> str:
     return line.replace(folder + os.sep, "").replace(folder, "")
 
 
-def method_name(data: bytes, kind: str) -> str:
-    if kind != "json":
-        return ""
-    try:
-        doc = json.loads(data)
-        m = doc.get("method") if isinstance(doc, dict) else None
-        name = m.get("name") if isinstance(m, dict) else m
-        return str(name)[:200] if isinstance(name, (str, int, float)) else ""
-    except (ValueError, UnicodeDecodeError, RecursionError):
-        return ""
+def method_name(results: dict) -> str:
+    m = results.get("method")
+    name = m.get("name") if isinstance(m, dict) else m
+    return str(name)[:200] if isinstance(name, (str, int, float)) and not isinstance(name, bool) else ""
 
 
 class Worker:
+    """Claims and scores jobs. Plots are drawn after the result is written, while the queue is
+    empty (or when more than ``MAX_PENDING_PLOTS`` wait), so they never hold up scoring."""
+
+    MAX_PENDING_PLOTS = 8
+
     def __init__(self, board: Board, *, name: str | None = None, lease_s: float = jobs.DEFAULT_LEASE_S,
                  poll_s: float = 0.5, hold_s: float = 0.0, make_plots: bool = True):
         self.board = board
@@ -82,6 +85,7 @@ class Worker:
         self.hold_s = hold_s        # test hook: wait this long after claiming, as a slow scorer would
         self.make_plots = make_plots
         self.stop = threading.Event()
+        self.pending: deque = deque()
 
     def run(self, max_jobs: int | None = None, exit_when_idle: bool = False) -> int:
         """Score jobs until stopped (or ``max_jobs`` done, or idle with ``exit_when_idle``)."""
@@ -94,6 +98,9 @@ class Worker:
                 log.exception("claim failed")
                 job = None
             if job is None:
+                if self.pending:
+                    self.draw_one()
+                    continue
                 if exit_when_idle:
                     break
                 self.stop.wait(idle)
@@ -102,9 +109,23 @@ class Worker:
             idle = self.poll_s
             self.process(job)
             done += 1
+            while len(self.pending) > self.MAX_PENDING_PLOTS:
+                self.draw_one()
             if max_jobs is not None and done >= max_jobs:
                 break
+        while self.pending and not self.stop.is_set():
+            self.draw_one()
         return done
+
+    def draw_one(self) -> None:
+        job, results, details = self.pending.popleft()
+        try:
+            from boatbench.leaderboard.plots import result_plots
+
+            pngs = result_plots(results, details.get("yaw_stats"), details.get("count_missing"))
+            jobs.attach_plots(self.board.engine, job, {k: self.board.files.put(v) for k, v in pngs.items()})
+        except Exception:
+            log.exception("plots for submission %s failed", job.submission_id)
 
     def process(self, job: jobs.Job) -> None:
         lost = threading.Event()
@@ -125,9 +146,11 @@ class Worker:
             if self.hold_s:
                 self.stop.wait(self.hold_s)
             data = self.board.files.get(job.sha256)
+            details: dict = {}
             try:
                 results = score_file(data, job.filename, job.kind, dataset=job.dataset, split=job.split,
-                                     task=job.task, data_root=job.data_root, gt_file=job.gt_file)
+                                     task=job.task, data_root=job.data_root, gt_file=job.gt_file,
+                                     details=details)
             except Rejected as exc:
                 jobs.fail(self.board.engine, job, exc.lines)
                 return
@@ -137,17 +160,12 @@ class Worker:
                                                    "the hosts can see the details and re-score it"],
                           internal=traceback.format_exc()[-20000:])
                 return
-            plots = {}
-            if self.make_plots:
-                try:
-                    from boatbench.leaderboard.plots import result_plots
-                    plots = {k: self.board.files.put(v) for k, v in result_plots(results).items()}
-                except Exception:
-                    log.exception("plots for submission %s failed", job.submission_id)
             if lost.is_set():
                 return
-            jobs.finish(self.board.engine, job, results, ranking.flatten_metrics(results), plots,
-                        method_name(data, job.kind))
+            written = jobs.finish(self.board.engine, job, results, ranking.flatten_metrics(results), {},
+                                  method_name(results))
+            if written and self.make_plots:
+                self.pending.append((job, results, details))
         finally:
             finished.set()
             t.join()

@@ -197,3 +197,18 @@ def test_geodesic_of_an_azimuth_change_is_the_yaw_error(az, el, th, delta):
     d = rotations.geodesic_distance_deg(rotations.viewpoint_to_rotation(az, el, th),
                                         rotations.viewpoint_to_rotation(az + delta, el, th))
     assert d == pytest.approx(angles.yaw_error_deg(delta, 0.0), abs=1e-5)
+
+
+def test_convention_figure_script_runs(tmp_path):
+    """scripts/make_convention_figure.py draws with the code above (docs/img/yaw_convention.png)."""
+    import runpy
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "scripts" / "make_convention_figure.py"
+    ns = runpy.run_path(str(script))
+    out = tmp_path / "fig.png"
+    ns["main"](out)
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the hull helper puts the bow of a boat with heading 90 to the east
+    bow = ns["boat_to_enu"](np.array([[0.0, 1.0]]), 90.0, (0.0, 0.0))[0]
+    assert bow == pytest.approx([1.0, 0.0], abs=1e-12)

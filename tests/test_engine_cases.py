@@ -147,3 +147,10 @@ def test_malformed_sequences_raise(compute, bad):
         s = seq("range", 2, [(2, 1, *BOX)], [])
     with pytest.raises(ValueError):
         compute([s])
+
+
+def test_no_sequences_at_all(compute):
+    # Scored like one empty video: nothing found, nothing missed; LocA is 1 by TrackEval's convention.
+    combined, per = compute([])
+    assert per == {}
+    check(combined, {"HOTA": 0.0, "LocA": 100.0, "MOTA": 0.0, "IDF1": 0.0, "FP": 0, "FN": 0})

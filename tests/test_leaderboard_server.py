@@ -6,6 +6,7 @@ import io
 import json
 import subprocess
 import sys
+import time
 import zipfile
 
 import httpx
@@ -53,8 +54,13 @@ def test_upload_is_scored_with_the_real_scorer(site, data_root):
     assert yaw["acc30"] == 0.0 and yaw["median_error"] == pytest.approx(40.0)
     assert yaw["n"] <= n and yaw["n_missing"] == 0
     assert body["method"] == "plus40" and set(body["results"]["per_video"]) == {"uav-val-000", "uav-val-001"}
-    assert body["plots"] == ["per_video"]
-    png = site["client"].get(f"/submissions/{body['id']}/plots/per_video.png", headers=_auth(site["tokens"]["alpha"]))
+    # the plots follow the result (drawn by the worker once the queue is empty)
+    end = time.monotonic() + 60
+    while not body["plots"] and time.monotonic() < end:
+        time.sleep(0.3)
+        body = site["client"].get(f"/api/submissions/{body['id']}", headers=_auth(site["tokens"]["alpha"])).json()
+    assert body["plots"] == ["per_video", "error_histogram", "accuracy_curve", "tracks"]
+    png = site["client"].get(f"/submissions/{body['id']}/plots/tracks.png", headers=_auth(site["tokens"]["alpha"]))
     assert png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n"
 
 

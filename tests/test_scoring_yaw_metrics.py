@@ -148,3 +148,21 @@ def test_size_and_distance_classes():
     # areas 31*31 = 961 < 1024 (small), 32*32 = 1024 (medium), 96*96 = 9216 (large)
     assert ym.size_class([[0, 0, 31, 31], [0, 0, 32, 32], [0, 0, 96, 96]]).tolist() == [0, 1, 2]
     assert ym.distance_class([10.0, 50.0, 200.0, np.nan]).tolist() == [0, 1, 2, -1]
+
+
+def test_finalize_temporal_equals_the_simple_functions():
+    rng = np.random.default_rng(4)
+    n = 200
+    gt = np.cumsum(rng.normal(0, 20, n)) % 360
+    pred = gt + rng.normal(0, 60, n)
+    pred[rng.random(n) < 0.1] = np.nan
+    track = np.repeat(np.arange(10), 20)
+    frame = np.tile(np.arange(20), 10)
+    st = ym.video_stats(gt_yaw=gt, pred_yaw=pred, track_id=track, frame=frame, bbox=np.ones((n, 4)))
+    i, j = ym.consecutive_pairs(np.zeros(n), track, frame)
+    ok = ~np.isnan(pred[i]) & ~np.isnan(pred[j])
+    i, j = i[ok], j[ok]
+    m = ym.finalize(st)
+    assert m["n_pairs"] == i.size
+    assert m["flip_rate"] == pytest.approx(ym.flip_rate(pred[i], pred[j], gt[i], gt[j]))
+    assert m["jitter"] == pytest.approx(ym.jitter(pred[i], pred[j], gt[i], gt[j]))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import io
+import json
 import subprocess
 import sys
 import zipfile
@@ -133,10 +134,10 @@ CASES = [
     ("method-string", lambda g: (_mutate(_yaw_doc(g), _set(["method"], "m")), []), "/method: expected an object"),
     ("wrong-task-rows", lambda g: (_mutate(_yaw_doc(g), _set(["task"], "tracking")), []), 'missing required key "video"'),
     ("bbox-three", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, 3])), []), "/predictions/2/bbox: expected an array of 4 numbers"),
-    ("bbox-negative", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, -3, 4])), []), "w > 0 and h > 0"),
-    ("bbox-zero", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, 3, 0])), []), "w > 0 and h > 0"),
+    ("bbox-negative", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, -3, 4])), []), "w > 0, h > 0"),
+    ("bbox-zero", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, 3, 0])), []), "w > 0, h > 0"),
     ("bbox-string", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], "1,2,3,4")), []), "/predictions/2/bbox"),
-    ("bbox-huge", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, 1e308, 1e308])), []), None),
+    ("bbox-huge", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 2, "bbox"], [1, 2, 1e308, 1e308])), []), "|values| <= 1e+07"),
     ("bbox-missing", lambda g: (_mutate(_trk_doc(g), _delete(["predictions", 2, "bbox"])), []), '"bbox"'),
     ("track-twice", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 1, "track_id"], _trk_doc(g)["predictions"][0]["track_id"])), []), "has two boxes in frame"),
     ("frame-string", lambda g: (_mutate(_trk_doc(g), _set(["predictions", 1, "frame"], "1")), []), "/predictions/1/frame: expected an integer"),
@@ -166,9 +167,8 @@ def test_malformed_submission_exits_2(case_id, build, expect, gt, tmp_path, caps
     data, extra = build(gt)
     rc = _run(tmp_path, data, extra, gt[1], command="validate")
     out, err = capsys.readouterr()
-    if case_id == "bbox-huge":     # finite but enormous boxes are legal (they just match nothing)
-        assert rc == 0, err
-        return
+    assert _run(tmp_path, data, extra, gt[1], command="evaluate") == rc     # evaluate checks the same
+    capsys.readouterr()
     assert rc == 2, (out, err)
     lines = [ln for ln in err.splitlines() if ln.strip()]
     assert lines and all(ln.startswith(("error:", "warning:")) for ln in lines), err
@@ -213,7 +213,7 @@ def test_subprocess_no_traceback(gt, tmp_path):
 # --- fuzz -----------------------------------------------------------------------------------------
 
 def _check_no_crash(tmp_path, data, gt_path):
-    rc = _run(tmp_path, data, [], gt_path, command="validate")
+    rc = _run(tmp_path, data, [], gt_path, command="evaluate")
     assert rc in (0, 2)
 
 
@@ -244,5 +244,45 @@ def test_fuzz_mutated_valid_submission(task, row, key, value, drop, gt, tmp_path
             target.pop(key, None)
         else:
             target[key] = value
-    _check_no_crash(tmp_path, orjson.dumps(doc, option=orjson.OPT_PASSTHROUGH_SUBCLASS), gt[1])
+    _check_no_crash(tmp_path, json.dumps(doc).encode(), gt[1])
     capsys.readouterr()
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(task=st.sampled_from(["yaw", "tracking"]), row=st.integers(0, 29), key=st.sampled_from(_KEYS), value=_JSON_VALUES,
+       drop=st.booleans())
+def test_what_the_schema_rejects_the_column_checks_reject(task, row, key, value, drop, gt):
+    """The vectorised row checks are at least as strict as the published JSON Schema."""
+    import jsonschema
+
+    from boatbench.errors import InputError
+    from boatbench.scoring.submission import load_schema, load_submission
+
+    doc = _yaw_doc(gt) if task == "yaw" else _trk_doc(gt)
+    doc["predictions"] = doc["predictions"][:5]
+    target = doc["predictions"][row % 5]
+    if drop:
+        target.pop(key, None)
+    else:
+        target[key] = value
+    schema_ok = jsonschema.Draft202012Validator(load_schema("submission")).is_valid(doc)
+    try:
+        load_submission(json.dumps(doc).encode())
+        loader_ok = True
+    except InputError:
+        loader_ok = False
+    assert loader_ok <= schema_ok, (doc["predictions"][row % 5], schema_ok, loader_ok)
+
+
+def test_valid_submissions_pass_the_full_schema(gt):
+    import jsonschema
+
+    from boatbench.scoring.submission import load_schema
+
+    v = jsonschema.Draft202012Validator(load_schema("submission"))
+    v.check_schema(load_schema("submission"))
+    for doc in (_yaw_doc(gt), _yaw_doc(gt, keyed="video"), _yaw_doc(gt, probs_fn=lambda y, i: [1 / 72] * 72), _trk_doc(gt)):
+        v.validate(doc)
+    bad = _yaw_doc(gt)
+    bad["predictions"][3]["yaw"] = "abc"
+    assert [list(e.absolute_path) for e in v.iter_errors(bad)] == [["predictions", 3, "yaw"]]

@@ -99,7 +99,7 @@ def run_evaluate(args) -> int:
 
         for r, sub in zip(results, args.submission):
             out = Path(args.plots) if len(results) == 1 else Path(args.plots) / Path(sub).stem
-            write_plots(r, out, submission=sub, **_kwargs(args))
+            write_plots(r, out, submission=sub, engine=args.engine, **_kwargs(args))
     if args.output:
         write_atomic(args.output, text)
     else:

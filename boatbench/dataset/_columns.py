@@ -199,11 +199,14 @@ def bbox_column(col: list, array: str, pc: ProblemCollector, key: str = "bbox") 
     return out
 
 
-def duplicates(ids: np.ndarray) -> np.ndarray:
-    """Row numbers whose value already occurred in an earlier row."""
-    if len(ids) < 2:
+def duplicates(*keys: np.ndarray) -> np.ndarray:
+    """Row numbers whose key tuple (one array per key part) already occurred in an earlier row."""
+    n = len(keys[0])
+    if n < 2:
         return np.zeros(0, np.int64)
-    order = np.argsort(ids, kind="stable")
-    s = ids[order]
-    dup = np.nonzero(s[1:] == s[:-1])[0] + 1
-    return np.sort(order[dup])
+    order = np.lexsort(keys[::-1])          # stable: the first occurrence comes first
+    same = np.ones(n - 1, bool)
+    for k in keys:
+        s = k[order]
+        same &= s[1:] == s[:-1]
+    return np.sort(order[1:][same])

@@ -224,9 +224,10 @@ def load_boarient_detections(split_dir) -> dict[str, BoxTable]:
 
 def _seqinfo_text(video: Video, first: int, length: int, im_ext: str) -> str:
     vi = video.info
-    lines = ["[Sequence]", f"name={vi.name}", "imDir=img1",
-             f"frameRate={fmt_num(vi.fps) if vi.fps else 30}", f"seqLength={length}",
-             f"imWidth={int(vi.width)}", f"imHeight={int(vi.height)}", f"imExt={im_ext}"]
+    lines = ["[Sequence]", f"name={vi.name}", "imDir=img1"]
+    if vi.fps:
+        lines.append(f"frameRate={fmt_num(vi.fps)}")         # omitted when unknown
+    lines += [f"seqLength={length}", f"imWidth={int(vi.width)}", f"imHeight={int(vi.height)}", f"imExt={im_ext}"]
     if first != 1:
         lines.append(f"firstFrame={first}")
     for k, v in vi.extra.items():

@@ -27,18 +27,19 @@ from boatbench.dataset.meta_keys import META_KEYS, REF_KEYS, WRITE_KEYS, parse_t
 from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.errors import InputError, ProblemCollector, describe_value, json_pointer
 
-SCHEMA_NAME = "annotations.schema.json"
 PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
+#: Without info.gimbal_pitch_convention, a file whose pitches are all <= 0 and reach below -10 deg
+#: is read as DJI-style negative-down (-90 = nadir) and negated.
+PITCH_AUTO_FLIP_BELOW = 10.0
 
 
 # --- schema ---------------------------------------------------------------------------------------
 
-@lru_cache(maxsize=1)
 def annotation_schema() -> dict:
     """The JSON Schema of COCO-video ground truth (``schemas/annotations.schema.json``)."""
-    from importlib import resources
+    from boatbench.scoring.submission import load_schema
 
-    return json.loads(resources.files("boatbench.schemas").joinpath(SCHEMA_NAME).read_text())
+    return load_schema("annotations")
 
 
 @lru_cache(maxsize=1)
@@ -51,36 +52,15 @@ def _envelope_validator():
     return jsonschema.Draft202012Validator(schema)
 
 
-def schema_problem_message(err) -> str:
-    """A jsonschema error as ``expected ..., got ...``."""
-    v, inst = err.validator, err.instance
-    if v == "type":
-        types = err.validator_value if isinstance(err.validator_value, list) else [err.validator_value]
-        words = {"object": "an object", "array": "an array", "string": "a string", "integer": "an integer",
-                 "number": "a number", "boolean": "true or false", "null": "null"}
-        return f"expected {' or '.join(words.get(t, t) for t in types)}, got {describe_value(inst)}"
-    if v == "required":
-        missing = [k for k in err.validator_value if isinstance(inst, dict) and k not in inst]
-        return f'missing required key "{missing[0] if missing else err.validator_value[0]}"'
-    if v in ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"):
-        op = {"minimum": ">=", "exclusiveMinimum": ">", "maximum": "<=", "exclusiveMaximum": "<"}[v]
-        return f"expected a number {op} {err.validator_value}, got {describe_value(inst)}"
-    if v == "enum":
-        return f"expected one of {', '.join(json.dumps(x) for x in err.validator_value)}, got {describe_value(inst)}"
-    if v in ("minItems", "maxItems"):
-        return f"expected {err.validator_value} items, got {describe_value(inst)}"
-    if v == "minLength":
-        return f"expected a non-empty string, got {describe_value(inst)}"
-    return err.message
-
-
 def _validate_envelope(doc, pc: ProblemCollector) -> None:
+    from boatbench.scoring.submission import schema_error_message
+
     if not isinstance(doc, dict):
         pc.add(f"expected a JSON object at the top level, got {describe_value(doc)}", "")
         pc.raise_if_any()
     errors = sorted(_envelope_validator().iter_errors(doc), key=lambda e: list(map(str, e.absolute_path)))
     for err in errors:
-        pc.add(schema_problem_message(err), json_pointer(*err.absolute_path))
+        pc.add(schema_error_message(err), json_pointer(*err.absolute_path))
         if pc.full:
             break
     pc.raise_if_any()
@@ -168,8 +148,7 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
     else:
         frame_index = _derive_frame_index(images, img_id, img_video)
     pc.raise_if_any()
-    key = img_video * (1 << 32) + frame_index
-    for i in C.duplicates(key)[:5]:
+    for i in C.duplicates(img_video, frame_index)[:5]:
         pc.add(f"duplicate frame_index {frame_index[i]} in video {img_video[i]}",
                json_pointer("images", int(i), "frame_index"))
     pc.raise_if_any()
@@ -230,14 +209,10 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
             extra[k] = C.num_column(col, "annotations", k, pc, nullable=True, minimum=lo, maximum=hi)
     pc.raise_if_any()
     if pres == "all":
-        o = np.lexsort((track_id, ann_frame, ann_video))
-        same = ((ann_video[o][1:] == ann_video[o][:-1]) & (ann_frame[o][1:] == ann_frame[o][:-1])
-                & (track_id[o][1:] == track_id[o][:-1]))
-        if same.any():
-            for i in np.sort(o[1:][same])[:5]:
-                pc.add(f"track {track_id[i]} has two boxes in frame {ann_frame[i]}",
-                       json_pointer("annotations", int(i), "track_id"))
-            pc.raise_if_any()
+        for i in C.duplicates(ann_video, ann_frame, track_id)[:5]:
+            pc.add(f"track {track_id[i]} has two boxes in frame {ann_frame[i]}",
+                   json_pointer("annotations", int(i), "track_id"))
+        pc.raise_if_any()
 
     # ---- assemble per video ----
     videos: dict[str, Video] = {}
@@ -419,7 +394,7 @@ def _meta_columns(images, info, pc) -> dict[str, np.ndarray]:
     conv = info.get(PITCH_CONVENTION_KEY)
     p = cols["gimbal_pitch"]
     fin = p[np.isfinite(p)]
-    if conv == "negative-down" or (conv is None and len(fin) and fin.max() <= 0 and fin.min() < 0):
+    if conv == "negative-down" or (conv is None and len(fin) and fin.max() <= 0 and fin.min() < -PITCH_AUTO_FLIP_BELOW):
         cols["gimbal_pitch"] = -p
     return cols
 

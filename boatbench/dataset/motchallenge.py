@@ -57,41 +57,37 @@ def read_table(path: Path, names: tuple[str, ...], min_cols: int, label: str | N
     except OSError as exc:
         raise InputError(f"cannot read: {exc.strerror}", file=str(path)) from None
     lines = text.splitlines()
-    rows, lineno = [], []
-    for i, line in enumerate(lines, 1):
-        s = line.strip()
-        if s and not s.startswith("#"):
-            rows.append([c.strip() for c in s.split(",")])
-            lineno.append(i)
-    if not rows:
+    lineno = [i for i, line in enumerate(lines, 1) if line.strip() and not line.lstrip().startswith("#")]
+    if not lineno:
         return np.zeros((0, min_cols)), min_cols
+    data = [lines[i - 1] for i in lineno]
     pc = ProblemCollector(file=label)
-    ncols = len(rows[0])
+    ncols = data[0].count(",") + 1
     if ncols < min_cols or ncols > len(names):
         raise InputError(f"expected {min_cols} to {len(names)} comma-separated columns "
                          f"({','.join(names)}), got {ncols}", pointer=f"line {lineno[0]}", file=label)
-    for r, ln in zip(rows, lineno):
-        if len(r) != ncols:
-            pc.add(f"expected {ncols} columns like line {lineno[0]}, got {len(r)}", f"line {ln}")
-            if pc.full:
-                break
+    counts = np.fromiter((d.count(",") for d in data), np.int64, len(data)) + 1
+    for k in np.nonzero(counts != ncols)[0]:
+        pc.add(f"expected {ncols} columns like line {lineno[0]}, got {counts[k]}", f"line {lineno[k]}")
+        if pc.full:
+            break
     pc.raise_if_any()
-    try:
-        arr = np.array(rows, dtype=np.float64)
-        bad = None
-    except ValueError:
-        arr, bad = None, True
-    if bad is None:
-        if np.isfinite(arr[:, :min(ncols, 7)]).all() and not np.isinf(arr[:, 7:]).any() and (arr[:, 4:6] >= 0).all():
+    arr = _parse_fast(data)
+    if arr is not None and arr.shape == (len(data), ncols):
+        if np.isfinite(arr[:, :min(ncols, 7)]).all() and not np.isinf(arr[:, 7:]).any() and \
+                (arr[:, 4:6] >= 0).all():
             ints = [j for j, n in enumerate(names[:ncols]) if n in INTEGER_COLUMNS]
             if all((arr[:, j] == np.round(arr[:, j])).all() for j in ints):
                 return arr, ncols
     # slow path: name the offending cells
-    arr = np.zeros((len(rows), ncols))
-    for r, ln in zip(rows, lineno):
-        for j, cell in enumerate(r):
+    out = np.zeros((len(data), ncols))
+    for k, (d, ln) in enumerate(zip(data, lineno)):
+        for j, cell in enumerate(c.strip() for c in d.split(",")):
             what = names[j]
             where = f"line {ln}: column {j + 1} ({what})"
+            if j >= 7 and cell == "":
+                out[k, j] = np.nan           # an empty optional cell is unknown
+                continue
             try:
                 v = float(cell)
             except ValueError:
@@ -106,10 +102,24 @@ def read_table(path: Path, names: tuple[str, ...], min_cols: int, label: str | N
             if what in INTEGER_COLUMNS and v != round(v):
                 pc.add(f"expected an integer, got {cell}", where)
                 break
+            out[k, j] = v
         if pc.full:
             break
     pc.raise_if_any()
-    return np.array(rows, dtype=np.float64), ncols
+    return out, ncols
+
+
+def _parse_fast(data: list[str]) -> np.ndarray | None:
+    """All lines as floats with pandas' C parser, or None if some cell is not a number."""
+    import io
+
+    import pandas as pd
+
+    try:
+        return pd.read_csv(io.StringIO("\n".join(data)), header=None, dtype=np.float64, skipinitialspace=True,
+                           engine="c").to_numpy()
+    except (ValueError, pd.errors.ParserError):
+        return None
 
 
 def load_mot_boxes(path, kind: str = "auto") -> BoxTable:

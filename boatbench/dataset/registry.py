@@ -111,7 +111,9 @@ def load_path(path, dataset_id: str | None = None, split: str | None = None) -> 
     if layout == "boarient":
         from boatbench.dataset.boarient import load_boarient
 
-        return load_boarient(path, dataset_id or "boarient", split)
+        # <root>/<dataset>/<split>: take the dataset id from the folder when it is a known one
+        parent = path.parent.name if not (path / "seqinfo.ini").is_file() else path.parent.parent.name
+        return load_boarient(path, dataset_id or (parent if parent in DATASETS else "boarient"), split)
     if layout == "pascal3d":
         from boatbench.dataset.pascal3d import load_pascal3d
 

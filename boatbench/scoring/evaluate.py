@@ -167,7 +167,7 @@ def _tracking_engine(engine: str):
 
 
 def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool = False,
-          resolved: Resolved | None = None, breakdowns: bool = True) -> dict:
+          resolved: Resolved | None = None, breakdowns: bool = True, details: dict | None = None) -> dict:
     """Metrics of a checked submission: ``{"metrics", "per_video", "breakdowns", "warnings"}``."""
     warnings: list[str] = []
     gt = GtIndex.build(ds)
@@ -198,6 +198,9 @@ def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool 
         parts.append(st)
         per_video[video.name] = {"yaw": ym.finalize(st, count_missing=count_missing)}
     pooled = ym.combine(parts)
+    if details is not None:
+        details["yaw_stats"] = pooled
+        details["count_missing"] = count_missing
     metrics = {"yaw": ym.finalize(pooled, count_missing=count_missing)}
     if sub.task == "tracking":
         combined, per_seq = compute(seqs)
@@ -254,19 +257,22 @@ def validate(submission, *, dataset: str | None = None, split: str | None = None
 
 def evaluate(submission, *, dataset: str | None = None, split: str | None = None, data_root=None,
              gt_file=None, engine: str = "fast", progress: bool = False, max_bytes: int = DEFAULT_MAX_BYTES,
-             gt: Dataset | None = None, breakdowns: bool = True) -> dict:
+             gt: Dataset | None = None, breakdowns: bool = True, details: dict | None = None) -> dict:
     """Score ``submission`` (a path, or the file's bytes) -> the results object (DESIGN.md section 4).
 
     ``dataset``/``split`` default to the submission's own and must agree with it; the ground truth
     comes from ``gt`` (an already loaded :class:`Dataset`), ``gt_file``, or the data root.
     ``engine``: tracking metrics by ``"fast"`` (boatbench's) or ``"trackeval"`` (the reference).
+    ``details``: a dict that receives the pooled per-box :class:`~boatbench.scoring.yaw_metrics.YawStats`
+    (key ``yaw_stats``), for plots.
     """
     if engine not in ENGINES:
         raise InputError(f'unknown engine "{engine}" (expected one of {", ".join(ENGINES)})', pointer="--engine")
     sub, ds = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
                        max_bytes=max_bytes, gt=gt)
     resolved, warnings = resolve(sub, ds)
-    scored = score(sub, ds, engine=engine, progress=progress, resolved=resolved, breakdowns=breakdowns)
+    scored = score(sub, ds, engine=engine, progress=progress, resolved=resolved, breakdowns=breakdowns,
+                   details=details)
     result = {
         "boatbench": __version__,
         "dataset": ds.dataset,

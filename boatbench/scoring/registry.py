@@ -85,7 +85,9 @@ _TRACKING = []
 for _key in ("HOTA", "DetA", "AssA", "LocA", "DetRe", "DetPr", "AssRe", "AssPr", "MOTA", "MOTP",
              "IDF1", "IDR", "IDP", "IDSW", "Frag", "MT", "PT", "ML", "FP", "FN", "Recall", "Precision"):
     if _key in _RATIO:
-        _TRACKING.append(_m(_key, "tracking", "%", True, "trackeval", None, _RATIO[_key] + " (TrackEval)"))
+        # TrackEval's value with nothing to score (its denominators are max(1e-10, ...)): 0, LocA 100
+        _TRACKING.append(_m(_key, "tracking", "%", True, "trackeval", 100.0 if _key == "LocA" else 0.0,
+                            _RATIO[_key] + " (TrackEval)"))
     else:
         d, hib, label = _COUNT[_key]
         _TRACKING.append(_m(_key, "tracking", "count", hib, "trackeval", 0, d + " (TrackEval)", label))

@@ -323,6 +323,12 @@ class _Columns:
         return out
 
 
+def _row_order(problem) -> tuple:
+    parts = problem.pointer.split("/")
+    row = int(parts[2]) if len(parts) > 2 and parts[1] == "predictions" and parts[2].isdigit() else -1
+    return (row, problem.pointer)
+
+
 def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None = None) -> Submission:
     """Check prediction rows (a list of dicts) and convert them to a :class:`Submission`'s columns."""
     pc = ProblemCollector(file=name)
@@ -359,7 +365,6 @@ def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None 
             pc.add('missing required key "annotation_id" (or all of "video", "frame" and "track_id")',
                    json_pointer("predictions", int(i)))
         pc.total += max(0, miss.size - pc.limit)
-    pc.raise_if_any()
 
     sub = Submission(task=task, dataset=None, split=None, method={}, yaw_bins=yaw_bins, n=n, name=name, sha256="")
     for k, kind in spec.items():
@@ -381,6 +386,7 @@ def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None 
                 pc.add("yaw_probs given here", json_pointer("predictions", first, "yaw_probs"))
                 continue
             sub.yaw_probs = cols.vectors(k, v, int(yaw_bins), f"an array of yaw_bins = {yaw_bins} numbers")
+    pc.problems.sort(key=_row_order)
     pc.raise_if_any()
     if task == "yaw":
         sub.has_ann = present.get("annotation_id", np.zeros(n, bool))

@@ -18,6 +18,8 @@ from boatbench.errors import ProblemCollector, describe_value
 from boatbench.scoring.submission import Submission
 
 PROBS_SUM_TOLERANCE = 1e-3
+#: Largest accepted box coordinate or size (pixels); beyond it IoU arithmetic overflows.
+MAX_COORDINATE = 1e7
 
 
 @dataclass
@@ -209,10 +211,13 @@ def resolve(sub: Submission, ds: Dataset, gt: GtIndex | None = None) -> tuple[Re
                                  f"(also at {sub.where(first)[1]})")
             pc.total += max(0, dup.size - pc.limit)
         bb = sub.bbox
-        bad = np.flatnonzero(~np.isfinite(bb).all(axis=1) | (bb[:, 2] <= 0) | (bb[:, 3] <= 0))
+        with np.errstate(invalid="ignore"):
+            bad = np.flatnonzero(~np.isfinite(bb).all(axis=1) | (bb[:, 2] <= 0) | (bb[:, 3] <= 0)
+                                 | (np.abs(bb) > MAX_COORDINATE).any(axis=1))
         for i in bad[:max(0, pc.limit - len(pc.problems))]:
             fl, p = sub.where(int(i), "bbox")
-            pc.add_at(fl, p, f"expected a box [x, y, w, h] with w > 0 and h > 0, got "
+            pc.add_at(fl, p, f"expected a box [x, y, w, h] in pixels with w > 0, h > 0 and |values| <= "
+                             f"{MAX_COORDINATE:g}, got "
                              f"[{', '.join(f'{x:g}' for x in bb[i])}]")
         pc.total += max(0, bad.size - pc.limit)
         _check_probs(sub, pc)

@@ -19,7 +19,7 @@ Conventions fixed here (see docs/metrics.md):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -135,12 +135,39 @@ class YawStats:
     pair_j: np.ndarray
     video_names: list = field(default_factory=list)
     has_probs: bool = False
+    frame: np.ndarray | None = None      # frame_index per box (for plots over time)
+    track: np.ndarray | None = None      # ground-truth track id per box
+    err: np.ndarray | None = None        # yaw error per box (180 where missing); computed when None
+    pair_steady: np.ndarray | None = None   # per pair: truth turns < 30 deg
+    pair_flip: np.ndarray | None = None     # per pair: prediction turns > 90 deg
+    pair_jit: np.ndarray | None = None      # per pair: err(pred_j - pred_i, gt_j - gt_i)
+
+    def __post_init__(self):
+        for k in ("frame", "track"):
+            if getattr(self, k) is None:
+                setattr(self, k, np.full(self.gt.shape[0], -1, np.int64))
+        if self.err is None:
+            self.err = yaw_errors(self.pred, self.gt)
+        if self.pair_steady is None:
+            self._pair_values()
+
+    def _pair_values(self) -> None:
+        """Keep the pairs whose two boxes have a prediction, with their per-pair values."""
+        i, j = self.pair_i, self.pair_j
+        if i.size:
+            both = ~np.isnan(self.pred[i]) & ~np.isnan(self.pred[j])
+            i, j = i[both], j[both]
+        self.pair_i, self.pair_j = i.astype(np.int64), j.astype(np.int64)
+        gi, gj, pi_, pj = self.gt[i], self.gt[j], self.pred[i], self.pred[j]
+        self.pair_steady = np.asarray(yaw_error_deg(gi, gj)).reshape(-1) < 30.0
+        self.pair_flip = np.asarray(yaw_error_deg(pi_, pj)).reshape(-1) > 90.0
+        self.pair_jit = np.asarray(yaw_error_deg(pj - pi_, gj - gi), dtype=np.float64).reshape(-1)
 
     @classmethod
     def empty(cls) -> "YawStats":
         z = np.zeros(0)
         zi = np.zeros(0, np.int64)
-        return cls(z, z, z, z, z, zi.astype(np.int8), z, zi.astype(np.int8), zi, zi, zi)
+        return cls(z, z, z, z, z, zi.astype(np.int8), z, zi.astype(np.int8), zi, zi, zi, frame=zi, track=zi)
 
     def __len__(self) -> int:
         return int(self.gt.shape[0])
@@ -154,13 +181,19 @@ class YawStats:
         mask = np.asarray(mask, dtype=bool)
         new_index = np.cumsum(mask) - 1
         keep = mask[self.pair_i] & mask[self.pair_j] if self.pair_i.size else np.zeros(0, bool)
-        kw = {f.name: getattr(self, f.name)[mask] for f in fields(self)
-              if f.name not in ("pair_i", "pair_j", "video_names", "has_probs")}
-        return YawStats(**kw, pair_i=new_index[self.pair_i[keep]], pair_j=new_index[self.pair_j[keep]],
+        kw = {k: getattr(self, k)[mask] for k in _BOX_FIELDS + ("video",)}
+        pw = {k: getattr(self, k)[keep] for k in _PAIR_FIELDS}
+        return YawStats(**kw, **pw, pair_i=new_index[self.pair_i[keep]], pair_j=new_index[self.pair_j[keep]],
                         video_names=self.video_names, has_probs=self.has_probs)
 
 
-_BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving")
+_BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving", "frame", "track", "err")
+_PAIR_FIELDS = ("pair_steady", "pair_flip", "pair_jit")
+
+
+def _col(p: YawStats, k: str) -> np.ndarray:
+    v = getattr(p, k)
+    return np.full(len(p), -1, np.int64) if v is None else v
 
 
 def combine(parts: list[YawStats]) -> YawStats:
@@ -176,7 +209,7 @@ def combine(parts: list[YawStats]) -> YawStats:
         voffsets.append(len(names))
         n += len(p)
         names.extend(p.video_names)
-    kw = {k: np.concatenate([getattr(p, k) for p in parts]) for k in _BOX_FIELDS}
+    kw = {k: np.concatenate([_col(p, k) for p in parts]) for k in _BOX_FIELDS + _PAIR_FIELDS}
     return YawStats(
         **kw,
         video=np.concatenate([p.video + vo for p, vo in zip(parts, voffsets)]),
@@ -197,7 +230,7 @@ def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
     n_all = len(stats)
     n_missing = int(n_all - np.count_nonzero(present))
     scored = np.ones(n_all, bool) if count_missing else present
-    err_all = yaw_errors(stats.pred, stats.gt)
+    err_all = stats.err
     err = err_all[scored]
     sim = np.where(present, (1.0 + np.cos(np.deg2rad(err_all))) / 2.0, 0.0)
     out = {
@@ -216,13 +249,11 @@ def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
         for level in COVERAGE_LEVELS:
             cov = ~np.isnan(above) & (above < level)
             out[f"coverage{int(level * 100)}"] = None if cov.size == 0 else float(100.0 * cov.mean())
-    pi_, pj = stats.pair_i, stats.pair_j
-    if pi_.size:
-        both = present[pi_] & present[pj]
-        pi_, pj = pi_[both], pj[both]
-    out["n_pairs"] = int(pi_.size)
-    out["flip_rate"] = flip_rate(stats.pred[pi_], stats.pred[pj], stats.gt[pi_], stats.gt[pj])
-    out["jitter"] = jitter(stats.pred[pi_], stats.pred[pj], stats.gt[pi_], stats.gt[pj])
+    steady = stats.pair_steady
+    out["n_pairs"] = int(stats.pair_i.size)
+    out["flip_rate"] = (float(100.0 * np.count_nonzero(stats.pair_flip[steady]) / np.count_nonzero(steady))
+                        if steady.any() else None)
+    out["jitter"] = float(np.median(stats.pair_jit)) if stats.pair_jit.size else None
     if stats.has_so3:
         applies = ~np.isnan(stats.so3_err) & scored
         geo = stats.so3_err[applies]
@@ -285,7 +316,8 @@ def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_
         distance=np.full(n, np.nan) if distance is None else np.asarray(distance, dtype=np.float64).reshape(n),
         moving=np.full(n, -1, np.int8) if moving is None else np.asarray(moving, dtype=np.int8).reshape(n),
         video=np.zeros(n, np.int64), pair_i=i, pair_j=j, video_names=[video_name],
-        has_probs=bool(has_probs))
+        has_probs=bool(has_probs), frame=np.asarray(frame, dtype=np.int64).reshape(n),
+        track=np.asarray(track_id, dtype=np.int64).reshape(n))
     return st
 
 

@@ -107,18 +107,22 @@ def _lookup(table, a, b):
 
 
 def _lookup_bilinear(table, a, b):
-    """Bilinear lookup in a periodic (N, N, C) table."""
+    """Bilinear lookup in a periodic (N, N, C) table (``a`` along columns, ``b`` along rows)."""
     n = table.shape[0]
+    flat = table.reshape(n * n, -1)
     fa, fb = np.floor(a), np.floor(b)
     wa = (a - fa).astype(np.float32)[:, None]
     wb = (b - fb).astype(np.float32)[:, None]
     i0 = fa.astype(np.int64) % n
-    j0 = fb.astype(np.int64) % n
+    j0 = (fb.astype(np.int64) % n) * n
     i1 = (i0 + 1) % n
-    j1 = (j0 + 1) % n
-    top = table[j0, i0] * (1 - wa) + table[j0, i1] * wa
-    bot = table[j1, i0] * (1 - wa) + table[j1, i1] * wa
-    return top * (1 - wb) + bot * wb
+    j1 = (j0 + n) % (n * n)
+    top = np.take(flat, j0 + i0, axis=0)
+    top += (np.take(flat, j0 + i1, axis=0) - top) * wa
+    bot = np.take(flat, j1 + i0, axis=0)
+    bot += (np.take(flat, j1 + i1, axis=0) - bot) * wa
+    top += (bot - top) * wb
+    return top
 
 
 # --- background -------------------------------------------------------------------------------
@@ -183,7 +187,8 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
     r_soft = ds + 2 * cos_i[:, None] * n_soft
     ci = np.clip(-(ds * nrm).sum(-1), 0.0, 1.0)
     r = ds + 2 * ci[:, None] * nrm
-    water = sea["water"].astype(np.float32) * (0.8 + 0.35 * strength * np.clip(nrm @ sun, 0, 1))[:, None]
+    lit = 0.95 + 1.6 * strength * (nrm @ sun - sun[2]) + 0.3 * (1 - strength) * (nrm[:, 2] - 1) * 10
+    water = sea["water"].astype(np.float32) * np.clip(lit, 0.5, 1.6)[:, None]
     water = water * (1.0 + 0.08 * np.clip(hh, -2.5, 2.5)[:, None])
     refl = 0.8 * sky_color(np.clip(r_soft[:, 2], 0, 1))
     col = water * (1 - fres[:, None]) + refl * fres[:, None]
@@ -195,7 +200,7 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
     col = col * (1 - hz[:, None]) + sea["haze"].astype(np.float32) * hz[:, None]
     out[below] = col
     # world-anchored foam texture for the wakes (0..1)
-    fn = _lookup_bilinear(tex.layers[1][..., :1], ge / 0.12, gn / 0.12)[:, 0]
+    fn = _lookup(tex.layers[1][..., 0], ge / 0.12, gn / 0.12)
     foam_tex = np.full((h, w), 0.5, np.float32)
     foam_tex[below] = np.clip(0.55 + 0.35 * fn, 0, 1)
     # sky (only where visible)

@@ -285,7 +285,7 @@ def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, 
         "coast_dist": float(rng.uniform(1500, 5000)),
         "coast_seed": int(rng.integers(1 << 30)),
         "coast_color": np.array([0.2, 0.28, 0.18]) * rng.uniform(0.7, 1.2),
-        "noise": float(rng.uniform(0.004, 0.015)),
+        "noise": float(rng.uniform(0.002, 0.008)),
         "exposure": float(rng.uniform(0.85, 1.15)),
         "tex_seed": int(rng.integers(1 << 30)),
     }

@@ -32,3 +32,9 @@ class TrackingSequence:
     tr_t: np.ndarray        # int64 (P,)
     tr_id: np.ndarray       # int64 (P,)
     tr_bbox: np.ndarray     # float64 (P, 4)
+
+
+def empty_sequence(name: str = "") -> TrackingSequence:
+    """A sequence without frames or boxes (what combining no sequences at all is scored as)."""
+    z, box = np.zeros(0, np.int64), np.zeros((0, 4))
+    return TrackingSequence(name, 0, z, z, box, z, z, box)

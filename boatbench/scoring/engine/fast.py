@@ -26,19 +26,16 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.optimize import linear_sum_assignment
-from scipy.sparse.csgraph import connected_components, min_weight_full_bipartite_matching
 
-from .base import TrackingSequence
+from .base import TrackingSequence, empty_sequence
 from .fields import ALPHAS, alpha_curves, tracking_fields
-from .iou import box_iou_batched
+from .pairs import FramePairs
 
 _EPS = np.finfo("float").eps
 _THRESHOLD = 0.5
 _ALPHA_THR = ALPHAS - _EPS          # HOTA: a match counts at alpha when IoU >= alpha - eps
 _N_ALPHA = len(ALPHAS)
-_CHUNK = 1 << 18                    # IoU cells per stacked batch
 
 
 # --------------------------------------------------------------------------------------------
@@ -46,99 +43,27 @@ _CHUNK = 1 << 18                    # IoU cells per stacked batch
 
 
 class _Prepared:
-    """One sequence as sorted, relabelled arrays plus its overlapping pairs (IoU > 0)."""
+    """One sequence: boxes sorted by time step, ids relabelled 0..N-1, overlapping pairs."""
 
     def __init__(self, seq: TrackingSequence):
-        n = self.num_frames = int(seq.num_frames)
-        gt_t = np.asarray(seq.gt_t, dtype=np.int64).reshape(-1)
-        tr_t = np.asarray(seq.tr_t, dtype=np.int64).reshape(-1)
-        for t in (gt_t, tr_t):
-            if t.size and (t.min() < 0 or t.max() >= n):
-                raise ValueError(f"sequence {seq.name!r}: time steps must lie in 0..{n - 1}")
-        og = np.argsort(gt_t, kind="stable")
-        ot = np.argsort(tr_t, kind="stable")
-        self.gt_t, self.tr_t = gt_t[og], tr_t[ot]
-        gt_uniq, gt_lab = np.unique(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[og], return_inverse=True)
-        tr_uniq, tr_lab = np.unique(np.asarray(seq.tr_id, dtype=np.int64).reshape(-1)[ot], return_inverse=True)
+        try:
+            fp = FramePairs(seq.gt_t, seq.gt_bbox, seq.tr_t, seq.tr_bbox, seq.num_frames, normalised=True)
+        except ValueError as exc:
+            raise ValueError(f"sequence {seq.name!r}: {exc}") from None
+        self.fp = fp
+        self.num_frames = fp.num_frames
+        gt_uniq, gt_lab = np.unique(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[fp.g_order], return_inverse=True)
+        tr_uniq, tr_lab = np.unique(np.asarray(seq.tr_id, dtype=np.int64).reshape(-1)[fp.p_order], return_inverse=True)
         self.gt_lab, self.tr_lab = gt_lab.reshape(-1), tr_lab.reshape(-1)
         self.G, self.T = len(gt_uniq), len(tr_uniq)
-        for t, lab, m in ((self.gt_t, self.gt_lab, self.G), (self.tr_t, self.tr_lab, self.T)):
+        self.n_gt, self.n_tr = len(self.gt_lab), len(self.tr_lab)
+        for t, lab, m in ((fp.g_t, self.gt_lab, self.G), (fp.p_t, self.tr_lab, self.T)):
             if len(np.unique(t * max(m, 1) + lab)) != len(t):
                 raise ValueError(f"sequence {seq.name!r}: an id occurs twice in one time step")
-        self.gt_box = np.asarray(seq.gt_bbox, dtype=np.float64).reshape(-1, 4)[og]
-        self.tr_box = np.asarray(seq.tr_bbox, dtype=np.float64).reshape(-1, 4)[ot]
-        self.ng = np.bincount(self.gt_t, minlength=n)
-        self.nt = np.bincount(self.tr_t, minlength=n)
-        self.gs = np.concatenate([[0], np.cumsum(self.ng)])[:-1]
-        self.ts = np.concatenate([[0], np.cumsum(self.nt)])[:-1]
         self.gc = np.bincount(self.gt_lab, minlength=self.G).astype(np.float64)
         self.tc = np.bincount(self.tr_lab, minlength=self.T).astype(np.float64)
-        active = (self.ng > 0) & (self.nt > 0)
-        self.active_frames = np.flatnonzero(active)
-        self._pairs()
-
-    def _pairs(self):
-        """Flat arrays over the overlapping pairs of all frames, ordered by time step.
-
-        ``p_gr``/``p_tr``: gt / tracker row (in the time-sorted arrays), ``p_sim``: IoU,
-        ``p_simiou``: HOTA's per-frame normalised similarity ``IoU / (row sum + col sum - IoU)``.
-        """
-        frames = self.active_frames
-        parts = []
-        if frames.size:
-            nb = self.nt[frames].max() + 1
-            key = self.ng[frames] * nb + self.nt[frames]
-            order = np.argsort(key, kind="stable")
-            key_sorted = key[order]
-            cuts = np.flatnonzero(np.diff(key_sorted)) + 1
-            for grp in np.split(order, cuts):
-                a, b = int(self.ng[frames[grp[0]]]), int(self.nt[frames[grp[0]]])
-                step = max(1, _CHUNK // (a * b))
-                for s in range(0, len(grp), step):
-                    parts.append(self._pairs_of(frames[grp[s:s + step]], a, b))
-        if parts:
-            cols = [np.concatenate(c) for c in zip(*parts)]
-            order = np.argsort(cols[0], kind="stable")
-            self.p_f, self.p_gr, self.p_tr, self.p_sim, self.p_simiou = (c[order] for c in cols)
-        else:
-            z = np.zeros(0, np.int64)
-            self.p_f, self.p_gr, self.p_tr = z, z, z
-            self.p_sim = self.p_simiou = np.zeros(0)
-        self.p_g = self.gt_lab[self.p_gr]
-        self.p_t = self.tr_lab[self.p_tr]
-
-    def _pairs_of(self, frames, a, b):
-        gi = self.gs[frames][:, None] + np.arange(a)          # (k, a) gt rows
-        ti = self.ts[frames][:, None] + np.arange(b)          # (k, b) tracker rows
-        sim = box_iou_batched(self.gt_box[gi], self.tr_box[ti])
-        # Same operations as TrackEval per frame: column sums (over gt) + row sums - IoU.
-        denom = sim.sum(1)[:, None, :] + sim.sum(2)[:, :, None] - sim
-        mask = denom > 0 + _EPS
-        simiou = np.zeros_like(sim)
-        simiou[mask] = sim[mask] / denom[mask]
-        k, i, j = np.nonzero(sim > 0)
-        return frames[k], gi[k, i], ti[k, j], sim[k, i, j], simiou[k, i, j]
-
-    def frame_slice(self, f):
-        """Range of pair positions of time step ``f``."""
-        return np.searchsorted(self.p_f, f, "left"), np.searchsorted(self.p_f, f, "right")
-
-
-def _conflicts(pr: _Prepared, support: np.ndarray) -> np.ndarray:
-    """Boolean per pair: its frame has a row or column with two or more supported pairs."""
-    rows_g = np.bincount(pr.p_gr[support], minlength=len(pr.gt_t))
-    rows_t = np.bincount(pr.p_tr[support], minlength=len(pr.tr_t))
-    bad = support & ((rows_g[pr.p_gr] > 1) | (rows_t[pr.p_tr] > 1))
-    bad_frames = np.zeros(pr.num_frames, bool)
-    bad_frames[pr.p_f[bad]] = True
-    return bad_frames
-
-
-def _dense(pr: _Prepared, f: int, values: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    """Dense (gt, tracker) matrix of time step ``f`` holding ``values[lo:hi]`` at its pairs."""
-    mat = np.zeros((pr.ng[f], pr.nt[f]))
-    mat[pr.p_gr[lo:hi] - pr.gs[f], pr.p_tr[lo:hi] - pr.ts[f]] = values[lo:hi]
-    return mat
+        self.p_g = self.gt_lab[fp.gr]
+        self.p_t = self.tr_lab[fp.pr]
 
 
 # --------------------------------------------------------------------------------------------
@@ -148,7 +73,7 @@ def _dense(pr: _Prepared, f: int, values: np.ndarray, lo: int, hi: int) -> np.nd
 def _hota(pr: _Prepared) -> dict:
     res = {k: np.zeros(_N_ALPHA) for k in ("HOTA", "DetA", "AssA", "DetRe", "DetPr", "AssRe", "AssPr",
                                            "LocA", "OWTA", "HOTA_TP", "HOTA_FN", "HOTA_FP")}
-    n_gt, n_tr = len(pr.gt_t), len(pr.tr_t)
+    n_gt, n_tr = pr.n_gt, pr.n_tr
     if n_tr == 0 or n_gt == 0:
         res["HOTA_FN" if n_tr == 0 else "HOTA_FP"] = float(n_gt or n_tr) * np.ones(_N_ALPHA)
         res["LocA"] = np.ones(_N_ALPHA)
@@ -158,22 +83,22 @@ def _hota(pr: _Prepared) -> dict:
     codes = pr.p_g * pr.T + pr.p_t
     ucode, inv = np.unique(codes, return_inverse=True)
     inv = inv.reshape(-1)
-    pmc = np.bincount(inv, weights=pr.p_simiou, minlength=len(ucode))
+    pmc = np.bincount(inv, weights=pr.fp.simiou, minlength=len(ucode))
     ug, ut = ucode // pr.T, ucode % pr.T
     align = pmc / (pr.gc[ug] + pr.tc[ut] - pmc)
-    score = align[inv] * pr.p_sim
+    score = align[inv] * pr.fp.sim
     support = score > 0
-    bad_frames = _conflicts(pr, support)
-    take = support & ~bad_frames[pr.p_f]
-    m_g, m_t, m_sim = [pr.p_g[take]], [pr.p_t[take]], [pr.p_sim[take]]
+    bad_frames = pr.fp.conflict_frames(support)
+    take = support & ~bad_frames[pr.fp.f]
+    m_g, m_t, m_sim = [pr.p_g[take]], [pr.p_t[take]], [pr.fp.sim[take]]
     for f in np.flatnonzero(bad_frames):
-        lo, hi = pr.frame_slice(f)
-        sim = _dense(pr, f, pr.p_sim, lo, hi)
-        rows, cols = linear_sum_assignment(-_dense(pr, f, score, lo, hi))
+        lo, hi = pr.fp.frame_slice(f)
+        sim = pr.fp.dense(f, pr.fp.sim, lo, hi)
+        rows, cols = linear_sum_assignment(-pr.fp.dense(f, score, lo, hi))
         keep = sim[rows, cols] > 0
         rows, cols = rows[keep], cols[keep]
-        m_g.append(pr.gt_lab[pr.gs[f] + rows])
-        m_t.append(pr.tr_lab[pr.ts[f] + cols])
+        m_g.append(pr.gt_lab[pr.fp.gs[f] + rows])
+        m_t.append(pr.tr_lab[pr.fp.ps[f] + cols])
         m_sim.append(sim[rows, cols])
     m_g, m_t, m_sim = np.concatenate(m_g), np.concatenate(m_t), np.concatenate(m_sim)
     # passes[i]: number of alphas at which match i counts (alphas ascending).
@@ -234,16 +159,16 @@ _CLEAR_FLOAT = ("MOTA", "MOTP", "MODA", "CLR_Re", "CLR_Pr", "MTR", "PTR", "MLR",
 
 def _clear_matches(pr: _Prepared):
     """CLEAR's per-frame matches as (frame, gt label, tracker label, IoU), time-ordered."""
-    support = pr.p_sim >= _THRESHOLD - _EPS
-    bad_frames = _conflicts(pr, support)
-    take = support & ~bad_frames[pr.p_f]
-    f_all, g_all, t_all, s_all = pr.p_f[take], pr.p_g[take], pr.p_t[take], pr.p_sim[take]
+    support = pr.fp.sim >= _THRESHOLD - _EPS
+    bad_frames = pr.fp.conflict_frames(support)
+    take = support & ~bad_frames[pr.fp.f]
+    f_all, g_all, t_all, s_all = pr.fp.f[take], pr.p_g[take], pr.p_t[take], pr.fp.sim[take]
     bad = np.flatnonzero(bad_frames)
     if not bad.size:
         return f_all, g_all, t_all, s_all
     # Conflicting frames, in time order; each needs the matches of the previous active frame.
     prev_active = np.full(pr.num_frames, -1)
-    prev_active[pr.active_frames[1:]] = pr.active_frames[:-1]
+    prev_active[pr.fp.active_frames[1:]] = pr.fp.active_frames[:-1]
     solved = {}
     extra = []
     for f in bad:
@@ -256,10 +181,10 @@ def _clear_matches(pr: _Prepared):
                 lo, hi = np.searchsorted(f_all, p, "left"), np.searchsorted(f_all, p, "right")
                 pg, pt = g_all[lo:hi], t_all[lo:hi]
             prev[pg] = pt
-        lo, hi = pr.frame_slice(f)
-        sim = _dense(pr, f, pr.p_sim, lo, hi)
-        gl = pr.gt_lab[pr.gs[f]:pr.gs[f] + pr.ng[f]]
-        tl = pr.tr_lab[pr.ts[f]:pr.ts[f] + pr.nt[f]]
+        lo, hi = pr.fp.frame_slice(f)
+        sim = pr.fp.dense(f, pr.fp.sim, lo, hi)
+        gl = pr.gt_lab[pr.fp.gs[f]:pr.fp.gs[f] + pr.fp.ng[f]]
+        tl = pr.tr_lab[pr.fp.ps[f]:pr.fp.ps[f] + pr.fp.np_[f]]
         score = 1000 * (tl[None, :] == prev[gl][:, None]) + sim
         score[sim < _THRESHOLD - _EPS] = 0
         rows, cols = linear_sum_assignment(-score)
@@ -275,7 +200,7 @@ def _clear_matches(pr: _Prepared):
 
 def _clear(pr: _Prepared) -> dict:
     res = {k: 0 for k in _CLEAR_INT + _CLEAR_FLOAT}
-    n_gt, n_tr = len(pr.gt_t), len(pr.tr_t)
+    n_gt, n_tr = pr.n_gt, pr.n_tr
     if n_tr == 0:
         res.update(CLR_FN=n_gt, ML=pr.G, MLR=1.0)
         return res
@@ -293,7 +218,7 @@ def _clear(pr: _Prepared) -> dict:
     res["IDSW"] = int(np.sum(same_g & (t_o[1:] != t_o[:-1])))
     # Frag: a gt id tracked in an active frame but not in the active frame before it.
     active_index = np.full(pr.num_frames, -1)
-    active_index[pr.active_frames] = np.arange(len(pr.active_frames))
+    active_index[pr.fp.active_frames] = np.arange(len(pr.fp.active_frames))
     a_o = active_index[f_o]
     starts = np.ones(len(g_o), bool)
     starts[1:] = ~(same_g & (a_o[1:] == a_o[:-1] + 1))
@@ -337,6 +262,28 @@ def _clear_combine(all_res: list[dict]) -> dict:
 # Identity
 
 
+def components(u: np.ndarray, v: np.ndarray, n: int) -> np.ndarray:
+    """Connected-component labels 0..C-1 of ``n`` nodes joined by edges (``u[i]``, ``v[i]``).
+
+    Hooking of roots to the smaller root plus pointer jumping, in numpy (no graph library).
+    """
+    parent = np.arange(n)
+    while True:
+        ru, rv = parent[u], parent[v]
+        differ = ru != rv
+        if not differ.any():
+            break
+        lo = np.minimum(ru[differ], rv[differ])
+        np.minimum.at(parent, ru[differ], lo)
+        np.minimum.at(parent, rv[differ], lo)
+        while True:
+            jumped = parent[parent]
+            if np.array_equal(jumped, parent):
+                break
+            parent = jumped
+    return np.unique(parent, return_inverse=True)[1].reshape(-1)
+
+
 def max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
                         dense_cells: int = 4096) -> float:
     """Largest total weight of a bipartite matching, given its positive-weight edges only.
@@ -355,8 +302,8 @@ def max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
     r, c = r.reshape(-1), c.reshape(-1)
     nr, nc = len(r_uniq), len(c_uniq)
     w = np.asarray(weights, dtype=np.float64)
-    graph = sp.coo_matrix((np.ones(len(r)), (r, nr + c)), shape=(nr + nc, nr + nc)).tocsr()
-    n_comp, label = connected_components(graph, directed=False)
+    label = components(r, nr + c, nr + nc)
+    n_comp = int(label.max()) + 1
     rows_in = np.bincount(label[:nr], minlength=n_comp)
     cols_in = np.bincount(label[nr:], minlength=n_comp)
     comp = label[r]
@@ -385,6 +332,9 @@ def max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
             data = np.concatenate([ew + 1.0, np.ones(n)])
             ri = np.concatenate([lr, np.arange(n)])
             ci = np.concatenate([lc, len(uc) + np.arange(n)])
+            import scipy.sparse as sp  # noqa: PLC0415  (only for large components)
+            from scipy.sparse.csgraph import min_weight_full_bipartite_matching  # noqa: PLC0415
+
             bi = sp.csr_matrix((data, (ri, ci)), shape=(n, len(uc) + n))
             mr, mcol = min_weight_full_bipartite_matching(bi, maximize=True)
             total += float(np.asarray(bi[mr, mcol]).sum()) - n
@@ -393,14 +343,14 @@ def max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
 
 def _identity(pr: _Prepared) -> dict:
     res = {"IDF1": 0, "IDR": 0, "IDP": 0, "IDTP": 0, "IDFN": 0, "IDFP": 0}
-    n_gt, n_tr = len(pr.gt_t), len(pr.tr_t)
+    n_gt, n_tr = pr.n_gt, pr.n_tr
     if n_tr == 0:
         res["IDFN"] = n_gt
         return res
     if n_gt == 0:
         res["IDFP"] = n_tr
         return res
-    hit = pr.p_sim >= _THRESHOLD
+    hit = pr.fp.sim >= _THRESHOLD
     ucode, counts = np.unique(pr.p_g[hit] * pr.T + pr.p_t[hit], return_counts=True)
     idtp = int(round(max_weight_matching(ucode // pr.T, ucode % pr.T, counts)))
     res["IDTP"], res["IDFN"], res["IDFP"] = idtp, n_gt - idtp, n_tr - idtp
@@ -455,7 +405,8 @@ def evaluate_sequences(seqs: list[TrackingSequence], workers: int | None = 1):
     else:
         results = [evaluate_sequence(s) for s in seqs]
     per = dict(zip(names, results))
-    return per, combine(results)
+    # No sequence at all combines like one empty sequence, as in the reference engine.
+    return per, combine(results or [evaluate_sequence(empty_sequence())])
 
 
 def compute_tracking(seqs: list[TrackingSequence], *, with_curves: bool = False, workers: int | None = 1):

@@ -13,7 +13,7 @@ import io
 
 import numpy as np
 
-from .base import TrackingSequence
+from .base import TrackingSequence, empty_sequence
 from .fields import alpha_curves, tracking_fields
 from .iou import box_iou
 
@@ -77,7 +77,9 @@ def evaluate_sequences(seqs: list[TrackingSequence]):
             raise ValueError(f"two sequences are named {seq.name!r}")
         data = sequence_data(seq)
         per[seq.name] = tuple(m.eval_sequence(data) for m in metrics)
-    combined = tuple(m.combine_sequences({k: v[i] for k, v in per.items()})
+    # No sequence at all combines like one empty sequence (TrackEval cannot combine nothing).
+    pool = per or {"": tuple(m.eval_sequence(sequence_data(empty_sequence())) for m in metrics)}
+    combined = tuple(m.combine_sequences({k: v[i] for k, v in pool.items()})
                      for i, m in enumerate(metrics))
     return per, combined
 

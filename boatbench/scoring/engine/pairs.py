@@ -1,0 +1,137 @@
+"""Overlapping box pairs of every frame at once, and per-frame matching built on them.
+
+Frames with the same (gt count, prediction count) are stacked and their IoU matrices computed
+in one array operation; only pairs with IoU > 0 are kept, as flat arrays ordered by time step
+(within a frame: gt row, then prediction row, each in input order). Memory grows with the
+overlapping pairs, not with frames x boxes squared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from .iou import box_iou_batched
+
+_EPS = np.finfo("float").eps
+_CHUNK = 1 << 18                    # IoU cells per stacked batch
+
+
+class FramePairs:
+    """Boxes of one video sorted by time step (stable) and their overlapping pairs.
+
+    ``g_order`` / ``p_order``: input index of each sorted row. Per frame ``f``: ``ng[f]``,
+    ``np_[f]`` boxes starting at sorted rows ``gs[f]``, ``ps[f]``. Pairs: ``f`` (time step),
+    ``gr`` / ``pr`` (sorted rows), ``sim`` (IoU > 0) and, with ``normalised``, ``simiou``:
+    HOTA's ``IoU / (column sum + row sum - IoU)`` of the frame's IoU matrix, computed with the
+    same floating-point operations as TrackEval (bit-identical).
+    """
+
+    def __init__(self, g_t, g_box, p_t, p_box, num_frames: int, normalised: bool = False):
+        n = self.num_frames = int(num_frames)
+        g_t = np.asarray(g_t, dtype=np.int64).reshape(-1)
+        p_t = np.asarray(p_t, dtype=np.int64).reshape(-1)
+        for t in (g_t, p_t):
+            if t.size and (t.min() < 0 or t.max() >= n):
+                raise ValueError(f"time steps must lie in 0..{n - 1}")
+        self.g_order = np.argsort(g_t, kind="stable")
+        self.p_order = np.argsort(p_t, kind="stable")
+        self.g_t, self.p_t = g_t[self.g_order], p_t[self.p_order]
+        self.g_box = np.asarray(g_box, dtype=np.float64).reshape(-1, 4)[self.g_order]
+        self.p_box = np.asarray(p_box, dtype=np.float64).reshape(-1, 4)[self.p_order]
+        self.ng = np.bincount(self.g_t, minlength=n)
+        self.np_ = np.bincount(self.p_t, minlength=n)
+        self.gs = np.concatenate([[0], np.cumsum(self.ng)])[:-1].astype(np.int64)
+        self.ps = np.concatenate([[0], np.cumsum(self.np_)])[:-1].astype(np.int64)
+        self.active_frames = np.flatnonzero((self.ng > 0) & (self.np_ > 0))
+        self._collect(normalised)
+
+    def _collect(self, normalised: bool):
+        frames = self.active_frames
+        parts = []
+        if frames.size:
+            key = self.ng[frames] * (self.np_[frames].max() + 1) + self.np_[frames]
+            order = np.argsort(key, kind="stable")
+            cuts = np.flatnonzero(np.diff(key[order])) + 1
+            for grp in np.split(order, cuts):
+                a, b = int(self.ng[frames[grp[0]]]), int(self.np_[frames[grp[0]]])
+                step = max(1, _CHUNK // (a * b))
+                for s in range(0, len(grp), step):
+                    parts.append(self._pairs_of(frames[grp[s:s + step]], a, b, normalised))
+        if parts:
+            cols = [np.concatenate(c) for c in zip(*parts)]
+            order = np.argsort(cols[0], kind="stable")
+            self.f, self.gr, self.pr, self.sim, self.simiou = (c[order] for c in cols)
+        else:
+            z = np.zeros(0, np.int64)
+            self.f, self.gr, self.pr = z, z, z
+            self.sim = self.simiou = np.zeros(0)
+
+    def _pairs_of(self, frames, a, b, normalised):
+        gi = self.gs[frames][:, None] + np.arange(a)          # (k, a) sorted gt rows
+        pi = self.ps[frames][:, None] + np.arange(b)          # (k, b) sorted prediction rows
+        sim = box_iou_batched(self.g_box[gi], self.p_box[pi])
+        k, i, j = np.nonzero(sim > 0)
+        if normalised:
+            # TrackEval per frame: similarity.sum(0)[None, :] + similarity.sum(1)[:, None] - similarity
+            denom = sim.sum(1)[:, None, :] + sim.sum(2)[:, :, None] - sim
+            mask = denom > 0 + _EPS
+            simiou = np.zeros_like(sim)
+            simiou[mask] = sim[mask] / denom[mask]
+            simiou = simiou[k, i, j]
+        else:
+            simiou = np.zeros(len(k))
+        return frames[k], gi[k, i], pi[k, j], sim[k, i, j], simiou
+
+    def frame_slice(self, f: int) -> tuple[int, int]:
+        """Range of pair positions of time step ``f``."""
+        return int(np.searchsorted(self.f, f, "left")), int(np.searchsorted(self.f, f, "right"))
+
+    def dense(self, f: int, values: np.ndarray, lo: int, hi: int) -> np.ndarray:
+        """Dense (gt, prediction) matrix of time step ``f`` with ``values[lo:hi]`` at its pairs."""
+        mat = np.zeros((self.ng[f], self.np_[f]))
+        mat[self.gr[lo:hi] - self.gs[f], self.pr[lo:hi] - self.ps[f]] = values[lo:hi]
+        return mat
+
+    def conflict_frames(self, support: np.ndarray) -> np.ndarray:
+        """Per time step: does a gt or prediction row hold two or more ``support`` pairs?
+
+        Where not, the supported pairs of a frame are disjoint and every maximum-weight
+        assignment (non-negative weights, positive on exactly those pairs) takes them all.
+        """
+        count_g = np.bincount(self.gr[support], minlength=len(self.g_t))
+        count_p = np.bincount(self.pr[support], minlength=len(self.p_t))
+        bad = support & ((count_g[self.gr] > 1) | (count_p[self.pr] > 1))
+        out = np.zeros(self.num_frames, bool)
+        out[self.f[bad]] = True
+        return out
+
+
+def match_per_frame(g_t, g_box, p_t, p_box, num_frames: int, threshold: float = 0.5):
+    """Per time step, Hungarian on IoU maximising total IoU, pairs below ``threshold`` unmatched.
+
+    The same result, tie-breaking included, as running per frame (rows in input order)
+    ``s = iou.copy(); s[s < threshold - eps] = 0; r, c = linear_sum_assignment(-s)`` and keeping
+    ``s[r, c] > eps`` (TrackEval's CLEAR matching without its id preference). Only frames where
+    two candidate pairs share a box run the assignment. Returns ``(g_index, p_index, iou)``:
+    input indices of the matched pairs, ordered by time step.
+    """
+    fp = FramePairs(g_t, g_box, p_t, p_box, num_frames)
+    support = fp.sim >= threshold - _EPS
+    bad = fp.conflict_frames(support)
+    take = support & ~bad[fp.f]
+    gr, pr, sim, f = [fp.gr[take]], [fp.pr[take]], [fp.sim[take]], [fp.f[take]]
+    for t in np.flatnonzero(bad):
+        lo, hi = fp.frame_slice(t)
+        iou = fp.dense(t, fp.sim, lo, hi)
+        s = iou.copy()
+        s[s < threshold - _EPS] = 0
+        r, c = linear_sum_assignment(-s)
+        ok = s[r, c] > 0 + _EPS
+        gr.append(fp.gs[t] + r[ok])
+        pr.append(fp.ps[t] + c[ok])
+        sim.append(iou[r[ok], c[ok]])
+        f.append(np.full(int(ok.sum()), t))
+    gr, pr, sim, f = (np.concatenate(x) for x in (gr, pr, sim, f))
+    order = np.argsort(f, kind="stable")
+    return fp.g_order[gr[order]], fp.p_order[pr[order]], sim[order]

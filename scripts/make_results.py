@@ -1,0 +1,300 @@
+"""Regenerate docs/results.md and its figures from real runs of the bundled baselines.
+
+Every number comes from ``boatbench.baselines.run.run_methods`` (submission files) scored by
+``boatbench.scoring.evaluate``. Usage::
+
+    python scripts/make_results.py --data-root DIR [--splits val test] [--runs runs/results]
+
+Writes ``docs/results.md``, ``docs/img/baselines_polar_<dataset>.png`` (predicted yaw
+distributions beside their crops) and ``docs/img/baselines_sequence.png`` (a track on which the
+single-image prediction flips and the aggregated one does not, as the paper's Figure 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+DATASETS = ("synth-uav", "synth-usv")
+METHODS = ("hyperposepdf", "implicitpdf", "mode-running-mean", "distribution-running-mean", "trajectory")
+LABEL = {"implicitpdf": "ImplicitPDF", "hyperposepdf": "HyperPosePDF", "mode-running-mean": "+Mode Running Mean",
+         "distribution-running-mean": "+Distribution Running Mean", "trajectory": "Trajectory-based"}
+
+
+def run_all(data_root, splits, runs: Path, progress: bool):
+    from boatbench.baselines.run import run_methods
+    from boatbench.scoring import evaluate
+
+    results, infos = {}, {}
+    for ds in DATASETS:
+        for split in splits:
+            out = runs / f"{ds}-{split}"
+            info = {}
+            paths = run_methods(METHODS, ds, split, "all", out, data_root=data_root, progress=progress, info=info)
+            infos[(ds, split)] = info
+            for p in paths:
+                task, method = p.parent.name, p.stem
+                results[(ds, split, task, method)] = evaluate(p, data_root=data_root)
+    return results, infos
+
+
+def fmt(v, nd=1):
+    return "-" if v is None else f"{v:.{nd}f}"
+
+
+def table1(results, split):
+    lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | flip rate ↓ | loglik ↑ |", "|---|---|--:|--:|--:|--:|--:|"]
+    for ds in DATASETS:
+        for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean"):
+            y = results[(ds, split, "yaw", m)]["metrics"]["yaw"]
+            name = "**+Run. Mean**" if m == "distribution-running-mean" else LABEL[m]
+            lines.append(f"| {name} | {ds} | {fmt(y['acc30'])} | {fmt(y['median_error'])} | {fmt(y['acc15'])} | "
+                         f"{fmt(y.get('flip_rate'))} | {fmt(y.get('loglik'), 2)} |")
+    return "\n".join(lines)
+
+
+def table3(results, split):
+    lines = ["| | Method+Tracking | Acc30 ↑ | ME ↓ | matched boxes | flip rate ↓ |", "|---|---|--:|--:|--:|--:|"]
+    for ds in DATASETS:
+        for m in ("trajectory", "hyperposepdf", "mode-running-mean", "distribution-running-mean", "implicitpdf"):
+            y = results[(ds, split, "tracking", m)]["metrics"]["yaw"]
+            lines.append(f"| {ds} | {LABEL[m].lstrip('+') if m == 'implicitpdf' else LABEL[m]} | {fmt(y['acc30'])} | "
+                         f"{fmt(y['median_error'])} | {y['n']} | {fmt(y.get('flip_rate'))} |")
+    return "\n".join(lines)
+
+
+def table2(results, split):
+    lines = ["| Dataset | Tracker | HOTA ↑ | MOTA ↑ | IDF1 ↑ | IDs ↓ | Frag ↓ |", "|---|---|--:|--:|--:|--:|--:|"]
+    for ds in DATASETS:
+        t = results[(ds, split, "tracking", "hyperposepdf")]["metrics"]["tracking"]
+        lines.append(f"| {ds} | ByteTrack (public detections) | {fmt(t['HOTA'])} | {fmt(t['MOTA'])} | "
+                     f"{fmt(t['IDF1'])} | {t['IDSW']} | {t['Frag']} |")
+    return "\n".join(lines)
+
+
+def yaw_table_all(results, split, task):
+    keys = ("acc30", "acc15", "median_error", "mean_error", "loglik", "flip_rate", "jitter", "n")
+    lines = ["| Dataset | Method | " + " | ".join(keys) + " |", "|---|---|" + "--:|" * len(keys)]
+    for ds in DATASETS:
+        for m in METHODS:
+            y = results[(ds, split, task, m)]["metrics"]["yaw"]
+            cells = [str(y[k]) if isinstance(y.get(k), int) else fmt(y.get(k), 2) for k in keys]
+            lines.append(f"| {ds} | {m} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# --- figures -------------------------------------------------------------------------------------
+
+def _load(runs: Path, ds: str, split: str, method: str, task: str = "yaw") -> dict:
+    return json.loads((runs / f"{ds}-{split}" / task / f"{method}.json").read_text())
+
+
+def _crops_and_truth(ds: str, split: str, data_root):
+    from boatbench.baselines.train import DEFAULT_CONFIG, load_crops
+
+    _, cs = load_crops(ds, split, DEFAULT_CONFIG, data_root)
+    return cs
+
+
+def polar_figure(runs: Path, ds: str, split: str, data_root, path: Path, n: int = 4):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cs = _crops_and_truth(ds, split, data_root)
+    sub = _load(runs, ds, split, "hyperposepdf")
+    by_ann = {e["annotation_id"]: e for e in sub["predictions"] if "annotation_id" in e}
+    rows = [r for r in np.flatnonzero(cs.labelled) if int(cs.ann_id[r]) in by_ann]
+    # A spread of cases: the most confident right, an uncertain one, a flip (if any).
+    from boatbench.angles import yaw_error_deg
+
+    err = np.array([yaw_error_deg(by_ann[int(cs.ann_id[r])]["yaw"], cs.yaw[r]) for r in rows])
+    peak = np.array([max(by_ann[int(cs.ann_id[r])]["yaw_probs"]) for r in rows])
+    big = np.array([max(cs.bbox[r][2], cs.bbox[r][3]) for r in rows])
+    ok = big >= 20
+    pick = []
+    good = np.flatnonzero(ok & (err < 15))
+    if good.size:
+        pick += [good[np.argmax(peak[good])], good[np.argmin(peak[good])]]
+    flips = np.flatnonzero(ok & (err > 150))
+    if flips.size:
+        pick.append(flips[np.argmax(peak[flips])])
+    mid = np.flatnonzero(ok & (err >= 15) & (err <= 150))
+    if mid.size:
+        pick.append(mid[len(mid) // 2])
+    pick = pick[:n]
+    fig = plt.figure(figsize=(3.0 * len(pick), 5.6))
+    B = len(sub["predictions"][0]["yaw_probs"])
+    theta = np.deg2rad(np.arange(B) * 360.0 / B)
+    for j, i in enumerate(pick):
+        r = rows[i]
+        e = by_ann[int(cs.ann_id[r])]
+        ax = fig.add_subplot(2, len(pick), j + 1)
+        ax.imshow(cs.crops[r])
+        ax.set_axis_off()
+        ax.set_title(f"truth {cs.yaw[r]:.0f}°, mode {e['yaw']:.0f}°", fontsize=9)
+        ax = fig.add_subplot(2, len(pick), len(pick) + j + 1, projection="polar")
+        p = np.asarray(e["yaw_probs"])
+        ax.bar(theta, p, width=2 * np.pi / B, color="tab:blue", alpha=0.8)
+        ax.plot([np.deg2rad(cs.yaw[r])] * 2, [0, p.max() * 1.1], color="tab:green", lw=2, label="truth")
+        ax.plot([np.deg2rad(e["yaw"])] * 2, [0, p.max() * 1.1], color="tab:red", lw=1.5, ls="--", label="mode")
+        ax.set_theta_zero_location("S")        # yaw 0 = bow towards the camera, drawn pointing down
+        ax.set_yticklabels([])
+        ax.tick_params(labelsize=7)
+        if j == 0:
+            ax.legend(loc="upper left", bbox_to_anchor=(-0.25, 1.25), fontsize=7)
+    fig.suptitle(f"HyperPosePDF yaw distributions, {ds} {split}", fontsize=10)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
+def sequence_figure(runs: Path, data_root, split: str, path: Path):
+    """A track where HyperPosePDF flips (> 90 deg) and the distribution running mean does not."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from boatbench.angles import yaw_error_deg
+
+    best = None
+    for ds in DATASETS:
+        cs = _crops_and_truth(ds, split, data_root)
+        single = {e["annotation_id"]: e["yaw"] for e in _load(runs, ds, split, "hyperposepdf")["predictions"]}
+        drm = {e["annotation_id"]: e["yaw"] for e in _load(runs, ds, split, "distribution-running-mean")["predictions"]}
+        lab = np.flatnonzero(cs.labelled & (cs.ann_id >= 0))
+        keys = sorted({(str(cs.video[r]), int(cs.track_id[r])) for r in lab})
+        for v, t in keys:
+            rows = lab[(cs.video[lab] == v) & (cs.track_id[lab] == t)]
+            rows = rows[np.argsort(cs.frame[rows])]
+            if rows.size < 12:
+                continue
+            es = yaw_error_deg([single[int(cs.ann_id[r])] for r in rows], cs.yaw[rows])
+            ed = yaw_error_deg([drm[int(cs.ann_id[r])] for r in rows], cs.yaw[rows])
+            score = np.sum(es > 90) - 3 * np.sum(ed > 90)
+            size = np.median(np.maximum(cs.bbox[rows, 2], cs.bbox[rows, 3]))
+            if np.sum(es > 90) >= 1 and np.sum(ed > 90) == 0 and (best is None or (score, size) > best[0]):
+                best = ((score, size), ds, v, t, rows, cs, single, drm)
+    if best is None:
+        return None
+    _, ds, v, t, rows, cs, single, drm = best
+    es = yaw_error_deg([single[int(cs.ann_id[r])] for r in rows], cs.yaw[rows])
+    flip_at = int(np.argmax(es))
+    lo = max(0, flip_at - 4)
+    show = rows[lo:lo + 8]
+    fig = plt.figure(figsize=(12, 5))
+    for j, r in enumerate(show):
+        ax = fig.add_subplot(2, len(show), j + 1)
+        ax.imshow(cs.crops[r])
+        ax.set_axis_off()
+        s, d = single[int(cs.ann_id[r])], drm[int(cs.ann_id[r])]
+        ax.set_title(f"f{cs.frame[r]}\ngt {cs.yaw[r]:.0f} single {s:.0f}\nagg {d:.0f}", fontsize=8,
+                     color="red" if yaw_error_deg(s, cs.yaw[r]) > 90 else "black")
+    ax = fig.add_subplot(2, 1, 2)
+    f = cs.frame[rows]
+    ax.plot(f, cs.yaw[rows], "g-", lw=2, label="ground truth")
+    ax.plot(f, [single[int(cs.ann_id[r])] for r in rows], "r.", label="HyperPosePDF (single image)")
+    ax.plot(f, [drm[int(cs.ann_id[r])] for r in rows], "b-", lw=1, label="distribution running mean")
+    ax.set_xlabel("frame")
+    ax.set_ylabel("yaw (deg)")
+    ax.set_ylim(0, 360)
+    ax.legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"{ds} {split}, video {v}, track {t}: a single-image flip that aggregation rejects", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return ds, v, t
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data-root", required=True)
+    ap.add_argument("--splits", nargs="+", default=["val", "test"])
+    ap.add_argument("--runs", default=str(REPO / "runs" / "results"))
+    ap.add_argument("--out", default=str(REPO / "docs" / "results.md"))
+    ap.add_argument("--progress", action="store_true")
+    args = ap.parse_args(argv)
+    runs = Path(args.runs)
+    t0 = time.time()
+    results, infos = run_all(args.data_root, args.splits, runs, args.progress)
+    img = REPO / "docs" / "img"
+    for ds in DATASETS:
+        polar_figure(runs, ds, args.splits[0], args.data_root, img / f"baselines_polar_{ds}.png")
+    seq = sequence_figure(runs, args.data_root, args.splits[0], img / "baselines_sequence.png")
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                                text=True).stdout.strip()
+    except OSError:
+        commit = "?"
+    import torch
+
+    from boatbench.baselines.checkpoint import CHECKPOINT_DIR, read_sidecar
+
+    gt = {ds: results[(ds, args.splits[0], "yaw", "hyperposepdf")]["gt_sha256"][:12] for ds in DATASETS}
+    md = [
+        "# Results of the bundled baselines on the synthetic benchmark",
+        "",
+        "Generated by `python scripts/make_results.py --data-root DIR` (do not edit by hand). Every number is "
+        "a real run: `boatbench.baselines.run.run_methods` wrote the submissions, `boatbench.scoring.evaluate` "
+        "scored them. The synthetic benchmark is the default preset, seed 0 "
+        f"(ground-truth sha256 {', '.join(f'{k} {v}…' for k, v in gt.items())}); commit {commit}, "
+        f"torch {torch.__version__}, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}.",
+        "",
+        "Methods were chosen and tuned on **val** only; **test** was scored once at the end. "
+        "Acc30 = % of boxes with yaw error ≤ 30°, ME = median error in degrees (the paper's Acc and ME); "
+        "see docs/metrics.md for the others and docs/baselines.md for the methods.",
+        "",
+    ]
+    for split in args.splits:
+        md += [f"## Yaw from ground-truth boxes ({split}; the paper's Table 1 layout)", "", table1(results, split), ""]
+        md += [f"## Tracking + yaw ({split}; the paper's Table 3 layout)", "",
+               "Yaw scored on the tracked boxes matched to ground truth (IoU ≥ 0.5); ByteTrack on the public "
+               "detections, one history per track (reset when a track starts).", "", table3(results, split), ""]
+        md += [f"Tracker alone ({split}; the paper's Table 2 columns):", "", table2(results, split), ""]
+    md += ["## All yaw metrics", ""]
+    for split in args.splits:
+        for task in ("yaw", "tracking"):
+            md += [f"### {split}, task {task}", "", yaw_table_all(results, split, task), ""]
+    md += ["## Figures", ""]
+    for ds in DATASETS:
+        md += [f"![yaw distributions {ds}](img/baselines_polar_{ds}.png)", "",
+               f"HyperPosePDF's yaw marginals on {ds} ({args.splits[0]}): crop above, distribution below "
+               "(green: truth, red dashed: refined mode; 0° = bow towards the camera, drawn downwards).", ""]
+    if seq:
+        md += ["![sequence](img/baselines_sequence.png)", "",
+               f"{seq[0]} video {seq[1]}, track {seq[2]}: the single-image prediction flips by about 180° "
+               "(red titles) while the distribution running mean rejects the flip (the paper's Figure 1).", ""]
+    md += ["## Cost", "", "| dataset | split | boxes (yaw / tracking) | run time all methods, both tasks (s) |",
+           "|---|---|--:|--:|"]
+    for (ds, split), info in infos.items():
+        md.append(f"| {ds} | {split} | {info['boxes'].get('yaw')} / {info['boxes'].get('tracking')} | "
+                  f"{info['total_seconds']:.0f} |")
+    md += ["", "| checkpoint | size | train boxes | epochs | train time (s) | train crops/s | val acc30 | val ME |",
+           "|---|--:|--:|--:|--:|--:|--:|--:|"]
+    for c in sorted(CHECKPOINT_DIR.glob("*.pt")):
+        s = read_sidecar(c) or {}
+        v = s.get("val", {})
+        md.append(f"| {c.name} | {c.stat().st_size / 1e6:.2f} MB | {s.get('train_boxes')} | {s.get('epochs')} | "
+                  f"{s.get('train_seconds')} | {s.get('train_crops_per_second')} | {fmt(v.get('acc30'))} | "
+                  f"{fmt(v.get('median_error'))} |")
+    md += ["", f"make_results took {time.time() - t0:.0f} s on a shared 2-core CPU.", ""]
+    Path(args.out).write_text("\n".join(md))
+    (runs / "results.json").write_text(json.dumps(
+        {"|".join(k): v["metrics"] for k, v in results.items()}, indent=1))
+    print(args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""Temporal aggregation and the trajectory baseline on hand-made sequences."""
+
+import numpy as np
+
+from boatbench.angles import yaw_error_deg
+from boatbench.baselines import aggregate as A
+from boatbench.baselines.trajectory import TrajectoryParams, trajectory_yaw
+from boatbench.camera import Intrinsics, ground_to_pixel
+from boatbench.dataset.model import BoxTable, FrameTable, Video, VideoInfo
+
+B = 72
+CENTRES = np.arange(B) * 5.0
+
+
+def peak(mu, kappa=10.0):
+    """A von Mises-shaped yaw distribution over the 72 bins, mode at ``mu`` degrees."""
+    p = np.exp(kappa * np.cos(np.deg2rad(CENTRES - mu)))
+    return p / p.sum()
+
+
+def test_distribution_mode_is_sub_bin():
+    assert abs(A.distribution_mode_deg(peak(47.0)) - 47.0) < 0.5
+    assert abs(A.distribution_mode_deg(peak(358.0)) % 360 - 358.0) < 0.5
+
+
+def test_single_flip_is_rejected():
+    truth = np.full(12, 30.0)
+    obs = np.array([peak(t) for t in truth])
+    obs[6] = peak(210.0)                       # one 180-degree flip
+    post, modes, rej = A.distribution_running_mean(obs, return_rejected=True)
+    assert rej.tolist() == [i == 6 for i in range(12)]
+    assert yaw_error_deg(modes, truth).max() < 1.0
+    # The single-image modes do flip: error 180 at frame 6.
+    assert yaw_error_deg(A.distribution_mode_deg(obs[6]), 30.0) > 179
+    # Posteriors stay distributions.
+    assert np.allclose(post.sum(1), 1.0) and (post >= 0).all()
+
+
+def test_steady_turn_is_followed():
+    truth = 10.0 + 6.0 * np.arange(40)          # a turn of 6 deg per frame, 240 deg in all
+    obs = np.array([peak(t) for t in truth])
+    post, modes, rej = A.distribution_running_mean(obs, return_rejected=True)
+    assert not rej.any()
+    err = yaw_error_deg(modes, truth)
+    assert err.max() < 10.0                      # lags by about one step of 6 deg
+    assert yaw_error_deg(modes[-1], truth[-1]) < 10.0
+
+
+def test_flip_during_turn_is_rejected():
+    truth = 10.0 + 4.0 * np.arange(20)
+    obs = np.array([peak(t) for t in truth])
+    obs[10] = peak(truth[10] + 180.0)
+    _, modes, rej = A.distribution_running_mean(obs, return_rejected=True)
+    assert np.flatnonzero(rej).tolist() == [10]
+    assert yaw_error_deg(modes, truth).max() < 10.0
+
+
+def test_persistent_change_reinitialises():
+    # A wrong first frame must not lock the track: after max_rejections (3) far observations
+    # in a row, the fourth one restarts the history.
+    obs = np.array([peak(200.0)] + [peak(20.0)] * 8)
+    _, modes, rej = A.distribution_running_mean(obs, A.DRMParams(max_rejections=3), return_rejected=True)
+    assert rej.tolist() == [False, True, True, True, False, False, False, False, False]
+    assert yaw_error_deg(modes[4:], 20.0).max() < 1.0
+
+
+def test_mode_running_mean():
+    m = np.array([10.0, 20.0, 30.0, 350.0, 350.0])
+    out = A.mode_running_mean(m, k=3)
+    # 10; mean(10, 20) = 15; mean(10, 20, 30) = 20; mean(20, 30, -10) = 13.3; mean(30, -10, -10) ~ 3.3
+    assert np.allclose(out[:3], [10.0, 15.0, 20.0])
+    assert abs(out[3] - 13.25) < 0.5            # circular mean, close to the arithmetic 13.3
+    assert yaw_error_deg(out[4], 3.3) < 0.5
+
+
+def test_segments_and_reset_after_gap():
+    assert A.segments(np.array([1, 2, 3, 10, 11]), 5) == [slice(0, 3), slice(3, 5)]
+    obs = np.array([peak(0.0)] * 3 + [peak(180.0)] * 3)
+    _, yaw = A.aggregate_track(np.array([1, 2, 3, 20, 21, 22]), obs, A.distribution_mode_deg(obs),
+                               "distribution-running-mean", max_gap=5)
+    assert yaw_error_deg(yaw[3:], 180.0).max() < 1.0     # new segment: no rejection against the old one
+
+
+def test_aggregate_boxes_groups_tracks():
+    frame = np.array([1, 1, 2, 2, 3, 3])
+    track = np.array([1, 2, 1, 2, 1, 2])
+    probs = np.array([peak(0), peak(90), peak(180), peak(90), peak(0), peak(90)])
+    modes = A.distribution_mode_deg(probs)
+    p, yaw = A.aggregate_boxes(frame, track, probs, modes, "distribution-running-mean")
+    assert yaw_error_deg(yaw[[0, 2, 4]], 0.0).max() < 1.0        # track 1's flip at frame 2 rejected
+    assert yaw_error_deg(yaw[[1, 3, 5]], 90.0).max() < 1.0
+    none, yaw_m = A.aggregate_boxes(frame, track, probs, modes, "mode-running-mean")
+    assert none is None and np.isclose(yaw_m[1], 90.0, atol=0.5)
+
+
+# --- trajectory ------------------------------------------------------------------------------------
+
+def _video(n_frames, K, altitude=50.0, pitch=90.0, cam_heading=0.0, fps=10.0):
+    meta = {c: np.full(n_frames, np.nan) for c in ("altitude", "gimbal_pitch", "gimbal_heading", "gimbal_roll",
+                                                   "compass_heading", "latitude", "longitude", "speed", "timestamp")}
+    meta.update(altitude=np.full(n_frames, altitude), gimbal_pitch=np.full(n_frames, pitch),
+                gimbal_heading=np.full(n_frames, cam_heading), gimbal_roll=np.zeros(n_frames))
+    ft = FrameTable(np.arange(n_frames), np.arange(n_frames), [f"{i:06d}.jpg" for i in range(n_frames)], meta)
+    return Video(VideoInfo(1, "v", 640, 480, fps, K), ft, BoxTable.empty())
+
+
+def test_trajectory_heading_of_a_straight_run():
+    K = Intrinsics.from_fov(640, 480, 60.0)
+    n = 8
+    video = _video(n, K, cam_heading=90.0)              # camera looks east, straight down
+    # Boat sails north at 2 m/s (0.2 m per frame at 10 FPS); its bottom centre traces the path.
+    east = np.full(n, 3.0)
+    north = 1.0 + 0.2 * np.arange(n)
+    u, v, _ = ground_to_pixel(east, north, K, 50.0, 90.0, 90.0)
+    bbox = np.stack([u - 10, v - 8, np.full(n, 20.0), np.full(n, 8.0)], 1)
+    yaw = trajectory_yaw(video, np.arange(n), np.ones(n, int), bbox)
+    # heading 0 (north), camera heading 90: yaw = 0 - 90 - 180 = 90 (mod 360).
+    assert np.allclose(yaw[2:], 90.0, atol=1e-6)
+    assert np.allclose(yaw[:2], 0.0)                     # fewer than three positions: the default yaw 0
+
+
+def test_trajectory_stationary_boat_keeps_default_or_previous():
+    K = Intrinsics.from_fov(640, 480, 60.0)
+    n = 6
+    video = _video(n, K)
+    u, v, _ = ground_to_pixel(np.zeros(n), np.full(n, 5.0), K, 50.0, 90.0, 0.0)
+    bbox = np.stack([u - 10, v - 8, np.full(n, 20.0), np.full(n, 8.0)], 1)
+    yaw = trajectory_yaw(video, np.arange(n), np.ones(n, int), bbox, TrajectoryParams(min_speed=0.5))
+    assert np.allclose(yaw, 0.0)                         # never moved: the documented default
+    # Moves east for 3 frames, then stops: the heading of the motion is kept.
+    e = np.r_[0.0, 0.3, 0.6, 0.6, 0.6, 0.6]
+    u, v, _ = ground_to_pixel(e, np.full(n, 5.0), K, 50.0, 90.0, 0.0)
+    bbox = np.stack([u - 10, v - 8, np.full(n, 20.0), np.full(n, 8.0)], 1)
+    yaw = trajectory_yaw(video, np.arange(n), np.ones(n, int), bbox)
+    # heading 90 (east), camera heading 0: yaw = 90 - 0 - 180 = 270.
+    assert np.allclose(yaw[2:], 270.0, atol=1e-6)

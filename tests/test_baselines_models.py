@@ -1,0 +1,135 @@
+"""HyperPosePDF / Implicit-PDF: normalisation, training lowers the loss, refinement, checkpoints."""
+
+import json
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+torch.set_num_threads(1)
+
+from boatbench.baselines import models as M  # noqa: E402
+from boatbench.baselines.checkpoint import CHECKPOINT_DIR, load_checkpoint, read_sidecar, save_checkpoint  # noqa: E402
+from boatbench.baselines.so3_grid import grid_size, random_rotations  # noqa: E402
+from boatbench.rotations import geodesic_distance_deg, viewpoint_to_rotation  # noqa: E402
+
+SMALL = {"widths": [8, 16, 16, 32], "n_freq": 2, "train_level": 1, "eval_level": 2}
+
+
+def _images(n, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.randint(0, 256, (n, 64, 64, 3), generator=g, dtype=torch.uint8)
+
+
+@pytest.mark.parametrize("method,extra", [("hyperposepdf", {"hidden": 16}), ("implicitpdf", {"mlp": [16, 16]})])
+def test_grid_distribution_is_normalised(method, extra):
+    torch.manual_seed(0)
+    model = M.build_model(method, {**SMALL, **extra}).eval()
+    p, feat = model.grid_probs(_images(3), level=2)
+    assert p.shape == (3, grid_size(2))
+    assert torch.allclose(p.sum(1), torch.ones(3), atol=1e-5)
+    # density p * N / pi^2 integrates (times the cell volume pi^2 / N) to 1
+    dens = p.double() * p.shape[1] / np.pi ** 2
+    assert torch.allclose((dens * np.pi ** 2 / p.shape[1]).sum(1), torch.ones(3, dtype=torch.float64))
+    # the training objective at initialisation is near the uniform log density -log(pi^2) = -2.29
+    R = torch.from_numpy(random_rotations(3, np.random.default_rng(0))).float()
+    ld = model.log_density_of(_images(3), R, generator=torch.Generator().manual_seed(0))
+    assert torch.all(ld.abs() < 3 * np.log(np.pi ** 2))
+
+
+@pytest.mark.parametrize("method,extra", [("hyperposepdf", {"hidden": 16}), ("implicitpdf", {"mlp": [16, 16]})])
+def test_a_few_training_steps_lower_the_loss(method, extra):
+    torch.manual_seed(0)
+    model = M.build_model(method, {**SMALL, **extra})
+    x = _images(16)
+    R = torch.from_numpy(viewpoint_to_rotation(np.linspace(0, 330, 16), 40.0, 0.0)).float()
+    opt = torch.optim.Adam(model.parameters(), 3e-3)
+    g = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        model.eval()
+        before = model.loss(x, R, generator=torch.Generator().manual_seed(1)).item()
+    model.train()
+    for _ in range(30):
+        loss = model.loss(x, R, generator=g)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    with torch.no_grad():
+        after = model.loss(x, R, generator=torch.Generator().manual_seed(1)).item()
+    assert after < before - 0.5
+
+
+def test_refinement_never_lowers_the_score_and_stays_on_so3():
+    torch.manual_seed(0)
+    model = M.build_model("hyperposepdf", {**SMALL, "hidden": 16}).eval()
+    x = _images(4)
+    p, feat = model.grid_probs(x, level=2)
+    R0 = model.grid(2)[p.argmax(1)]
+    R = model.refine(feat, R0, steps=8)
+    with torch.no_grad():
+        assert torch.all(model.logits_pairwise(feat, R) >= model.logits_pairwise(feat, R0) - 1e-6)
+    Rn = R.double().numpy()
+    assert np.allclose(Rn @ Rn.transpose(0, 2, 1), np.eye(3), atol=1e-5)
+    assert np.allclose(np.linalg.det(Rn), 1.0, atol=1e-5)
+    out = M.predict(model, x.numpy(), level=2, refine_steps=3)
+    assert out["yaw_probs"].shape == (4, 72) and np.allclose(out["yaw_probs"].sum(1), 1.0)
+    assert ((out["yaw"] >= 0) & (out["yaw"] < 360)).all()
+
+
+def test_project_to_so3():
+    A = torch.randn(5, 3, 3, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    R = M.project_to_so3(A).numpy()
+    assert np.allclose(R @ R.transpose(0, 2, 1), np.eye(3)) and np.allclose(np.linalg.det(R), 1.0)
+    Q = random_rotations(3, np.random.default_rng(2))
+    assert np.allclose(M.project_to_so3(torch.from_numpy(Q)).numpy(), Q)
+
+
+def test_checkpoint_round_trip(tmp_path):
+    torch.manual_seed(0)
+    cfg = {"method": "hyperposepdf", "dataset": "synth-uav", "model": {**SMALL, "hidden": 16}}
+    model = M.build_model("hyperposepdf", cfg["model"]).eval()
+    path = save_checkpoint(tmp_path / "m.pt", model, "hyperposepdf", cfg, {"val": {"acc30": 1.0}})
+    loaded, cfg2, method = load_checkpoint(path)
+    assert method == "hyperposepdf" and cfg2 == cfg
+    assert read_sidecar(path)["val"] == {"acc30": 1.0}
+    x = _images(2)
+    a, _ = model.grid_probs(x, level=1)
+    b, _ = loaded.grid_probs(x, level=1)
+    assert torch.allclose(a, b, atol=1e-3)            # fp16 weights
+    from boatbench.errors import InputError
+
+    with pytest.raises(InputError, match="expected a checkpoint of 'implicitpdf'"):
+        load_checkpoint(path, expect_method="implicitpdf")
+    (tmp_path / "bad.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(InputError, match="not a readable torch checkpoint"):
+        load_checkpoint(tmp_path / "bad.pt")
+
+
+SHIPPED = sorted(CHECKPOINT_DIR.glob("*.pt"))
+
+
+def test_four_checkpoints_are_shipped():
+    names = {p.name for p in SHIPPED}
+    for m in ("hyperposepdf", "implicitpdf"):
+        for d in ("synth-uav", "synth-usv"):
+            assert f"{m}-{d}.pt" in names
+    for p in SHIPPED:
+        assert p.stat().st_size < 5_000_000
+        side = json.loads(p.with_suffix(".json").read_text())
+        assert {"config", "data_version", "val", "train_seconds", "small_val_subset"} <= set(side)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_checkpoint_reproduces_recorded_numbers(path, synth_root):
+    from boatbench.baselines.train import evaluate_checkpointless
+
+    side = read_sidecar(path)
+    rec = side["small_val_subset"]
+    model, cfg, _ = load_checkpoint(path)
+    got = evaluate_checkpointless(model, cfg, synth_root, max_crops=rec["n"], keep_yaw=True)["metrics"]
+    assert got["n"] == rec["n"]
+    err = np.abs((np.array(got["yaw"]) - np.array(rec["yaw"]) + 180) % 360 - 180)
+    assert np.median(err) < 0.05 and np.mean(err < 1.0) > 0.95
+    assert got["acc30"] == pytest.approx(rec["acc30"], abs=100 / rec["n"] + 1e-9)
+    assert got["median_error"] == pytest.approx(rec["median_error"], abs=1.0)

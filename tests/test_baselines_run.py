@@ -1,0 +1,75 @@
+"""`boatbench baseline run` / `list` write and describe valid submissions."""
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from boatbench.cli import main  # noqa: E402
+
+
+def test_baseline_run_writes_valid_submissions(synth_root, tmp_path, capsys):
+    from boatbench.scoring import evaluate, validate
+
+    out = tmp_path / "runs"
+    rc = main(["baseline", "run", "--method", "distribution-running-mean", "--method", "mode-running-mean",
+               "--method", "trajectory", "--dataset", "synth-usv", "--split", "val", "--task", "all",
+               "--out", str(out), "--data-root", str(synth_root), "--no-progress"])
+    assert rc == 0
+    printed = capsys.readouterr().out.split()
+    expected = [str(out / t / f"{m}.json") for t in ("yaw", "tracking")
+                for m in ("distribution-running-mean", "mode-running-mean", "trajectory")]
+    assert printed == expected
+    for path in expected:
+        sub = json.loads(open(path).read())
+        assert sub["dataset"] == "synth-usv" and sub["split"] == "val"
+        assert sub["method"]["name"] in path
+        validate(path, data_root=synth_root)
+        res = evaluate(path, data_root=synth_root)
+        y = res["metrics"]["yaw"]
+        if sub["task"] == "yaw":
+            assert y["n_missing"] == 0 and y["n"] == len(sub["predictions"])
+        else:
+            assert "HOTA" in res["metrics"]["tracking"] and y["n"] > 0
+        if "distribution" in path:
+            assert sub["yaw_bins"] == 72
+            p = np.array([e["yaw_probs"] for e in sub["predictions"]])
+            assert np.allclose(p.sum(1), 1.0, atol=1e-3)
+        else:
+            assert "yaw_probs" not in sub["predictions"][0]
+    info = json.loads((out / "run_info.json").read_text())
+    assert info["boxes"]["yaw"] > 0 and info["total_seconds"] > 0
+
+
+def test_baseline_list(capsys):
+    assert main(["baseline", "list"]) == 0
+    text = capsys.readouterr().out
+    for m in ("hyperposepdf", "implicitpdf", "mode-running-mean", "distribution-running-mean", "trajectory"):
+        assert m in text
+    assert main(["baseline", "list", "--format", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert any(r["checkpoint"] == "hyperposepdf-synth-uav.pt" and r["val"]["acc30"] > 0 for r in rows)
+
+
+def test_bad_method_and_checkpoint_are_input_errors(synth_root, tmp_path, capsys):
+    rc = main(["baseline", "run", "--method", "nope", "--dataset", "synth-uav", "--data-root", str(synth_root),
+               "--out", str(tmp_path)])
+    assert rc == 2
+    assert 'error: method: unknown method "nope"' in capsys.readouterr().err
+    bad = tmp_path / "x.pt"
+    bad.write_text("hello")
+    rc = main(["baseline", "run", "--checkpoint", str(bad), "--dataset", "synth-uav", "--data-root", str(synth_root),
+               "--out", str(tmp_path)])
+    assert rc == 2
+    assert f"error: {bad}: not a readable torch checkpoint" in capsys.readouterr().err
+
+
+def test_train_config_errors(tmp_path, capsys):
+    cfg = tmp_path / "c.json"
+    cfg.write_text("{not json")
+    assert main(["baseline", "train", "--config", str(cfg)]) == 2
+    assert "expected JSON" in capsys.readouterr().err
+    assert main(["baseline", "train", "--method", "hyperposepdf", "--dataset", "boarient"]) == 2
+    assert "no shipped config" in capsys.readouterr().err

@@ -1,0 +1,79 @@
+"""Overlapping pairs, per-frame matching and connected components against simple twins."""
+
+import numpy as np
+import pytest
+from scipy.optimize import linear_sum_assignment
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from boatbench.scoring.engine.fast import components
+from boatbench.scoring.engine.iou import box_iou
+from boatbench.scoring.engine.pairs import FramePairs, match_per_frame
+
+EPS = np.finfo(float).eps
+
+
+def random_frames(rng, num_frames, grid):
+    def boxes(n):
+        b = np.c_[rng.uniform(0, 40, (n, 2)), rng.uniform(3, 15, (n, 2))]
+        return np.round(b / 5) * 5 + np.r_[0, 0, 5, 5] if grid else b
+    n_g, n_p = rng.integers(0, 80, 2)
+    return (rng.integers(0, num_frames, n_g), boxes(n_g), rng.integers(0, num_frames, n_p), boxes(n_p))
+
+
+def naive_match(g_t, g_box, p_t, p_box, num_frames, threshold=0.5):
+    """The slow twin: one Hungarian per frame, rows in input order."""
+    out = []
+    for t in range(num_frames):
+        gi, pi = np.flatnonzero(g_t == t), np.flatnonzero(p_t == t)
+        if not gi.size or not pi.size:
+            continue
+        iou = box_iou(g_box[gi], p_box[pi])
+        s = iou.copy()
+        s[s < threshold - EPS] = 0
+        r, c = linear_sum_assignment(-s)
+        ok = s[r, c] > EPS
+        out += [(gi[i], pi[j], iou[i, j]) for i, j in zip(r[ok], c[ok])]
+    return out
+
+
+@pytest.mark.parametrize("grid", [False, True])
+def test_match_per_frame_equals_per_frame_hungarian(grid):
+    rng = np.random.default_rng(int(grid))
+    for _ in range(60):
+        num_frames = int(rng.integers(1, 8))
+        args = random_frames(rng, num_frames, grid)
+        g, p, s = match_per_frame(*args, num_frames)
+        assert list(zip(g.tolist(), p.tolist(), s.tolist())) == naive_match(*args, num_frames)
+
+
+def test_pairs_hold_every_positive_iou():
+    rng = np.random.default_rng(5)
+    g_t, g_box, p_t, p_box = random_frames(rng, 4, False)
+    fp = FramePairs(g_t, g_box, p_t, p_box, 4, normalised=True)
+    dense = box_iou(g_box, p_box) * (g_t[:, None] == p_t[None, :])
+    gi, pi = fp.g_order[fp.gr], fp.p_order[fp.pr]
+    assert len(gi) == np.count_nonzero(dense)
+    assert np.array_equal(dense[gi, pi], fp.sim)
+    assert np.all(np.diff(fp.f) >= 0)
+    for t in fp.active_frames:          # HOTA's normalised similarity, frame by frame
+        lo, hi = fp.frame_slice(t)
+        sim = fp.dense(t, fp.sim, lo, hi)
+        denom = sim.sum(0)[None, :] + sim.sum(1)[:, None] - sim
+        want = np.where(denom > EPS, sim / np.where(denom > EPS, denom, 1), 0)
+        assert np.array_equal(fp.dense(t, fp.simiou, lo, hi), want)
+
+
+def test_components_equal_scipy():
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(1, 300))
+        m = int(rng.integers(0, 400))
+        u, v = rng.integers(0, n, m), rng.integers(0, n, m)
+        got = components(u, v, n)
+        k, want = connected_components(coo_matrix((np.ones(m), (u, v)), shape=(n, n)), directed=False)
+        assert got.max() + 1 == k
+        # Same partition: the label maps are a bijection.
+        assert len(set(zip(got.tolist(), want.tolist()))) == k
+    chain = np.arange(10_000)
+    assert components(chain[1:][::-1], chain[:-1][::-1], 10_000).max() == 0
