@@ -94,19 +94,23 @@ def setup_demo(board: Board, home: Path, notice=lambda m: None, baselines: bool 
 
 
 def _baselines(board: Board, challenge_id: int, home: Path, data_root: Path, notice) -> None:
+    """Run the baselines per phase and queue their files as the baseline team's entries.
+
+    A method that cannot run (say, a model without a shipped checkpoint) is left out with a notice."""
     from boatbench.baselines.run import run_methods
 
     base_id = board.team(BASELINE_TEAM).id
     done = 0
     for ph in board.phases(challenge_id):
         out = home / "baselines" / ph.slug
-        try:
-            paths = run_methods(list(BASELINE_METHODS), ph.dataset, ph.split, ph.task, out,
-                                data_root=str(data_root))
-        except Exception as exc:  # noqa: BLE001 - the demo goes on without that phase's baselines
-            notice(f"demo: baselines for phase {ph.slug} skipped: {str(exc).splitlines()[0] if str(exc) else exc!r}")
-            continue
+        paths = []
+        for method in BASELINE_METHODS:
+            try:
+                paths += run_methods([method], ph.dataset, ph.split, ph.task, out, data_root=str(data_root))
+            except Exception as exc:  # noqa: BLE001 - the demo goes on without that entry
+                first = str(exc).splitlines()[0] if str(exc) else repr(exc)
+                notice(f"demo: baseline {method} for phase {ph.slug} skipped: {first}")
         for p in paths:
-            board.submit(ph.id, base_id, p.name, Path(p).read_bytes(), enforce_limits=False)
+            board.submit(ph.id, base_id, Path(p).name, Path(p).read_bytes(), enforce_limits=False)
             done += 1
     notice(f"demo: {done} baseline entries queued for scoring")

@@ -131,6 +131,11 @@ def polar_figure(runs: Path, ds: str, split: str, data_root, path: Path, n: int 
     mid = np.flatnonzero(ok & (err >= 15) & (err <= 150))
     if mid.size:
         pick.append(mid[len(mid) // 2])
+    for i in np.argsort(-big):                 # fill up with the largest boxes
+        if len(pick) >= n:
+            break
+        if i not in pick:
+            pick.append(int(i))
     pick = pick[:n]
     fig = plt.figure(figsize=(3.0 * len(pick), 5.6))
     B = len(sub["predictions"][0]["yaw_probs"])

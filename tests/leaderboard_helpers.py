@@ -25,13 +25,19 @@ PG_ENV = "BOATBENCH_TEST_POSTGRES_URL"
 BACKENDS = ["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)]
 
 
+_DATA_ROOTS: dict[str, Path] = {}
+
+
 def make_data_root(tmp_path_factory) -> Path:
-    """The small synthetic synth-uav benchmark (val and test), written once per test process."""
+    """The small synthetic synth-uav benchmark, written once per test process (about 5 s)."""
     from boatbench.synth import write_benchmark
 
-    root = tmp_path_factory.mktemp("lbdata")
-    write_benchmark(root, preset="small", seed=0, datasets=("synth-uav",), workers=1)
-    return root
+    key = str(tmp_path_factory.getbasetemp())
+    if key not in _DATA_ROOTS:
+        root = tmp_path_factory.mktemp("lbdata")
+        write_benchmark(root, preset="small", seed=0, datasets=("synth-uav",), workers=1)
+        _DATA_ROOTS[key] = root
+    return _DATA_ROOTS[key]
 
 
 def labelled_annotations(data_root: Path, split: str) -> list[dict]:

@@ -194,3 +194,24 @@ def test_formats_render(ds):
         assert text.endswith("\n") and len(text) > 20
     latex = format_results([r, r], "latex")
     assert r"\toprule" in latex and r"Acc$\uparrow$ & ME$\downarrow$" in latex
+
+
+def test_motion_from_camera_metadata():
+    from boatbench.camera import Intrinsics
+    from boatbench.dataset.model import FrameTable
+    from scoring_helpers import make_video
+
+    # camera 100 m up looking straight down (pitch 90), f = 100 px: 1 px on the image = 1 m on the sea.
+    # track 1 stays put; track 2's bottom centre moves 1 px = 1 m per frame at 10 fps = 10 m/s (> 0.5 m/s).
+    boxes = [{"frame": f, "track": 1, "bbox": [40, 40, 10, 10], "yaw": 0.0} for f in (1, 2, 3)]
+    boxes += [{"frame": f, "track": 2, "bbox": [10 + f, 10, 10, 10], "yaw": 0.0, "ann": 10 + f} for f in (1, 2, 3)]
+    v = make_video("v", boxes, 3, fps=10.0)
+    v.info.camera = Intrinsics(100.0, 100.0, 50.0, 50.0)
+    meta = {"altitude": np.full(3, 100.0), "gimbal_pitch": np.full(3, 90.0), "gimbal_heading": np.zeros(3),
+            "latitude": np.full(3, 47.0), "longitude": np.full(3, 9.0)}
+    v.frames = FrameTable(v.frames.frame_index, v.frames.image_id, v.frames.file_name, meta)
+    m = evaluate_module.track_motion(v, v.boxes.labelled)
+    assert m[v.boxes.track_id == 1].tolist() == [0, 0, 0] and m[v.boxes.track_id == 2].tolist() == [1, 1, 1]
+    e, n = evaluate_module.ground_positions(v)
+    t2 = np.flatnonzero(v.boxes.track_id == 2)
+    assert np.hypot(e[t2[-1]] - e[t2[0]], n[t2[-1]] - n[t2[0]]) == pytest.approx(2.0)   # 2 px = 2 m

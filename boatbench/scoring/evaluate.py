@@ -23,8 +23,10 @@ from boatbench.scoring.submission import DEFAULT_MAX_BYTES, Submission, load_sub
 from boatbench.scoring.validation import GtIndex, Resolved, resolve
 
 ENGINES = ("fast", "trackeval")
-#: A track is "moving" when its box centre travels more than this many box diagonals per second
-#: (image plane, between its first and last labelled box; 30 fps assumed when unknown).
+#: A track is "moving" when its ground position (camera metadata + flat sea) changes faster than this, m/s.
+MOVING_SPEED_MPS = 0.5
+#: Without camera metadata: "moving" when its box centre travels more than this many box diagonals
+#: per second (image plane, between its first and last labelled box; 30 fps assumed when unknown).
 MOVING_DIAGONALS_PER_S = 0.25
 #: Ground-truth files hashed for ``gt_sha256`` when the ground truth is a folder.
 _GT_SUFFIXES = {".json", ".txt", ".ini", ".csv", ".mat"}
@@ -65,9 +67,37 @@ def _sha256_file(p: Path) -> str:
 
 # --- per-video statistics ---------------------------------------------------------------------------
 
+def ground_positions(video: Video) -> tuple[np.ndarray, np.ndarray] | None:
+    """World (east, north) metres of each box's bottom centre on the sea plane, relative to the
+    video's first GPS fix (NaN where the camera metadata or the ray does not allow it); ``None``
+    without intrinsics or GPS."""
+    from boatbench.camera import gps_to_offset, pixel_to_ground
+
+    K = video.info.camera
+    if K is None or len(video.boxes) == 0:
+        return None
+    col = video.frame_meta_for_boxes
+    lat, lon = col("latitude"), col("longitude")
+    ok = np.isfinite(lat) & np.isfinite(lon)
+    if not ok.any():
+        return None
+    roll = np.nan_to_num(col("gimbal_roll"))
+    uv = video.boxes.bottom_centers()
+    with np.errstate(invalid="ignore"):
+        e, n = pixel_to_ground(uv[:, 0], uv[:, 1], K, col("altitude"), col("gimbal_pitch"),
+                               col("gimbal_heading"), roll)
+    first = int(np.flatnonzero(ok)[0])
+    ce, cn = gps_to_offset(lat[first], lon[first], lat, lon)
+    return e + ce, n + cn
+
+
 def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
-    """Per box: 1 moving, 0 stationary, -1 unknown (a track with one labelled box), image-plane rule
-    (see :data:`MOVING_DIAGONALS_PER_S`)."""
+    """Per box: 1 moving, 0 stationary, -1 unknown (a track with one labelled box).
+
+    World rule where the camera metadata gives ground positions of the first and last labelled
+    box of a track: moving if it travels more than :data:`MOVING_SPEED_MPS` between them.
+    Otherwise the image-plane rule (:data:`MOVING_DIAGONALS_PER_S`).
+    """
     b = video.boxes
     out = np.full(len(b), -1, np.int8)
     idx = np.flatnonzero(labelled)
@@ -76,6 +106,7 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
     fps = float(video.info.fps) if video.info.fps else 30.0
     c = b.centers()
     diag = np.hypot(b.bbox[:, 2], b.bbox[:, 3])
+    world = ground_positions(video)
     tracks = b.track_id[idx]
     for t in np.unique(tracks):
         rows = idx[tracks == t]
@@ -85,8 +116,12 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
         dt = (b.frame[last] - b.frame[first]) / fps
         if dt <= 0:
             continue
-        speed = np.hypot(*(c[last] - c[first])) / max(float(np.mean(diag[rows])), 1e-9) / dt
-        out[rows] = 1 if speed > MOVING_DIAGONALS_PER_S else 0
+        if world is not None and np.isfinite([world[0][first], world[0][last], world[1][first], world[1][last]]).all():
+            speed = np.hypot(world[0][last] - world[0][first], world[1][last] - world[1][first]) / dt
+            out[rows] = 1 if speed > MOVING_SPEED_MPS else 0
+        else:
+            speed = np.hypot(*(c[last] - c[first])) / max(float(np.mean(diag[rows])), 1e-9) / dt
+            out[rows] = 1 if speed > MOVING_DIAGONALS_PER_S else 0
     return out
 
 

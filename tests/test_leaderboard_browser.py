@@ -1,0 +1,122 @@
+"""The pages in headless Chromium (Debian's /usr/bin/chromium through playwright; no download):
+upload through the form, follow the status, read the leaderboard, see a bad file's errors."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+
+import pytest
+
+from leaderboard_helpers import (BACKENDS, Database, Server, bad_submission, make_data_root, setup_challenge,
+                                 yaw_submission)
+
+pytestmark = pytest.mark.browser
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"needs Debian's chromium at {CHROMIUM}")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def data_root(tmp_path_factory):
+    return make_data_root(tmp_path_factory)
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def site(request, tmp_path_factory, data_root):
+    tmp = tmp_path_factory.mktemp(f"web-{request.param}")
+    d = Database(request.param, tmp)
+    info = setup_challenge(d.url, tmp / "files", data_root)
+    server = Server(d.url, tmp / "files", workers=1)
+    yield {"server": server, "base": server.base, **info}
+    server.stop()
+    d.drop()
+
+
+def _wait_final(page, timeout_s=60):
+    """The page refreshes itself while queued/running; wait for the final status."""
+    page.wait_for_function("() => ['finished','failed'].includes("
+                           "(document.querySelector('#status')||{}).textContent?.trim().toLowerCase())",
+                           timeout=timeout_s * 1000, polling=500)
+    return page.locator("#status").inner_text().strip().lower()
+
+
+def test_upload_through_the_form_then_status_and_leaderboard(browser, site, data_root, tmp_path):
+    sub = tmp_path / "my_run.json"
+    sub.write_bytes(yaw_submission(data_root, "val", 20.0, "form-method"))
+    ctx = browser.new_context()
+    page = ctx.new_page()
+    page.goto(f"{site['base']}/phases/{site['dev']}")
+    assert "No scored submissions yet" in page.content() or page.locator("table.board").count() == 1
+    page.fill("input[name=token]", site["tokens"]["alpha"])
+    page.set_input_files("input[name=file]", str(sub))
+    page.click("form.submit button[type=submit]")
+    page.wait_for_url(re.compile(r"/submissions/\d+$"))
+    assert page.locator("#status").inner_text().strip().lower() in ("queued", "running", "finished")
+    assert _wait_final(page) == "finished"
+    assert "my_run.json" in page.content()
+    metrics = page.locator("#metrics").inner_text()
+    assert re.search(r"yaw\.acc30\s+100\.00", metrics) and re.search(r"yaw\.median_error\s+20\.00", metrics)
+    assert page.locator("#per-video tbody tr").count() == 2
+    # the cookie keeps the team signed in: the phase page lists its submissions and the leaderboard its entry
+    page.goto(f"{site['base']}/phases/{site['dev']}")
+    assert "signed in as" in page.locator("header").inner_text()
+    row = page.locator("table.board tbody tr").first.inner_text()
+    assert "alpha" in row and "form-method" in row and "100.00" in row
+    # another browser (no cookie) sees the public leaderboard but not the team's submission list
+    other = browser.new_context().new_page()
+    other.goto(f"{site['base']}/phases/{site['dev']}")
+    assert "alpha" in other.locator("table.board").inner_text()
+    assert "Your submissions" not in other.content()
+    ctx.close()
+
+
+def test_bad_file_shows_the_validate_errors(browser, site, data_root, tmp_path):
+    (tmp_path / "broken.json").write_bytes(bad_submission(data_root))
+    page = browser.new_context().new_page()
+    page.goto(f"{site['base']}/phases/{site['dev']}")
+    page.fill("input[name=token]", site["tokens"]["bravo"])
+    page.set_input_files("input[name=file]", str(tmp_path / "broken.json"))
+    page.click("form.submit button[type=submit]")
+    page.wait_for_url(re.compile(r"/submissions/\d+$"))
+    assert _wait_final(page) == "failed"
+    shown = page.locator("#errors").inner_text().strip().splitlines()
+    cli = subprocess.run([sys.executable, "-m", "boatbench", "validate", "broken.json", "--data-root", str(data_root)],
+                         cwd=tmp_path, capture_output=True, text=True)
+    assert cli.returncode == 2 and shown == cli.stderr.strip().splitlines()
+
+
+def test_wrong_token_and_private_phase(browser, site, data_root, tmp_path):
+    (tmp_path / "t.json").write_bytes(yaw_submission(data_root, "test", 0.0, "exact"))
+    page = browser.new_context().new_page()
+    page.goto(f"{site['base']}/phases/{site['test']}")
+    assert "private until the hosts reveal" in page.content()
+    page.fill("input[name=token]", "bbt_not-a-token")
+    page.set_input_files("input[name=file]", str(tmp_path / "t.json"))
+    page.click("form.submit button[type=submit]")
+    assert "unknown or revoked token" in page.locator(".alert").inner_text()
+    # signed in through the sign-in page, the team uploads without retyping the token
+    page.goto(f"{site['base']}/login?next=/phases/{site['test']}")
+    page.fill("input[name=token]", site["tokens"]["bravo"])
+    page.click("form.submit button[type=submit]")
+    page.wait_for_url(re.compile(rf"/phases/{site['test']}$"))
+    page.set_input_files("input[name=file]", str(tmp_path / "t.json"))
+    page.click("form.submit button[type=submit]")
+    page.wait_for_url(re.compile(r"/submissions/\d+$"))
+    assert _wait_final(page) == "finished"
+    assert re.search(r"yaw\.acc30\s+100\.00", page.locator("#metrics").inner_text())
+    page.goto(f"{site['base']}/phases/{site['test']}")
+    assert page.locator("table.board").count() == 0     # still private for everyone but the hosts

@@ -1,0 +1,50 @@
+"""`boatbench leaderboard admin ...`: the hosts' commands on a real SQLite database."""
+
+from __future__ import annotations
+
+import hashlib
+
+from sqlalchemy import select
+
+from boatbench.cli import main
+from boatbench.leaderboard.service import Board
+from boatbench.leaderboard.tables import tokens
+
+
+def test_admin_commands_build_a_challenge(tmp_path, capsys):
+    db = ["--db", f"sqlite:///{tmp_path / 'lb.db'}", "--storage", str(tmp_path / "files")]
+    assert main(["leaderboard", "admin", "create-challenge", "boats", "--title", "Boats", *db]) == 0
+    assert main(["leaderboard", "admin", "add-phase", "boats", "dev", "--dataset", "synth-uav", "--split", "val",
+                 "--task", "yaw", "--max-per-day", "3", "--max-attempts", "none", *db]) == 0
+    assert main(["leaderboard", "admin", "add-phase", "boats", "test", "--dataset", "synth-uav", "--split", "test",
+                 "--task", "tracking", "--private", "--rule", "latest", *db]) == 0
+    assert main(["leaderboard", "admin", "add-team", "Team A", *db]) == 0
+    assert main(["leaderboard", "admin", "add-team", "baselines", "--baseline", *db]) == 0
+    capsys.readouterr()
+    assert main(["leaderboard", "admin", "token", "--team", "Team A", *db]) == 0
+    token = capsys.readouterr().out.strip()
+    assert token.startswith("bbt_") and len(token) > 40
+    assert main(["leaderboard", "admin", "reveal", "boats/test", *db]) == 0
+    assert main(["leaderboard", "admin", "list", *db]) == 0
+    listing = capsys.readouterr().out
+    assert "boats/dev: synth-uav/val task yaw public rule best" in listing
+    assert "boats/test: synth-uav/test task tracking public rule latest" in listing
+    assert "team 2 baselines (baseline)" in listing
+    b = Board(db[1], tmp_path / "files")
+    assert b.authenticate(token).team_name == "Team A"
+    with b.engine.connect() as c:
+        assert c.execute(select(tokens.c.token_hash)).scalar() == hashlib.sha256(token.encode()).hexdigest()
+    ph = b.find_phase("boats/dev")
+    assert (ph.max_per_day, ph.max_attempts, ph.public) == (3, None, True)
+
+
+def test_admin_mistakes_are_input_errors(tmp_path, capsys):
+    db = ["--db", f"sqlite:///{tmp_path / 'lb.db'}", "--storage", str(tmp_path / "files")]
+    assert main(["leaderboard", "admin", "add-phase", "nope", "dev", "--dataset", "d", "--split", "s",
+                 "--task", "yaw", *db]) == 2
+    assert "error: no challenge 'nope'" in capsys.readouterr().err
+    assert main(["leaderboard", "admin", "create-challenge", "Bad Slug!", *db]) == 2
+    assert "expected lower-case letters" in capsys.readouterr().err
+    assert main(["leaderboard", "admin", "token", "--team", "ghost", *db]) == 2
+    assert main(["leaderboard", "admin", "list", "--db", "postgresql+psycopg://u:p@127.0.0.1:1/x"]) == 2
+    assert "cannot open the database" in capsys.readouterr().err
