@@ -14,7 +14,7 @@ from boatbench.scoring import evaluate, validate
 from boatbench.scoring.report import format_results, results_json
 from scoring_helpers import dumps, grid_dataset, tracking_submission, yaw_submission
 
-evaluate_module = importlib.import_module("boatbench.scoring.evaluate")
+evaluate_module = importlib.import_module("boatbench.scoring.scorer")
 
 
 @pytest.fixture(scope="module")

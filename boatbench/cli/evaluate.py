@@ -80,7 +80,7 @@ def _kwargs(args) -> dict:
 
 def run_evaluate(args) -> int:
     from boatbench.errors import InputError
-    from boatbench.scoring.evaluate import evaluate
+    from boatbench.scoring.scorer import evaluate
     from boatbench.scoring.report import format_results
 
     results = []
@@ -108,7 +108,7 @@ def run_evaluate(args) -> int:
 
 
 def run_validate(args) -> int:
-    from boatbench.scoring.evaluate import validate
+    from boatbench.scoring.scorer import validate
 
     for sub in args.submission:
         warnings = validate(sub, **_kwargs(args))

@@ -4,12 +4,11 @@
 :class:`boatbench.errors.InputError` for a bad submission). Metric names, units and directions
 live in :mod:`boatbench.scoring.registry`.
 
-Note: the names ``evaluate``/``validate`` here are the functions; the module that defines them is
-``importlib.import_module("boatbench.scoring.evaluate")``.
+Both are defined in :mod:`boatbench.scoring.scorer`.
 """
 
 from __future__ import annotations
 
-from boatbench.scoring.evaluate import evaluate, validate  # noqa: E402  (rebinds the name to the function)
+from boatbench.scoring.scorer import evaluate, validate
 
 __all__ = ["evaluate", "validate"]

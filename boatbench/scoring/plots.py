@@ -104,7 +104,7 @@ def write_plots(result: dict, out_dir, *, submission=None, stats=None, count_mis
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     if stats is None and submission is not None:
-        from boatbench.scoring.evaluate import evaluate
+        from boatbench.scoring.scorer import evaluate
 
         details: dict = {}
         evaluate(submission, details=details, breakdowns=False, **evaluate_kwargs)

@@ -57,7 +57,7 @@ def _submission(res: Path) -> bytes | Path:
 def score_folder(input_dir, output_dir) -> dict:
     """Score ``input_dir/res`` against ``input_dir/ref``; write the outputs; return scores.json's dict."""
     from boatbench.scoring.adapters.evalai import flat_metrics
-    from boatbench.scoring.evaluate import evaluate
+    from boatbench.scoring.scorer import evaluate
     from boatbench.scoring.report import results_json
 
     input_dir, output_dir = Path(input_dir), Path(output_dir)

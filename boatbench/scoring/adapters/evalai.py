@@ -39,7 +39,7 @@ def flat_metrics(result: dict) -> dict:
 def evaluate(test_annotation_file, user_submission_file, phase_codename, *, dataset: str | None = None,
              split: str | None = None, dataset_split: str | None = None, engine: str = "fast", **kwargs) -> dict:
     """Score one submission the way EvalAI's worker calls an evaluation script."""
-    from boatbench.scoring.evaluate import evaluate as score
+    from boatbench.scoring.scorer import evaluate as score
 
     try:
         result = score(user_submission_file, dataset=dataset, split=split, gt_file=test_annotation_file,
