@@ -253,3 +253,19 @@ def evaluate_checkpointless(model, cfg: dict, data_root=None, progress: bool = F
     if keep_yaw:
         metrics["yaw"] = [round(float(y), 3) for y in out["yaw"]]
     return {"metrics": metrics, "seconds": round(dt, 1), "crops_per_second": round(len(va) / max(dt, 1e-9), 1)}
+
+
+def rerecord_subset(path, subset_root) -> dict:
+    """Re-record a checkpoint's ``small_val_subset`` (after a change of the synthetic generator).
+
+    Loads the shipped weights, predicts the first labelled val crops of the small preset in
+    ``subset_root`` and rewrites the sidecar; the weights are not touched.
+    """
+    from boatbench.baselines.checkpoint import load_checkpoint, read_sidecar, sidecar_path
+
+    model, cfg, _ = load_checkpoint(path)
+    side = read_sidecar(path) or {}
+    side["small_val_subset"] = evaluate_checkpointless(model, cfg, subset_root, False, max_crops=VAL_SUBSET,
+                                                       keep_yaw=True)["metrics"]
+    sidecar_path(path).write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")
+    return side["small_val_subset"]

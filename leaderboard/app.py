@@ -130,6 +130,7 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
     templates = Jinja2Templates(directory=str(HERE / "templates"))
     templates.env.filters["time"] = _fmt_time
     templates.env.filters["value"] = _fmt_value
+    templates.env.filters["date"] = lambda t: "" if t is None else time.strftime("%Y-%m-%d", time.gmtime(t))
     templates.env.filters["fromjson"] = json.loads
     templates.env.globals.update(label=ranking.label, describe=ranking.describe, ranking_of=ranking.ranking,
                                  version=__version__)
@@ -305,7 +306,10 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
         if not board.can_view(who, sub, ph):
             raise NotFound(f"no submission {sub_id} visible to you (sign in with your team's token)")
         view = sub_view(sub, ph, who)
+        plots_pending = (sub.status == "finished" and not view["plots"]
+                         and time.time() - (sub.finished_at or 0) < 120)
         return render(request, "submission.html", s=view, ph=ph, ch=board.challenge(ph.challenge_id),
+                      plots_pending=plots_pending,
                       keys=[k for k, _ in ranking.ranking(ph.task)],
                       can_download=board.can_download(who, sub))
 

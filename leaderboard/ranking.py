@@ -16,10 +16,10 @@ _FALLBACK_RANKING = {
 # Columns shown besides the ranking metrics, when present in the results.
 DISPLAY = {
     "yaw": ["yaw.acc30", "yaw.acc15", "yaw.median_error", "yaw.mean_error", "yaw.loglik",
-            "yaw.flip_rate", "yaw.jitter", "yaw.n", "yaw.n_missing"],
+            "yaw.flip_rate", "yaw.jitter", "yaw.n_missing"],
     "tracking": ["tracking.HOTA", "tracking.MOTA", "tracking.IDF1", "tracking.MOTP", "tracking.DetA",
                  "tracking.AssA", "tracking.MT", "tracking.ML", "tracking.FP", "tracking.FN",
-                 "tracking.IDSW", "tracking.Frag", "yaw.acc30", "yaw.median_error"],
+                 "tracking.IDSW", "tracking.Frag", "yaw.acc30", "yaw.median_error", "yaw.yaw_aos"],
 }
 _LOWER_IS_BETTER = {"median_error", "mean_error", "flip_rate", "jitter", "n_missing", "FP", "FN",
                     "IDSW", "Frag", "ML"}

@@ -331,7 +331,8 @@ class Board:
 
     # ---- leaderboard -----------------------------------------------------------------------
     def leaderboard(self, phase_id: int) -> dict:
-        """``{"phase", "columns", "ranking", "rows"}``; one row per team, by the phase's rule."""
+        """``{"phase", "columns", "ranking", "rows"}``: one row per team (per method for baseline
+        teams), its best or latest finished submission by the phase's rule; equal keys share a rank."""
         ph = self.phase(phase_id)
         rules = ranking.ranking(ph.task)
         with db.read(self.engine) as c:
@@ -341,7 +342,8 @@ class Board:
                 .join(teams, teams.c.id == submissions.c.team_id)
                 .where(submissions.c.phase_id == phase_id, submissions.c.status == "finished")
                 .order_by(submissions.c.id)))
-        chosen: dict[int, dict] = {}
+        # One entry per team; a baseline team gets one entry per method.
+        chosen: dict[tuple, dict] = {}
         n_by_team: dict[int, int] = {}
         for r in rows:
             m = json.loads(r.metrics or "{}")
@@ -349,9 +351,10 @@ class Board:
                      "method": r.method, "submitted_at": r.created_at, "metrics": m,
                      "_key": ranking.sort_key(m, rules)}
             n_by_team[r.team_id] = n_by_team.get(r.team_id, 0) + 1
-            prev = chosen.get(r.team_id)
+            group = (r.team_id, r.method if r.baseline else None)
+            prev = chosen.get(group)
             if prev is None or (ph.rule == "latest") or (ph.rule == "best" and entry["_key"] < prev["_key"]):
-                chosen[r.team_id] = entry
+                chosen[group] = entry
         ordered = sorted(chosen.values(), key=lambda e: (e["_key"], e["submitted_at"]))
         out, last_key, rank = [], None, 0
         for i, e in enumerate(ordered, 1):

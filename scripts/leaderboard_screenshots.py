@@ -37,6 +37,12 @@ def main(url: str, token: str, good: str, bad: str, phase: int = 1) -> None:
         page.set_input_files("input[name=file]", good)
         page.click("form.submit button")
         wait_done(page)
+        for _ in range(60):                      # the plots follow the result
+            if page.locator("img.plot").count():
+                break
+            time.sleep(1)
+            page.reload()
+        page.wait_for_load_state("networkidle")
         page.screenshot(path=str(OUT / "leaderboard_result.png"), full_page=True)
         page.goto(f"{url}/phases/{phase}")
         page.set_input_files("input[name=file]", bad)

@@ -104,6 +104,14 @@ def _crops_and_truth(ds: str, split: str, data_root):
     return cs
 
 
+def _pkey(e):
+    return e["annotation_id"] if "annotation_id" in e else (e["video"], e["frame"], e["track_id"])
+
+
+def _ckey(cs, r):
+    return int(cs.ann_id[r]) if cs.ann_id[r] >= 0 else (str(cs.video[r]), int(cs.frame[r]), int(cs.track_id[r]))
+
+
 def polar_figure(runs: Path, ds: str, split: str, data_root, path: Path, n: int = 4):
     import matplotlib
 
@@ -112,13 +120,13 @@ def polar_figure(runs: Path, ds: str, split: str, data_root, path: Path, n: int 
 
     cs = _crops_and_truth(ds, split, data_root)
     sub = _load(runs, ds, split, "hyperposepdf")
-    by_ann = {e["annotation_id"]: e for e in sub["predictions"] if "annotation_id" in e}
-    rows = [r for r in np.flatnonzero(cs.labelled) if int(cs.ann_id[r]) in by_ann]
+    by_key = {_pkey(e): e for e in sub["predictions"]}
+    rows = [r for r in np.flatnonzero(cs.labelled) if _ckey(cs, r) in by_key]
     # A spread of cases: the most confident right, an uncertain one, a flip (if any).
     from boatbench.angles import yaw_error_deg
 
-    err = np.array([yaw_error_deg(by_ann[int(cs.ann_id[r])]["yaw"], cs.yaw[r]) for r in rows])
-    peak = np.array([max(by_ann[int(cs.ann_id[r])]["yaw_probs"]) for r in rows])
+    err = np.array([yaw_error_deg(by_key[_ckey(cs, r)]["yaw"], cs.yaw[r]) for r in rows])
+    peak = np.array([max(by_key[_ckey(cs, r)]["yaw_probs"]) for r in rows])
     big = np.array([max(cs.bbox[r][2], cs.bbox[r][3]) for r in rows])
     ok = big >= 20
     pick = []
@@ -142,7 +150,7 @@ def polar_figure(runs: Path, ds: str, split: str, data_root, path: Path, n: int 
     theta = np.deg2rad(np.arange(B) * 360.0 / B)
     for j, i in enumerate(pick):
         r = rows[i]
-        e = by_ann[int(cs.ann_id[r])]
+        e = by_key[_ckey(cs, r)]
         ax = fig.add_subplot(2, len(pick), j + 1)
         ax.imshow(cs.crops[r])
         ax.set_axis_off()
@@ -176,17 +184,17 @@ def sequence_figure(runs: Path, data_root, split: str, path: Path):
     best = None
     for ds in DATASETS:
         cs = _crops_and_truth(ds, split, data_root)
-        single = {e["annotation_id"]: e["yaw"] for e in _load(runs, ds, split, "hyperposepdf")["predictions"]}
-        drm = {e["annotation_id"]: e["yaw"] for e in _load(runs, ds, split, "distribution-running-mean")["predictions"]}
-        lab = np.flatnonzero(cs.labelled & (cs.ann_id >= 0))
+        single = {_pkey(e): e["yaw"] for e in _load(runs, ds, split, "hyperposepdf")["predictions"]}
+        drm = {_pkey(e): e["yaw"] for e in _load(runs, ds, split, "distribution-running-mean")["predictions"]}
+        lab = np.flatnonzero(cs.labelled)
         keys = sorted({(str(cs.video[r]), int(cs.track_id[r])) for r in lab})
         for v, t in keys:
             rows = lab[(cs.video[lab] == v) & (cs.track_id[lab] == t)]
             rows = rows[np.argsort(cs.frame[rows])]
             if rows.size < 12:
                 continue
-            es = yaw_error_deg([single[int(cs.ann_id[r])] for r in rows], cs.yaw[rows])
-            ed = yaw_error_deg([drm[int(cs.ann_id[r])] for r in rows], cs.yaw[rows])
+            es = yaw_error_deg([single[_ckey(cs, r)] for r in rows], cs.yaw[rows])
+            ed = yaw_error_deg([drm[_ckey(cs, r)] for r in rows], cs.yaw[rows])
             score = np.sum(es > 90) - 3 * np.sum(ed > 90)
             size = np.median(np.maximum(cs.bbox[rows, 2], cs.bbox[rows, 3]))
             if np.sum(es > 90) >= 1 and np.sum(ed > 90) == 0 and (best is None or (score, size) > best[0]):
@@ -194,7 +202,7 @@ def sequence_figure(runs: Path, data_root, split: str, path: Path):
     if best is None:
         return None
     _, ds, v, t, rows, cs, single, drm = best
-    es = yaw_error_deg([single[int(cs.ann_id[r])] for r in rows], cs.yaw[rows])
+    es = yaw_error_deg([single[_ckey(cs, r)] for r in rows], cs.yaw[rows])
     flip_at = int(np.argmax(es))
     lo = max(0, flip_at - 4)
     show = rows[lo:lo + 8]
@@ -203,14 +211,14 @@ def sequence_figure(runs: Path, data_root, split: str, path: Path):
         ax = fig.add_subplot(2, len(show), j + 1)
         ax.imshow(cs.crops[r])
         ax.set_axis_off()
-        s, d = single[int(cs.ann_id[r])], drm[int(cs.ann_id[r])]
+        s, d = single[_ckey(cs, r)], drm[_ckey(cs, r)]
         ax.set_title(f"f{cs.frame[r]}\ngt {cs.yaw[r]:.0f} single {s:.0f}\nagg {d:.0f}", fontsize=8,
                      color="red" if yaw_error_deg(s, cs.yaw[r]) > 90 else "black")
     ax = fig.add_subplot(2, 1, 2)
     f = cs.frame[rows]
     ax.plot(f, cs.yaw[rows], "g-", lw=2, label="ground truth")
-    ax.plot(f, [single[int(cs.ann_id[r])] for r in rows], "r.", label="HyperPosePDF (single image)")
-    ax.plot(f, [drm[int(cs.ann_id[r])] for r in rows], "b-", lw=1, label="distribution running mean")
+    ax.plot(f, [single[_ckey(cs, r)] for r in rows], "r.", label="HyperPosePDF (single image)")
+    ax.plot(f, [drm[_ckey(cs, r)] for r in rows], "b-", lw=1, label="distribution running mean")
     ax.set_xlabel("frame")
     ax.set_ylabel("yaw (deg)")
     ax.set_ylim(0, 360)

@@ -35,6 +35,8 @@ def test_admin_commands_build_a_challenge(tmp_path, capsys):
     with b.engine.connect() as c:
         assert c.execute(select(tokens.c.token_hash)).scalar() == hashlib.sha256(token.encode()).hexdigest()
     ph = b.find_phase("boats/dev")
+    assert main(["leaderboard", "admin", "revoke", "--team", "Team A", *db]) == 0
+    assert b.authenticate(token) is None
     assert (ph.max_per_day, ph.max_attempts, ph.public) == (3, None, True)
 
 

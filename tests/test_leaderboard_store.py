@@ -267,3 +267,16 @@ def test_postgres_claim_uses_skip_locked(board):
     assert jobs.claim(board.engine, "w").submission_id == s1
     with board.engine.connect() as c:
         assert c.execute(text("select count(*) from submissions where status='running'")).scalar() == 2
+
+
+def test_baseline_team_has_one_entry_per_method_and_equal_keys_share_a_rank(board):
+    pid = _phase(board)
+    base, a = board.add_team("base", baseline=True), board.add_team("alpha")
+    s1 = board.submit(pid, base, "1.json", b"1")
+    _finish(board, s1, 50.0, 30.0)                # method "m<id>" per submission
+    s2 = board.submit(pid, base, "2.json", b"2")
+    _finish(board, s2, 40.0, 35.0)
+    s3 = board.submit(pid, a, "3.json", b"3")
+    _finish(board, s3, 50.0, 30.0)
+    rows = [(r["rank"], r["team"], r["submission_id"]) for r in board.leaderboard(pid)["rows"]]
+    assert rows == [(1, "base", s1), (1, "alpha", s3), (3, "base", s2)]

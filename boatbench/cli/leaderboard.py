@@ -127,6 +127,11 @@ def register(subparsers) -> None:
     p.add_argument("--label", default="")
     p.set_defaults(func=_token)
 
+    p = asub.add_parser("revoke", help="withdraw all tokens of a team")
+    _common(p)
+    p.add_argument("--team", required=True)
+    p.set_defaults(func=_revoke)
+
     p = asub.add_parser("reveal", help="make a phase's leaderboard public (or --hide it again)")
     _common(p)
     p.add_argument("phase", help="phase id or CHALLENGE/PHASE")
@@ -222,6 +227,12 @@ def _add_team(args) -> int:
 def _token(args) -> int:
     tok = _board(args).issue_token(None if args.admin else args.team, admin=args.admin, label=args.label)
     print(tok)
+    return 0
+
+
+@_guard
+def _revoke(args) -> int:
+    print(f"{_board(args).revoke_tokens(args.team)} tokens of {args.team} revoked")
     return 0
 
 
