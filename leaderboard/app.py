@@ -369,10 +369,10 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
         lb = board.leaderboard(phase_id)
         buf = io.StringIO()
         w = csv.writer(buf)
-        w.writerow(["rank", "team", "baseline", "method", "submission_id", "submitted_at"] + lb["columns"])
+        w.writerow(["rank", "team", "baseline", "method", "submission_id", "submitted_at"] + lb["all_columns"])
         for r in lb["rows"]:
             w.writerow([r["rank"], r["team"], int(r["baseline"]), r["method"], r["submission_id"],
-                        _fmt_time(r["submitted_at"])] + [_csv_value(r["metrics"].get(k)) for k in lb["columns"]])
+                        _fmt_time(r["submitted_at"])] + [_csv_value(r["metrics"].get(k)) for k in lb["all_columns"]])
         return Response(buf.getvalue(), media_type="text/csv; charset=utf-8",
                         headers={"Content-Disposition": f'attachment; filename="leaderboard-{phase_id}.csv"'})
 
@@ -387,7 +387,7 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
             raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
         lb = board.leaderboard(phase_id)
         return {"phase": _phase_json(ph), "ranking": [{"metric": k, "order": o} for k, o in lb["ranking"]],
-                "columns": lb["columns"],
+                "columns": lb["all_columns"],
                 "rows": [{k: v for k, v in r.items() if k != "team_id"} | {"submitted_at": _fmt_time(r["submitted_at"])}
                          for r in lb["rows"]]}
 

@@ -29,22 +29,32 @@ PHASES = (
 )
 
 
-def demo_data_root(home: Path, notice=lambda m: None) -> Path:
-    """A data root holding synth-uav: an existing one, else the small preset under ``home``."""
+def demo_data_root(home: Path, notice=lambda m: None) -> tuple[Path, bool]:
+    """A data root holding synth-uav: an existing one, else the small preset under ``home``;
+    and whether it was (re)written just now."""
     from boatbench.dataset.root import default_cache_root, synthetic_is_current
 
     env = os.environ.get("BOATBENCH_DATA")
     if env and (Path(env) / DATASET).is_dir():
-        return Path(env)
+        return Path(env), False
     if synthetic_is_current(default_cache_root()):
-        return default_cache_root()
+        return default_cache_root(), False
+    from boatbench.dataset.root import MARKER, generator_version
+
     root = home / "data"
-    if not (root / DATASET / "annotations").is_dir():
+    marker = root / MARKER
+    if not (root / DATASET / "annotations").is_dir() or not marker.is_file() \
+            or marker.read_text().strip() != generator_version():
+        import shutil
+
         from boatbench.synth import write_benchmark
 
-        notice(f"demo: writing the small synthetic benchmark to {root} (once)")
+        notice(f"demo: writing the small synthetic benchmark to {root} (once per generator version)")
+        shutil.rmtree(root / DATASET, ignore_errors=True)
         write_benchmark(root, preset="small", seed=0, datasets=(DATASET,))
-    return root
+        marker.write_text(generator_version() + "\n")
+        return root, True
+    return root, False
 
 
 def setup_demo(board: Board, home: Path, notice=lambda m: None, baselines: bool = True) -> dict:
@@ -52,9 +62,12 @@ def setup_demo(board: Board, home: Path, notice=lambda m: None, baselines: bool 
     from boatbench.leaderboard.service import NotFound
 
     home = Path(home)
-    data_root = demo_data_root(home, notice)
+    data_root, fresh = demo_data_root(home, notice)
     try:
         ch = board.challenge(CHALLENGE)
+        if fresh:   # new ground truth under existing entries: score them again
+            for p in board.phases(ch.id):
+                board.rescore(p.id)
     except NotFound:
         board.create_challenge(CHALLENGE, "boatbench demo challenge",
                                "Estimate the yaw of boats seen from a drone (synthetic UAV data). "

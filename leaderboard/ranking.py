@@ -16,10 +16,9 @@ _FALLBACK_RANKING = {
 # Columns shown besides the ranking metrics, when present in the results.
 DISPLAY = {
     "yaw": ["yaw.acc30", "yaw.acc15", "yaw.median_error", "yaw.mean_error", "yaw.loglik",
-            "yaw.flip_rate", "yaw.jitter", "yaw.n_missing"],
-    "tracking": ["tracking.HOTA", "tracking.MOTA", "tracking.IDF1", "tracking.MOTP", "tracking.DetA",
-                 "tracking.AssA", "tracking.MT", "tracking.ML", "tracking.FP", "tracking.FN",
-                 "tracking.IDSW", "tracking.Frag", "yaw.acc30", "yaw.median_error", "yaw.yaw_aos"],
+            "yaw.flip_rate", "yaw.jitter"],
+    "tracking": ["tracking.HOTA", "tracking.MOTA", "tracking.IDF1", "tracking.DetA", "tracking.AssA",
+                 "tracking.IDSW", "tracking.FP", "tracking.FN", "yaw.acc30", "yaw.median_error", "yaw.yaw_aos"],
 }
 _LOWER_IS_BETTER = {"median_error", "mean_error", "flip_rate", "jitter", "n_missing", "FP", "FN",
                     "IDSW", "Frag", "ML"}
@@ -100,3 +99,10 @@ def columns(task: str, rows_metrics: list[dict]) -> list[str]:
         if k not in cols and (k in present or not rows_metrics):
             cols.append(k)
     return cols
+
+
+def all_columns(task: str, rows_metrics: list[dict]) -> list[str]:
+    """Every metric present (for exports): the displayed ones first, then the rest by name."""
+    cols = columns(task, rows_metrics)
+    rest = sorted(set().union(*rows_metrics) - set(cols)) if rows_metrics else []
+    return cols + rest

@@ -364,5 +364,6 @@ class Board:
             e["rank"] = rank
             e["n_submissions"] = n_by_team[e["team_id"]]
             out.append(e)
-        return {"phase": ph, "ranking": rules, "columns": ranking.columns(ph.task, [e["metrics"] for e in out]),
-                "rows": out}
+        ms = [e["metrics"] for e in out]
+        return {"phase": ph, "ranking": rules, "columns": ranking.columns(ph.task, ms),
+                "all_columns": ranking.all_columns(ph.task, ms), "rows": out}

@@ -34,6 +34,14 @@ class Rejected(Exception):
         self.lines = lines
 
 
+class HostProblem(Exception):
+    """The phase's ground truth cannot be loaded (a hosts' mistake); ``lines`` say why."""
+
+    def __init__(self, lines: list[str]):
+        super().__init__(lines[0] if lines else "ground truth unavailable")
+        self.lines = lines
+
+
 def score_file(data: bytes, filename: str, kind: str, *, dataset: str, split: str, task: str,
                data_root: str | None = None, gt_file: str | None = None,
                details: dict | None = None) -> dict:
@@ -43,14 +51,19 @@ def score_file(data: bytes, filename: str, kind: str, *, dataset: str, split: st
     from boatbench.errors import InputError
     from boatbench.scoring import evaluate
 
+    from boatbench.dataset.registry import load_split
+
+    try:   # the phase's ground truth: a problem there is the hosts', not the team's
+        gt = load_split(dataset, split, data_root=data_root, gt_file=gt_file)
+    except InputError as exc:
+        raise HostProblem(exc.lines()) from None
     suffix = ".zip" if kind == "zip" else ".json"
     name = filename if filename.lower().endswith(suffix) else Path(filename).stem + suffix
     with tempfile.TemporaryDirectory(prefix="bb-score-") as tmp:
         path = Path(tmp) / name
         path.write_bytes(data)
         try:
-            results = evaluate(str(path), dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
-                               details=details)
+            results = evaluate(str(path), dataset=dataset, split=split, gt=gt, details=details)
         except InputError as exc:
             raise Rejected([_strip(line, tmp) for line in exc.lines()]) from None
     if results.get("task") not in (None, task):
@@ -154,6 +167,12 @@ class Worker:
             except Rejected as exc:
                 jobs.fail(self.board.engine, job, exc.lines)
                 return
+            except HostProblem as exc:
+                log.error("phase ground truth for submission %s: %s", job.submission_id, "; ".join(exc.lines))
+                jobs.fail(self.board.engine, job, ["the ground truth of this phase could not be loaded; "
+                                                   "the hosts can see why and re-score it"],
+                          internal="\n".join(exc.lines))
+                return
             except Exception:
                 log.exception("scoring submission %s failed", job.submission_id)
                 jobs.fail(self.board.engine, job, ["internal error while scoring this submission; "
@@ -173,10 +192,10 @@ class Worker:
 
 def run_worker(url: str, storage: str, *, name: str | None = None, lease_s: float = jobs.DEFAULT_LEASE_S,
                poll_s: float = 0.5, hold_s: float = 0.0, max_jobs: int | None = None,
-               exit_when_idle: bool = False) -> int:
+               exit_when_idle: bool = False, make_plots: bool = True) -> int:
     """The ``worker`` command: runs until SIGTERM/SIGINT (the current job is finished first)."""
     board = Board(url, storage)
-    w = Worker(board, name=name, lease_s=lease_s, poll_s=poll_s, hold_s=hold_s)
+    w = Worker(board, name=name, lease_s=lease_s, poll_s=poll_s, hold_s=hold_s, make_plots=make_plots)
 
     def _stop(*_):
         w.stop.set()

@@ -70,7 +70,7 @@ def main(argv=None) -> int:
                 root = Path(dset.image_root)
             else:
                 img_dir = Path(tmp) / stem
-                video, _ = render_video(0, ds, split, idx, PRESETS[args.preset][ds], img_dir)
+                video, _, _ = render_video(0, ds, split, idx, PRESETS[args.preset][ds], img_dir)
                 root = None
             fr = video.frames
             j = min(off, len(fr) - 1)

@@ -79,8 +79,9 @@ def test_fifty_concurrent_uploads_all_scored_exactly_once(database, tmp_path, da
     for n in ("charlie", "delta", "echo"):
         b.add_team(n)
         info["tokens"][n] = b.issue_token(n)
-    server = Server(database.url, tmp_path / "files", workers=2, extra=["--upload-rate", "100"])
-    extra = start_worker(database.url, tmp_path / "files", "extra")   # a third worker competes for jobs
+    # plots off: this test is about the queue, and drawing them is most of a worker's time
+    server = Server(database.url, tmp_path / "files", workers=2, extra=["--upload-rate", "100", "--no-plots"])
+    extra = start_worker(database.url, tmp_path / "files", "extra", "--no-plots")   # a third worker competes
     teams = sorted(info["tokens"])                                     # 5 teams x 10 uploads
     uploads = [(teams[i % len(teams)], float(i % 7) * 5.0) for i in range(50)]
     try:

@@ -194,3 +194,20 @@ def test_daily_limit_and_rate_limit(site, data_root, tmp_path):
     assert "upload rate limit" in messages[-1] and "submissions today" in messages[0]
     for i in (g1, g2.json()["id"]):
         wait_status(c, i, headers=_auth(tok))
+
+
+def test_a_broken_phase_ground_truth_is_the_hosts_problem(site, data_root, tmp_path):
+    from boatbench.leaderboard.service import Board
+
+    b = Board(site["db"].url, tmp_path / "unused")
+    b.create_challenge("broken", "Broken")
+    pid = b.add_phase("broken", "p", dataset="synth-uav", split="val", task="yaw",
+                      data_root=str(tmp_path / "nowhere"))
+    b.close()
+    r = site["client"].post(f"/api/phases/{pid}/submissions", headers=_auth(site["tokens"]["alpha"]),
+                            files={"file": ("s.json", yaw_submission(data_root, "val", 0.0))})
+    body = wait_status(site["client"], r.json()["id"], headers=_auth(site["admin"]))
+    assert body["status"] == "failed" and "could not be loaded" in body["error"][0]
+    assert str(tmp_path) not in body["error"][0] and str(tmp_path / "nowhere") in body["internal_error"]
+    team_view = site["client"].get(f"/api/submissions/{body['id']}", headers=_auth(site["tokens"]["alpha"])).json()
+    assert "internal_error" not in team_view

@@ -161,10 +161,32 @@ def test_deterministic_and_independent_of_workers(synth_root, tmp_path):
     assert a == b and len(a) > 100
 
 
-def test_other_seed_differs(tmp_path):
-    from boatbench.synth.generate import render_video
-
+def test_other_seed_differs():
     p = PRESETS["small"]["synth-uav"]
-    v0, _ = render_video(0, "synth-uav", "train", 0, p, None)
-    v1, _ = render_video(1, "synth-uav", "train", 0, p, None)
-    assert not np.array_equal(v0.frames.meta["altitude"], v1.frames.meta["altitude"])
+    a = build_scene(0, "synth-uav", "train", 0, p)
+    b = build_scene(1, "synth-uav", "train", 0, p)
+    assert not np.array_equal(a.cam.altitude, b.cam.altitude)
+
+
+@pytest.mark.parametrize("yaw,sign", [(90, -1), (270, 1)])
+def test_low_camera_bow_side(yaw, sign):
+    """USV-like camera (2 m, looking at the horizon): yaw 90 -> bow image-left, 270 -> image-right;
+    yaw 0 -> bow nearer the camera than the stern."""
+    from boatbench.synth.hulls import make_hull
+    from boatbench.synth.render import body_rotation
+
+    cam_h = 200.0
+    mesh = make_hull("motorboat", np.random.default_rng(2))
+    ahead = 40.0 * np.array([np.sin(np.deg2rad(cam_h)), np.cos(np.deg2rad(cam_h)), 0.0])
+    from boatbench.camera import Intrinsics
+
+    K = Intrinsics.from_fov(640, 360, 70)
+    bow_stern = np.array([[mesh.length / 2, 0, 0.5], [-mesh.length / 2, 0, 0.5]])
+    for y, check in ((yaw, "side"), (0.0, "depth")):
+        R = body_rotation(float(yaw_to_heading(y, cam_h)))
+        P = bow_stern @ R.T + ahead
+        u, v, z = world_to_pixel(P, K, 2.0, 0.0, cam_h, 0.0)
+        if check == "side":
+            assert sign * (u[0] - u[1]) > 0
+        else:
+            assert z[0] < z[1]

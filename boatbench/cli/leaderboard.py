@@ -70,6 +70,7 @@ def register(subparsers) -> None:
                    help="set up a demo challenge on the synthetic benchmark first (idempotent)")
     s.add_argument("--lease", type=float, default=60.0, help="job lease of the local workers, seconds")
     s.add_argument("--upload-rate", type=int, default=30, help="uploads per token per minute (default 30)")
+    s.add_argument("--no-plots", action="store_true", help="local workers draw no plots")
     s.add_argument("--secure-cookies", action="store_true", help="mark the sign-in cookie Secure (behind HTTPS)")
     s.set_defaults(func=_serve)
 
@@ -79,6 +80,7 @@ def register(subparsers) -> None:
     w.add_argument("--poll", type=float, default=0.5, help="seconds between looks at an empty queue")
     w.add_argument("--name", default=None, help="worker name shown to the hosts (default host:pid)")
     w.add_argument("--once", action="store_true", help="score what is queued, then exit")
+    w.add_argument("--no-plots", action="store_true", help="draw no plots for the result pages")
     w.add_argument("--hold", type=float, default=0.0, help=argparse.SUPPRESS)   # tests: a slow scorer
     w.set_defaults(func=_worker)
 
@@ -295,7 +297,7 @@ def _worker(args) -> int:
     url, storage = _locations(args)
     name = args.name or os.environ.get("BOATBENCH_WORKER_NAME")
     run_worker(url, storage, name=name, lease_s=args.lease, poll_s=args.poll, hold_s=args.hold,
-               exit_when_idle=args.once)
+               exit_when_idle=args.once, make_plots=not args.no_plots)
     return 0
 
 
@@ -325,7 +327,7 @@ def _serve(args) -> int:
     settings = Settings(url=url, storage=storage, upload_rate=args.upload_rate, secure_cookies=args.secure_cookies)
     try:
         serve(settings, host=args.host, port=args.port, workers=workers,
-              worker_args=["--lease", str(args.lease)], board=board,
+              worker_args=["--lease", str(args.lease)] + (["--no-plots"] if args.no_plots else []), board=board,
               announce=lambda m: print(m, flush=True))
     except OSError as exc:
         raise InputError(f"cannot listen on {args.host}:{args.port}: {exc.strerror or exc}", pointer="--port") from None

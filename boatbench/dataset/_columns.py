@@ -7,7 +7,9 @@ a :class:`~boatbench.errors.ProblemCollector`, so one run reports up to 20 of th
 
 from __future__ import annotations
 
+import itertools
 import math
+import operator
 
 import numpy as np
 
@@ -22,7 +24,16 @@ def is_number(v) -> bool:
 
 
 def column(rows: list[dict], key: str, default=MISSING) -> list:
-    """The values of ``key`` in every row (``default`` where absent)."""
+    """The values of ``key`` in every row (``default`` where absent).
+
+    C-level passes for the usual cases (every row has the key, or none has it).
+    """
+    try:
+        return list(map(operator.itemgetter(key), rows))
+    except KeyError:
+        pass
+    if not any(map(operator.contains, rows, itertools.repeat(key))):
+        return [default] * len(rows)
     return [r.get(key, default) for r in rows]
 
 
@@ -40,7 +51,7 @@ def check_objects(rows, array: str, pc: ProblemCollector) -> bool:
 
 def presence(col: list) -> str:
     """"all", "none" or "some": how many rows carry the key."""
-    n_missing = sum(1 for v in col if v is MISSING)
+    n_missing = operator.countOf(col, MISSING)       # JSON values never equal MISSING but by identity
     return "none" if n_missing == len(col) else ("all" if n_missing == 0 else "some")
 
 
@@ -49,7 +60,7 @@ def int_column(col: list, array: str, key: str, pc: ProblemCollector, *, minimum
     types = set(map(type, col))
     if types <= {int}:
         try:
-            out = np.array(col, dtype=np.int64)
+            out = np.fromiter(col, dtype=np.int64, count=len(col))
         except OverflowError:
             out = None
         if out is not None and (minimum is None or not len(out) or out.min() >= minimum):
@@ -84,7 +95,7 @@ def num_column(col: list, array: str, key: str, pc: ProblemCollector, *, nullabl
         allowed.add(object)          # MISSING
     if types <= allowed:
         if types <= {int, float}:
-            out = np.array(col, dtype=np.float64)
+            out = np.fromiter(col, dtype=np.float64, count=len(col))
         else:
             out = np.array([missing_value if (v is None or v is MISSING) else v for v in col], dtype=np.float64)
         present = np.array([v is not None and v is not MISSING for v in col]) if types - {int, float} else None
@@ -173,10 +184,8 @@ def bbox_column(col: list, array: str, pc: ProblemCollector, key: str = "bbox") 
     """``[x, y, w, h]`` rows as an (N, 4) float array; w, h must be >= 0, all finite."""
     n = len(col)
     if set(map(type, col)) <= {list} and set(map(len, col)) <= {4}:
-        import itertools
-
         if set(map(type, itertools.chain.from_iterable(col))) <= {int, float}:
-            out = np.array(col, dtype=np.float64).reshape(n, 4)
+            out = np.fromiter(itertools.chain.from_iterable(col), dtype=np.float64, count=4 * n).reshape(n, 4)
             if np.isfinite(out).all() and (out[:, 2:] >= 0).all():
                 return out
     out = np.zeros((n, 4))

@@ -179,8 +179,9 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
 
     avid_col = C.column(anns, "video_id")
     if C.presence(avid_col) != "none":
-        avid = C.int_column([ann_video[i] if v is C.MISSING else v for i, v in enumerate(avid_col)],
-                            "annotations", "video_id", pc)
+        if C.presence(avid_col) != "all":
+            avid_col = [ann_video[i] if v is C.MISSING else v for i, v in enumerate(avid_col)]
+        avid = C.int_column(avid_col, "annotations", "video_id", pc)
         pc.raise_if_any()
         for i in np.nonzero(avid != ann_video)[0][:5]:
             pc.add(f"video id {avid[i]} disagrees with its image's video id {ann_video[i]}",

@@ -19,6 +19,7 @@ from boatbench.angles import wrap_deg
 from boatbench.dataset.model import Dataset, Video
 from boatbench.errors import InputError
 from boatbench.scoring import yaw_metrics as ym
+from boatbench.scoring.gcpause import gc_paused
 from boatbench.scoring.submission import DEFAULT_MAX_BYTES, Submission, load_submission
 from boatbench.scoring.validation import GtIndex, Resolved, resolve
 
@@ -104,24 +105,42 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
     if idx.size == 0:
         return out
     fps = float(video.info.fps) if video.info.fps else 30.0
-    c = b.centers()
-    diag = np.hypot(b.bbox[:, 2], b.bbox[:, 3])
-    world = ground_positions(video)
+    frame = b.frame[idx]
     tracks = b.track_id[idx]
-    for t in np.unique(tracks):
-        rows = idx[tracks == t]
-        if rows.size < 2:
-            continue
-        first, last = rows[np.argmin(b.frame[rows])], rows[np.argmax(b.frame[rows])]
-        dt = (b.frame[last] - b.frame[first]) / fps
-        if dt <= 0:
-            continue
-        if world is not None and np.isfinite([world[0][first], world[0][last], world[1][first], world[1][last]]).all():
-            speed = np.hypot(world[0][last] - world[0][first], world[1][last] - world[1][first]) / dt
-            out[rows] = 1 if speed > MOVING_SPEED_MPS else 0
+    # groups of one track (rows in input order within a group)
+    order = np.argsort(tracks, kind="stable")
+    rows = idx[order]
+    t_sorted = tracks[order]
+    starts = np.flatnonzero(np.r_[True, t_sorted[1:] != t_sorted[:-1]])
+    sizes = np.diff(np.r_[starts, rows.size])
+    group = np.repeat(np.arange(starts.size), sizes)
+    # first = earliest frame, last = latest frame (the first such row when frames repeat)
+    by_first = np.lexsort((np.arange(rows.size), frame[order], group))
+    by_last = np.lexsort((np.arange(rows.size), -frame[order], group))
+    first, last = rows[by_first[starts]], rows[by_last[starts]]
+    dt = (b.frame[last] - b.frame[first]) / fps
+    valid = (sizes >= 2) & (dt > 0)
+    world = ground_positions(video)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if world is not None:
+            e, n = world
+            use_world = np.isfinite(e[first]) & np.isfinite(e[last]) & np.isfinite(n[first]) & np.isfinite(n[last])
+            w_speed = np.hypot(e[last] - e[first], n[last] - n[first]) / dt
         else:
-            speed = np.hypot(*(c[last] - c[first])) / max(float(np.mean(diag[rows])), 1e-9) / dt
-            out[rows] = 1 if speed > MOVING_DIAGONALS_PER_S else 0
+            use_world = np.zeros(starts.size, bool)
+            w_speed = np.zeros(starts.size)
+        c = b.centers()
+        diag = np.hypot(b.bbox[rows, 2], b.bbox[rows, 3])
+        mean_diag = np.add.reduceat(diag, starts) / sizes
+        i_speed = np.hypot(c[last, 0] - c[first, 0], c[last, 1] - c[first, 1]) / np.maximum(mean_diag, 1e-9) / dt
+    # reduceat sums in another order than np.mean: redo the few tracks that are that close to the threshold
+    near = np.flatnonzero(valid & ~use_world & (np.abs(i_speed - MOVING_DIAGONALS_PER_S) <= 1e-9 * MOVING_DIAGONALS_PER_S))
+    for k in near:
+        d = float(np.mean(diag[starts[k]:starts[k] + sizes[k]]))
+        i_speed[k] = np.hypot(*(c[last[k]] - c[first[k]])) / max(d, 1e-9) / dt[k]
+    moving = np.where(use_world, w_speed > MOVING_SPEED_MPS, i_speed > MOVING_DIAGONALS_PER_S).astype(np.int8)
+    label = np.where(valid, moving, -1).astype(np.int8)
+    out[rows] = label[group]
     return out
 
 
@@ -223,9 +242,9 @@ def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool 
             from boatbench.scoring.tracking_prep import build_sequence, match_boxes
 
             pr = resolved.video_rows[video.name]
-            seq, keep = build_sequence(video, sub.frame[pr], sub.track_id[pr], sub.bbox[pr])
+            seq, keep = build_sequence(video, sub.frame[pr], sub.track_id[pr], sub.bbox[pr], pairs=engine == "fast")
             seqs.append(seq)
-            m = match_boxes(video, sub.frame[pr], sub.bbox[pr], keep)
+            m = match_boxes(video, sub.frame[pr], sub.bbox[pr], keep, seq)
             rows = np.where(m >= 0, pr[np.maximum(m, 0)] if pr.size else -1, -1)[lab]
             if rows.size and sub.n:
                 rows = np.where((rows >= 0) & ~np.isnan(sub.yaw[np.maximum(rows, 0)]), rows, -1)
@@ -281,6 +300,7 @@ def _prepare(submission, *, dataset, split, data_root, gt_file, max_bytes, gt):
     return sub, ds
 
 
+@gc_paused
 def validate(submission, *, dataset: str | None = None, split: str | None = None, data_root=None,
              gt_file=None, max_bytes: int = DEFAULT_MAX_BYTES, gt: Dataset | None = None, **_ignored) -> list[str]:
     """All checks, no scoring. Returns the warnings; raises :class:`InputError` with all problems."""
@@ -290,6 +310,7 @@ def validate(submission, *, dataset: str | None = None, split: str | None = None
     return list(sub.warnings) + warnings
 
 
+@gc_paused
 def evaluate(submission, *, dataset: str | None = None, split: str | None = None, data_root=None,
              gt_file=None, engine: str = "fast", progress: bool = False, max_bytes: int = DEFAULT_MAX_BYTES,
              gt: Dataset | None = None, breakdowns: bool = True, details: dict | None = None) -> dict:

@@ -243,7 +243,14 @@ class _Columns:
         self.n = len(rows)
 
     def raw(self, key):
-        return list(map(operator.methodcaller("get", key, _ABSENT), self.rows))
+        return [r.get(key, _ABSENT) for r in self.rows]
+
+    def full(self, key):
+        """The values of ``key`` when every row has it, else None (one C-level pass)."""
+        try:
+            return list(map(operator.itemgetter(key), self.rows))
+        except KeyError:
+            return None
 
     def present(self, values) -> np.ndarray:
         return np.array(list(map(operator.is_not, values, itertools.repeat(_ABSENT))), dtype=bool).reshape(self.n)
@@ -258,7 +265,7 @@ class _Columns:
         if types <= {int, float, type(_ABSENT)}:
             if type(_ABSENT) in types:
                 return np.array([np.nan if v is _ABSENT else v for v in values], dtype=np.float64)
-            return np.array(values, dtype=np.float64)
+            return np.fromiter(values, dtype=np.float64, count=self.n)
         bad = _bad_rows(values, lambda v: v is _ABSENT or _is_number(v))
         self._report(values, bad, "a number", key)
         return None
@@ -267,8 +274,9 @@ class _Columns:
         types = set(map(type, values))
         if types <= {int, type(_ABSENT)}:
             try:
-                return np.array([-1 if v is _ABSENT else v for v in values] if type(_ABSENT) in types else values,
-                                dtype=np.int64)
+                if type(_ABSENT) in types:
+                    return np.array([-1 if v is _ABSENT else v for v in values], dtype=np.int64)
+                return np.fromiter(values, dtype=np.int64, count=self.n)
             except OverflowError:
                 pass
         bad = _bad_rows(values, lambda v: v is _ABSENT or _is_integer(v))
@@ -283,7 +291,7 @@ class _Columns:
         if bad:
             self._report(values, bad, "a string", key)
             return None
-        return [None if v is _ABSENT else v for v in values]
+        return [None if v is _ABSENT else v for v in values] if _ABSENT in values else values
 
     def vectors(self, key, values, length: int | None, expected: str):
         """Arrays of numbers of one length: (n, length) float64 with NaN rows where absent."""
@@ -305,8 +313,7 @@ class _Columns:
                 self.pc.add(f"expected {expected}, got an array of {len(values[i])}", json_pointer("predictions", i, key))
             self.pc.total += max(0, len(bad) - self.pc.limit)
             return None
-        flat = list(itertools.chain.from_iterable(sel))
-        if not set(map(type, flat)) <= {int, float}:
+        if not set(map(type, itertools.chain.from_iterable(sel))) <= {int, float}:
             for k, v in enumerate(sel):
                 for j, x in enumerate(v):
                     if not _is_number(x):
@@ -315,7 +322,8 @@ class _Columns:
                         if self.pc.full:
                             return None
             return None
-        arr = np.array(flat, dtype=np.float64).reshape(len(sel), length)
+        arr = np.fromiter(itertools.chain.from_iterable(sel), dtype=np.float64,
+                          count=len(sel) * length).reshape(len(sel), length)
         if idx.size == self.n:
             return arr
         out = np.full((self.n, length), np.nan)
@@ -342,12 +350,22 @@ def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None 
     cols = _Columns(rows, task, pc)
     spec = ROW_KEYS[task]
     warnings: list[str] = []
-    keys_seen = set(itertools.chain.from_iterable(rows))
+    # keys every row has: one C-level pass each; when every row has exactly those, no key is partial or unknown
+    raw = {k: v for k, v in ((k, cols.full(k)) for k in spec) if v is not None} if n else {}
+    present = {k: np.ones(n, bool) for k in raw}
+    if n and set(map(len, rows)) == {len(raw)}:
+        keys_seen = set(raw)
+    else:
+        keys_seen = set(itertools.chain.from_iterable(rows))
     unknown = sorted(str(k) for k in keys_seen - set(spec))
     if unknown:
         warnings.append(f"{name}: unknown prediction keys ignored: {', '.join(unknown[:10])}")
-    raw = {k: cols.raw(k) for k in spec if k in keys_seen}
-    present = {k: cols.present(v) for k, v in raw.items()}
+    for k in spec:
+        if k in keys_seen and k not in raw:
+            raw[k] = cols.raw(k)
+            present[k] = cols.present(raw[k])
+    raw = {k: raw[k] for k in spec if k in raw}
+    present = {k: present[k] for k in raw}
 
     # required keys (the schema's "required" / "anyOf")
     for k in REQUIRED[task]:

@@ -13,36 +13,22 @@ counted ground truth: Hungarian on IoU >= 0.5 maximising the total IoU.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from boatbench.dataset.model import Video
 from boatbench.scoring.engine.base import TrackingSequence
-from boatbench.scoring.engine.iou import box_iou
+from boatbench.scoring.engine.pairs import FramePairs, match_per_frame, matches_of
 
 IOU_THRESHOLD = 0.5
-_EPS = np.finfo("float").eps
 
 
-def _groups(t: np.ndarray, num_frames: int):
-    """Row indices per time step (stable)."""
-    order = np.argsort(t, kind="stable")
-    bounds = np.searchsorted(t[order], np.arange(num_frames + 1))
-    return order, bounds
-
-
-def _hungarian(iou: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows and columns matched at IoU >= 0.5 (TrackEval's thresholding with float eps)."""
-    scores = iou.copy()
-    scores[scores < IOU_THRESHOLD - _EPS] = 0.0
-    r, c = linear_sum_assignment(-scores)
-    ok = scores[r, c] > 0.0 + _EPS
-    return r[ok], c[ok]
-
-
-def build_sequence(video: Video, pr_frame, pr_track, pr_bbox) -> tuple[TrackingSequence, np.ndarray]:
+def build_sequence(video: Video, pr_frame, pr_track, pr_bbox, *, pairs: bool = False
+                   ) -> tuple[TrackingSequence, np.ndarray]:
     """The sequence the tracking engines take, and the mask of predictions kept (not on ignored gt).
 
     ``pr_frame`` are frame indices of ``video`` (already validated), boxes x, y, w, h pixels.
+    With ``pairs``, the sequence carries its overlapping box pairs
+    (:class:`~boatbench.scoring.engine.pairs.FramePairs`, computed once for the fast engine and
+    :func:`match_boxes`).
     """
     pr_frame = np.asarray(pr_frame, dtype=np.int64).reshape(-1)
     pr_track = np.asarray(pr_track, dtype=np.int64).reshape(-1)
@@ -55,31 +41,32 @@ def build_sequence(video: Video, pr_frame, pr_track, pr_bbox) -> tuple[TrackingS
     keep = p_t >= 0
     ign = boxes.ignore & in_video
     if ign.any() and pr_frame.size:
-        g_order, g_bounds = _groups(np.where(in_video, g_t, F), F)
-        p_order, p_bounds = _groups(np.where(keep, p_t, F), F)
-        ign_frames = np.unique(g_t[ign])
-        for t in ign_frames:
-            gi = g_order[g_bounds[t]:g_bounds[t + 1]]
-            pi = p_order[p_bounds[t]:p_bounds[t + 1]]
-            if pi.size == 0:
-                continue
-            r, c = _hungarian(box_iou(boxes.bbox[gi], pr_bbox[pi]))
-            drop = pi[c[boxes.ignore[gi[r]]]]
-            keep[drop] = False
+        # Hungarian over all boxes (ignored ones included) of the frames that hold an ignored box
+        has_ign = np.zeros(F, bool)
+        has_ign[g_t[ign]] = True
+        gi = np.flatnonzero(in_video & has_ign[np.maximum(g_t, 0)])
+        pi = np.flatnonzero(keep & has_ign[np.maximum(p_t, 0)])
+        if pi.size:
+            mg, mp, _ = match_per_frame(g_t[gi], boxes.bbox[gi], p_t[pi], pr_bbox[pi], F, IOU_THRESHOLD)
+            keep[pi[mp[boxes.ignore[gi[mg]]]]] = False
     counted = in_video & ~boxes.ignore
     seq = TrackingSequence(
         name=video.name, num_frames=F,
         gt_t=g_t[counted].astype(np.int64), gt_id=boxes.track_id[counted].astype(np.int64),
         gt_bbox=boxes.bbox[counted], tr_t=p_t[keep].astype(np.int64),
         tr_id=pr_track[keep], tr_bbox=pr_bbox[keep])
+    if pairs:
+        seq.pairs = FramePairs(seq.gt_t, seq.gt_bbox, seq.tr_t, seq.tr_bbox, F, normalised=True)
     return seq, keep
 
 
-def match_boxes(video: Video, pr_frame, pr_bbox, keep: np.ndarray | None = None) -> np.ndarray:
+def match_boxes(video: Video, pr_frame, pr_bbox, keep: np.ndarray | None = None,
+                seq: TrackingSequence | None = None) -> np.ndarray:
     """For each ground-truth box of ``video``: the index of its matched prediction, or -1.
 
     Per frame, Hungarian on IoU >= 0.5 maximising total IoU, between the counted (not ignored)
-    ground truth and the predictions under ``keep``.
+    ground truth and the predictions under ``keep``. ``seq``: the :func:`build_sequence` result
+    for the same ``keep``; its pairs, when it carries them, are used instead of new IoU.
     """
     pr_frame = np.asarray(pr_frame, dtype=np.int64).reshape(-1)
     pr_bbox = np.asarray(pr_bbox, dtype=np.float64).reshape(-1, 4)
@@ -87,17 +74,14 @@ def match_boxes(video: Video, pr_frame, pr_bbox, keep: np.ndarray | None = None)
     F = len(video.frames)
     out = np.full(len(boxes), -1, np.int64)
     g_t = video.frames.row_of(boxes.frame)
-    g_ok = (g_t >= 0) & ~boxes.ignore
+    g_ok = np.flatnonzero((g_t >= 0) & ~boxes.ignore)
     p_t = video.frames.row_of(pr_frame)
-    p_ok = (p_t >= 0) if keep is None else ((p_t >= 0) & keep)
-    if not g_ok.any() or not p_ok.any():
+    p_ok = np.flatnonzero((p_t >= 0) if keep is None else ((p_t >= 0) & keep))
+    if not g_ok.size or not p_ok.size:
         return out
-    g_order, g_bounds = _groups(np.where(g_ok, g_t, F), F)
-    p_order, p_bounds = _groups(np.where(p_ok, p_t, F), F)
-    both = np.flatnonzero((np.diff(g_bounds)[:F] > 0) & (np.diff(p_bounds)[:F] > 0))
-    for t in both:
-        gi = g_order[g_bounds[t]:g_bounds[t + 1]]
-        pi = p_order[p_bounds[t]:p_bounds[t + 1]]
-        r, c = _hungarian(box_iou(boxes.bbox[gi], pr_bbox[pi]))
-        out[gi[r]] = pi[c]
+    fp = seq.pairs if seq is not None else None
+    if not (isinstance(fp, FramePairs) and len(fp.g_t) == g_ok.size and len(fp.p_t) == p_ok.size):
+        fp = FramePairs(g_t[g_ok], boxes.bbox[g_ok], p_t[p_ok], pr_bbox[p_ok], F)
+    mg, mp, _ = matches_of(fp, IOU_THRESHOLD)
+    out[g_ok[mg]] = p_ok[mp]
     return out

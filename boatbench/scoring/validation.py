@@ -9,6 +9,7 @@ predictions for only some of the videos, predictions for unlabelled or ignored b
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -60,8 +61,7 @@ class Resolved:
 
 def _video_codes(sub: Submission, gt: GtIndex, pc: ProblemCollector, needed: np.ndarray) -> np.ndarray:
     lookup = {name: i for i, name in enumerate(gt.names)}
-    codes = np.fromiter((lookup.get(v, -1) if v is not None else -1 for v in sub.video), dtype=np.int64,
-                        count=sub.n)
+    codes = np.fromiter(map(lookup.get, sub.video, itertools.repeat(-1)), dtype=np.int64, count=sub.n)  # None -> -1
     bad = np.flatnonzero((codes < 0) & needed)
     known = ", ".join(gt.names[:5]) + (", ..." if len(gt.names) > 5 else "")
     for i in bad[:pc.limit]:

@@ -19,6 +19,7 @@ Labels (all frames labelled, like the paper's interpolated labels):
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 from concurrent.futures import ProcessPoolExecutor
@@ -56,7 +57,7 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
         "synth-usv": DatasetPreset(480, 270, 30.0, 40, {"train": 2, "val": 2, "test": 2}, (2, 5)),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 24, "val": 6, "test": 6}, (5, 12)),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 24, "val": 6, "test": 6}, (6, 14)),
         "synth-usv": DatasetPreset(960, 540, 30.0, 90, {"train": 26, "val": 7, "test": 7}, (3, 8)),
     },
 }
@@ -90,8 +91,9 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
                  image_dir: Path | None):
     """Render one video; write its JPEGs into ``image_dir`` (if given).
 
-    Returns ``(Video, public detections BoxTable)``; image and annotation ids are left at -1
-    for the split to number.
+    Returns ``(Video, public detections BoxTable, tracks)``; image and annotation ids are left
+    at -1 for the split to number; ``tracks`` maps track id to the boat's hull type, motion and
+    size (written to ``synth_tracks_<split>.json``).
     """
     from boatbench.synth.render import SeaTextures, render_frame
 
@@ -156,7 +158,14 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
     frames = FrameTable(fi, np.full(len(fi), -1, np.int64), [f"{scene.name}/{sub}{i:06d}.jpg" for i in fi], meta)
     info = VideoInfo(id=index + 1, name=scene.name, width=W, height=H, fps=scene.fps, camera=scene.K)
     det = public_detections(boxes, glints, r_det, first, W, H)
-    return Video(info, frames, boxes), det
+    from boatbench.synth.hulls import SYMMETRIC_TYPES
+
+    seen = set(np.unique(boxes.track_id).tolist())
+    tracks = {str(b.track_id): {"hull": b.mesh.hull_type, "symmetric": b.mesh.hull_type in SYMMETRIC_TYPES,
+                                "motion": b.motion, "length_m": round(b.mesh.length, 2),
+                                "beam_m": round(b.mesh.beam, 2)}
+              for b in scene.boats if b.track_id in seen}
+    return Video(info, frames, boxes), det, tracks
 
 
 def public_detections(gt: BoxTable, glints, rng, first: int, W: int, H: int) -> BoxTable:
@@ -274,8 +283,9 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
         root = out / ds
         for split in SPLITS:
             sel = [r for r, w in zip(results, where) if w == (ds, split)]
-            videos = [v for v, _ in sel]
-            dets = {v.name: d for v, d in sel}
+            videos = [v for v, _, _ in sel]
+            dets = {v.name: d for v, d, _ in sel}
+            tracks = {v.name: t for v, _, t in sel}
             _number(videos)
             dset = Dataset(ds, split, {v.name: v for v in videos},
                            info={"description": f"boatbench synthetic {ds}", "version": "1.0",
@@ -286,6 +296,7 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
                     save_mot_boxes(root / "detections" / split / f"{name}.txt", d, kind="det")
             else:
                 save_boarient(dset, root / split, detections=dets)
+            (root / f"synth_tracks_{split}.json").write_text(json.dumps(tracks, indent=1, sort_keys=True) + "\n")
             summary.setdefault(ds, {})[split] = {
                 "videos": len(videos), "frames": sum(len(v.frames) for v in videos),
                 "boxes": dset.num_boxes, "labelled": dset.num_labelled,

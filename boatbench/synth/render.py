@@ -87,6 +87,8 @@ class SeaTextures:
 
     def __init__(self, seed: int, wind_dir: float):
         rng = np.random.default_rng(seed)
+        self.seed = int(seed)
+        self.noise: dict = {}
         self.layers = []
         for beta, spread in ((1.6, 0.35), (1.8, 0.5), (2.2, 0.15)):
             h, gx, gy = _spectral_field(rng, TEX_SIZE, beta, wind_dir, spread)
@@ -155,12 +157,12 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
     # sea
     ds = d[below]
     tt = alt / (-ds[:, 2])
-    ge = cam.east[frame] + tt * ds[:, 0]
-    gn = cam.north[frame] + tt * ds[:, 1]
+    ge = float(cam.east[frame]) + tt * ds[:, 0]
+    gn = float(cam.north[frame]) + tt * ds[:, 1]
     dist = tt
     footprint = dist * s / K.fx / np.maximum(-ds[:, 2], 0.08)
     wd = np.deg2rad(sea["wind_dir"])
-    wv = np.array([np.sin(wd), np.cos(wd)])
+    wv = [float(np.sin(wd)), float(np.cos(wd))]
     sx = np.zeros_like(tt)
     sy = np.zeros_like(tt)
     hh = np.zeros_like(tt)
@@ -168,7 +170,7 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
     layers = ((sea["ripple_scale"], 0.10 * wind, 1.2), (sea["ripple_scale"] * 2.37, 0.07 * wind, 1.9),
               (sea["swell_scale"], 0.05, 4.0))
     for (scale, slope, speed), table in zip(layers, tex.layers):
-        off = wv * speed * t_s
+        off = (wv[0] * speed * t_s, wv[1] * speed * t_s)
         vals = _lookup_bilinear(table, (ge - off[0]) / scale, (gn - off[1]) / scale)
         fade = np.clip(1.5 * scale / np.maximum(footprint, 1e-6), 0, 1) ** 1.5
         g = slope * fade          # slope tables have unit standard deviation
@@ -223,12 +225,18 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
         top = 0.15 + 1.6 * tex.coast_profile[ai]
         land = tex.coast_mask[ai] & (elev < top) & (elev > -dip)
         if land.any():
-            hzc = 1 - np.exp(-sea["coast_dist"] / (sea["haze_dist"] * 1.5))
+            hzc = 0.85 * (1 - np.exp(-sea["coast_dist"] / (sea["haze_dist"] * 4.0)))
             lc = sea["coast_color"].astype(np.float32) * (0.85 + 0.3 * ((elev - -dip) / (top + dip + 1e-6)))[..., None]
             lc = lc * (1 - hzc) + sea["haze"].astype(np.float32) * hzc
             out[land] = lc[land]
     out *= sea["exposure"]
-    out += rng.normal(0, sea["noise"], out.shape).astype(np.float32)
+    # sensor noise: a per-video noise tile at a random offset per frame (cheaper than fresh noise)
+    key = (h, w)
+    if key not in tex.noise:
+        nr = np.random.default_rng(tex.seed + 7)
+        tex.noise[key] = nr.normal(0, 1, (h + 32, w + 32, 3)).astype(np.float32)
+    oy, ox = (int(x) for x in rng.integers(0, 32, 2))
+    out += sea["noise"] * tex.noise[key][oy:oy + h, ox:ox + w]
     img = Image.fromarray(np.clip(out * 255, 0, 255).astype(np.uint8))
     if s != 1:
         img = img.resize((w * s, h * s), Image.BILINEAR).crop((0, 0, W, H))
@@ -314,17 +322,28 @@ def draw_wakes_and_shadows(img: Image.Image, scene: Scene, frame: int, M, C, vis
                 any_foam = True
     if not (any_foam or any_shade):
         return img
-    arr = np.asarray(img, dtype=np.float32)
+    # blend only inside the region the masks touch (pad for the blur)
+    boxes = [m.getbbox() for m, used in ((shade, any_shade), (foam, any_foam)) if used]
+    boxes = [b for b in boxes if b]
+    if not boxes:
+        return img
+    x0 = max(min(b[0] for b in boxes) - 4, 0)
+    y0 = max(min(b[1] for b in boxes) - 4, 0)
+    x1 = min(max(b[2] for b in boxes) + 4, W)
+    y1 = min(max(b[3] for b in boxes) + 4, H)
+    box = (x0, y0, x1, y1)
+    arr = np.asarray(img.crop(box), dtype=np.float32)
     if any_shade:
-        m = np.asarray(shade.filter(ImageFilter.BoxBlur(1)), dtype=np.float32)[..., None] / 255.0
+        m = np.asarray(shade.crop(box).filter(ImageFilter.BoxBlur(1)), dtype=np.float32)[..., None] / 255.0
         arr = arr * (1 - 0.45 * m)
     if any_foam:
-        m = np.asarray(foam.filter(ImageFilter.GaussianBlur(1.5)), dtype=np.float32) / 255.0
+        m = np.asarray(foam.crop(box).filter(ImageFilter.GaussianBlur(1.5)), dtype=np.float32) / 255.0
         if foam_tex is not None:
-            m = m * foam_tex
+            m = m * foam_tex[y0:y1, x0:x1]
         m = m[..., None]
         arr = arr * (1 - 0.8 * m) + 0.8 * m * np.array([225, 232, 235], np.float32)
-    return Image.fromarray(np.clip(arr, 0, 255).astype(np.uint8))
+    img.paste(Image.fromarray(np.clip(arr, 0, 255).astype(np.uint8)), (x0, y0))
+    return img
 
 
 # --- boats ------------------------------------------------------------------------------------

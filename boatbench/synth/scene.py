@@ -90,9 +90,9 @@ def uav_path(rng, n, fps) -> CameraPath:
     """A drone: altitude 20-120 m, gimbal pitch 30-90 deg, hovering, flying or circling."""
     dt = 1.0 / fps
     t = np.arange(n) * dt
-    alt0 = rng.uniform(20, 120)
+    alt0 = 20 + 100 * rng.uniform() ** 0.7          # biased to high: many small boats
     alt = np.clip(alt0 + np.cumsum(_smooth_noise(rng, n, dt, 5.0, 0.6)) * dt, 20, 120)
-    p0 = rng.uniform(30, 90) if rng.random() < 0.8 else rng.uniform(75, 90)
+    p0 = rng.uniform(30, 60) if rng.random() < 0.5 else rng.uniform(60, 90)
     pitch = np.clip(p0 + np.cumsum(_smooth_noise(rng, n, dt, 4.0, 1.0)) * dt, 30, 90)
     mode = rng.choice(["hover", "fly", "circle"], p=[0.35, 0.45, 0.2])
     h0 = rng.uniform(0, 360)
@@ -211,7 +211,7 @@ def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, 
     """A random scene: camera path, boats placed to pass through the view, light and sea."""
     dt = 1.0 / fps
     if kind == "uav":
-        K = Intrinsics.from_fov(width, height, rng.uniform(60, 80))
+        K = Intrinsics.from_fov(width, height, rng.uniform(60, 85))
         cam = uav_path(rng, num_frames, fps)
     else:
         K = Intrinsics.from_fov(width, height, rng.uniform(65, 90))
@@ -227,6 +227,23 @@ def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, 
         tries += 1
         ht = str(rng.choice(HULL_TYPES, p=hw))
         b = _make_boat(rng, track_id_base + len(boats) + 1, ht, n, dt)
+        if boats and rng.random() < 0.15:
+            # a companion: alongside (or behind) an earlier boat, moving with it; these occlude
+            lead = boats[int(rng.integers(len(boats)))]
+            side = rng.choice([-1.0, 1.0]) * (lead.mesh.beam + b.mesh.beam) * rng.uniform(0.7, 3.0)
+            back = rng.uniform(-1.0, 1.0) * lead.mesh.length
+            h0 = np.deg2rad(lead.heading[pre])
+            fwd = np.array([np.sin(h0), np.cos(h0)])
+            left = np.array([-np.cos(h0), np.sin(h0)])
+            off = side * left + back * fwd
+            b.east = lead.east + off[0]
+            b.north = lead.north + off[1]
+            b.heading = np.mod(lead.heading + rng.normal(0, 4), 360)
+            b.speed = lead.speed.copy()
+            b.motion = lead.motion
+            anchors.append((b.east[pre], b.north[pre], b.mesh.length))
+            boats.append(b)
+            continue
         fr = int(rng.integers(0, num_frames))      # the frame at which the boat is at its anchor
         if kind == "uav":
             u = rng.uniform(-0.1, 1.1) * width
@@ -256,6 +273,14 @@ def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, 
                 continue
         anchors.append((ae, an, b.mesh.length))
         boats.append(b)
+    if kind == "usv":
+        keep = []
+        for b in boats:
+            de = b.east[pre:] - cam.east
+            dn = b.north[pre:] - cam.north
+            if np.min(np.hypot(de, dn)) >= 10.0 + b.mesh.length:
+                keep.append(b)
+        boats = keep
     for j, b in enumerate(boats):
         b.track_id = track_id_base + j + 1
     # light and sea
@@ -284,7 +309,7 @@ def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, 
         "coast": (rng.random() < 0.6) if kind == "usv" else False,
         "coast_dist": float(rng.uniform(1500, 5000)),
         "coast_seed": int(rng.integers(1 << 30)),
-        "coast_color": np.array([0.2, 0.28, 0.18]) * rng.uniform(0.7, 1.2),
+        "coast_color": np.array([0.16, 0.22, 0.14]) * rng.uniform(0.6, 1.1),
         "noise": float(rng.uniform(0.002, 0.008)),
         "exposure": float(rng.uniform(0.85, 1.15)),
         "tex_seed": int(rng.integers(1 << 30)),

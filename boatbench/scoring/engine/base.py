@@ -32,6 +32,10 @@ class TrackingSequence:
     tr_t: np.ndarray        # int64 (P,)
     tr_id: np.ndarray       # int64 (P,)
     tr_bbox: np.ndarray     # float64 (P, 4)
+    #: Optional :class:`~boatbench.scoring.engine.pairs.FramePairs` of exactly these boxes (in this
+    #: order, built with ``normalised=True``), computed once by whoever also needs them (the yaw
+    #: matches); the fast engine then uses it instead of computing the IoU again.
+    pairs: object = None
 
 
 def empty_sequence(name: str = "") -> TrackingSequence:

@@ -46,10 +46,13 @@ class _Prepared:
     """One sequence: boxes sorted by time step, ids relabelled 0..N-1, overlapping pairs."""
 
     def __init__(self, seq: TrackingSequence):
-        try:
-            fp = FramePairs(seq.gt_t, seq.gt_bbox, seq.tr_t, seq.tr_bbox, seq.num_frames, normalised=True)
-        except ValueError as exc:
-            raise ValueError(f"sequence {seq.name!r}: {exc}") from None
+        fp = seq.pairs
+        if not (isinstance(fp, FramePairs) and fp.normalised and fp.num_frames == seq.num_frames
+                and len(fp.g_t) == len(seq.gt_t) and len(fp.p_t) == len(seq.tr_t)):
+            try:
+                fp = FramePairs(seq.gt_t, seq.gt_bbox, seq.tr_t, seq.tr_bbox, seq.num_frames, normalised=True)
+            except ValueError as exc:
+                raise ValueError(f"sequence {seq.name!r}: {exc}") from None
         self.fp = fp
         self.num_frames = fp.num_frames
         gt_uniq, gt_lab = np.unique(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[fp.g_order], return_inverse=True)

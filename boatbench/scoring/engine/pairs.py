@@ -29,6 +29,7 @@ class FramePairs:
 
     def __init__(self, g_t, g_box, p_t, p_box, num_frames: int, normalised: bool = False):
         n = self.num_frames = int(num_frames)
+        self.normalised = bool(normalised)
         g_t = np.asarray(g_t, dtype=np.int64).reshape(-1)
         p_t = np.asarray(p_t, dtype=np.int64).reshape(-1)
         for t in (g_t, p_t):
@@ -116,7 +117,11 @@ def match_per_frame(g_t, g_box, p_t, p_box, num_frames: int, threshold: float = 
     two candidate pairs share a box run the assignment. Returns ``(g_index, p_index, iou)``:
     input indices of the matched pairs, ordered by time step.
     """
-    fp = FramePairs(g_t, g_box, p_t, p_box, num_frames)
+    return matches_of(FramePairs(g_t, g_box, p_t, p_box, num_frames), threshold)
+
+
+def matches_of(fp: FramePairs, threshold: float = 0.5):
+    """:func:`match_per_frame` on already computed pairs (``fp`` with or without ``normalised``)."""
     support = fp.sim >= threshold - _EPS
     bad = fp.conflict_frames(support)
     take = support & ~bad[fp.f]
