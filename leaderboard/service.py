@@ -344,14 +344,15 @@ class Board:
                 .order_by(submissions.c.id)))
         # One entry per team; a baseline team gets one entry per method.
         chosen: dict[tuple, dict] = {}
-        n_by_team: dict[int, int] = {}
+        n_by_group: dict[tuple, int] = {}
         for r in rows:
             m = json.loads(r.metrics or "{}")
             entry = {"submission_id": r.id, "team": r.name, "team_id": r.team_id, "baseline": bool(r.baseline),
                      "method": r.method, "submitted_at": r.created_at, "metrics": m,
                      "_key": ranking.sort_key(m, rules)}
-            n_by_team[r.team_id] = n_by_team.get(r.team_id, 0) + 1
             group = (r.team_id, r.method if r.baseline else None)
+            n_by_group[group] = n_by_group.get(group, 0) + 1
+            entry["_group"] = group
             prev = chosen.get(group)
             if prev is None or (ph.rule == "latest") or (ph.rule == "best" and entry["_key"] < prev["_key"]):
                 chosen[group] = entry
@@ -360,9 +361,8 @@ class Board:
         for i, e in enumerate(ordered, 1):
             if e["_key"] != last_key:
                 rank, last_key = i, e["_key"]
-            e = {k: v for k, v in e.items() if k != "_key"}
+            e = {k: v for k, v in e.items() if k not in ("_key", "_group")} | {"n_submissions": n_by_group[e["_group"]]}
             e["rank"] = rank
-            e["n_submissions"] = n_by_team[e["team_id"]]
             out.append(e)
         ms = [e["metrics"] for e in out]
         return {"phase": ph, "ranking": rules, "columns": ranking.columns(ph.task, ms),

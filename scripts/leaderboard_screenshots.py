@@ -31,7 +31,7 @@ def main(url: str, token: str, good: str, bad: str, phase: int = 1) -> None:
     url = url.rstrip("/")
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
-        page = browser.new_page(viewport={"width": 1200, "height": 800})
+        page = browser.new_page(viewport={"width": 1280, "height": 800})
         page.goto(f"{url}/phases/{phase}")
         page.fill("input[name=token]", token)
         page.set_input_files("input[name=file]", good)

@@ -294,6 +294,7 @@ def _migrate(args) -> int:
 def _worker(args) -> int:
     from boatbench.leaderboard.worker import run_worker
 
+    _board(args).close()              # a clear error line when the database cannot be opened
     url, storage = _locations(args)
     name = args.name or os.environ.get("BOATBENCH_WORKER_NAME")
     run_worker(url, storage, name=name, lease_s=args.lease, poll_s=args.poll, hold_s=args.hold,

@@ -26,10 +26,10 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .base import TrackingSequence, empty_sequence
 from .fields import ALPHAS, alpha_curves, tracking_fields
+from .lsa import linear_sum_assignment
 from .pairs import FramePairs
 
 _EPS = np.finfo("float").eps
@@ -61,7 +61,8 @@ class _Prepared:
         self.G, self.T = len(gt_uniq), len(tr_uniq)
         self.n_gt, self.n_tr = len(self.gt_lab), len(self.tr_lab)
         for t, lab, m in ((fp.g_t, self.gt_lab, self.G), (fp.p_t, self.tr_lab, self.T)):
-            if len(np.unique(t * max(m, 1) + lab)) != len(t):
+            code = np.sort(t * max(m, 1) + lab)
+            if np.any(code[1:] == code[:-1]):
                 raise ValueError(f"sequence {seq.name!r}: an id occurs twice in one time step")
         self.gc = np.bincount(self.gt_lab, minlength=self.G).astype(np.float64)
         self.tc = np.bincount(self.tr_lab, minlength=self.T).astype(np.float64)

@@ -9,12 +9,19 @@ overlapping pairs, not with frames x boxes squared.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from .iou import box_iou_batched
+from .lsa import linear_sum_assignment
 
 _EPS = np.finfo("float").eps
 _CHUNK = 1 << 18                    # IoU cells per stacked batch
+
+
+def _corners_and_area(box: np.ndarray):
+    """(x0, y0, x1, y1) columns and areas of x, y, w, h boxes, as :mod:`.iou` computes them."""
+    x0, y0 = box[:, 0].copy(), box[:, 1].copy()
+    x1, y1 = x0 + box[:, 2], y0 + box[:, 3]
+    return (x0, y0, x1, y1), (x1 - x0) * (y1 - y0)
 
 
 class FramePairs:
@@ -45,7 +52,10 @@ class FramePairs:
         self.gs = np.concatenate([[0], np.cumsum(self.ng)])[:-1].astype(np.int64)
         self.ps = np.concatenate([[0], np.cumsum(self.np_)])[:-1].astype(np.int64)
         self.active_frames = np.flatnonzero((self.ng > 0) & (self.np_ > 0))
+        self._g_corners, self._g_area = _corners_and_area(self.g_box)
+        self._p_corners, self._p_area = _corners_and_area(self.p_box)
         self._collect(normalised)
+        del self._g_corners, self._g_area, self._p_corners, self._p_area
 
     def _collect(self, normalised: bool):
         frames = self.active_frames
@@ -69,20 +79,39 @@ class FramePairs:
             self.sim = self.simiou = np.zeros(0)
 
     def _pairs_of(self, frames, a, b, normalised):
-        gi = self.gs[frames][:, None] + np.arange(a)          # (k, a) sorted gt rows
-        pi = self.ps[frames][:, None] + np.arange(b)          # (k, b) sorted prediction rows
-        sim = box_iou_batched(self.g_box[gi], self.p_box[pi])
-        k, i, j = np.nonzero(sim > 0)
+        # IoU as engine.iou computes it (the same operations on the same numbers, so bit-identical),
+        # but past the overlap test only for the pairs whose boxes intersect.
+        gs, ps = self.gs[frames], self.ps[frames]
+        gi = gs[:, None] + np.arange(a)                       # (k, a) sorted gt rows
+        pi = ps[:, None] + np.arange(b)                       # (k, b) sorted prediction rows
+        gc, pc = self._g_corners, self._p_corners
+        w = np.minimum(gc[2][gi][:, :, None], pc[2][pi][:, None, :])
+        w -= np.maximum(gc[0][gi][:, :, None], pc[0][pi][:, None, :])
+        h = np.minimum(gc[3][gi][:, :, None], pc[3][pi][:, None, :])
+        h -= np.maximum(gc[1][gi][:, :, None], pc[1][pi][:, None, :])
+        cand = w > 0
+        cand &= h > 0
+        k, i, j = np.nonzero(cand)
+        g_rows, p_rows = gs[k] + i, ps[k] + j
+        inter = w[k, i, j] * h[k, i, j]
+        area1, area2 = self._g_area[g_rows], self._p_area[p_rows]
+        union = area1 + area2 - inter
+        inter = np.where((area1 <= _EPS) | (area2 <= _EPS) | (union <= _EPS), 0.0, inter)
+        union = np.where(union <= _EPS, 1.0, union)
+        sim = inter / union
+        pos = sim > 0
+        if not pos.all():
+            k, i, j, g_rows, p_rows, sim = k[pos], i[pos], j[pos], g_rows[pos], p_rows[pos], sim[pos]
         if normalised:
             # TrackEval per frame: similarity.sum(0)[None, :] + similarity.sum(1)[:, None] - similarity
-            denom = sim.sum(1)[:, None, :] + sim.sum(2)[:, :, None] - sim
-            mask = denom > 0 + _EPS
-            simiou = np.zeros_like(sim)
-            simiou[mask] = sim[mask] / denom[mask]
-            simiou = simiou[k, i, j]
+            dense = np.zeros((len(frames), a, b))
+            dense[k, i, j] = sim
+            denom = dense.sum(1)[k, j] + dense.sum(2)[k, i] - sim
+            ok = denom > 0 + _EPS
+            simiou = np.where(ok, sim / np.where(ok, denom, 1.0), 0.0)
         else:
             simiou = np.zeros(len(k))
-        return frames[k], gi[k, i], pi[k, j], sim[k, i, j], simiou
+        return frames[k], g_rows, p_rows, sim, simiou
 
     def frame_slice(self, f: int) -> tuple[int, int]:
         """Range of pair positions of time step ``f``."""
