@@ -11,9 +11,9 @@ within one track. A track's history restarts when the track starts and after a g
   ``k`` transitions of the track's (posterior) distributions with window weights ``w`` (equal,
   summing to 1), clipped at 0 and normalised. The new observation is rejected when its mode is more
   than ``reject_deg`` (90) degrees from the prediction's mode (the 180-degree flips of nearly
-  symmetric hulls); otherwise prediction and observation are fused (``fuse="mean"``: their
-  average, ``"product"``: their normalised product). After ``max_rejections`` rejections in a row
-  the track re-initialises from the observation, so one wrong start cannot lock a track forever.
+  symmetric hulls); otherwise prediction and observation are fused (``fuse="product"``: their
+  normalised product, the default; ``"mean"``: their average). Optionally (``max_rejections``)
+  the track re-initialises from the observation after so many rejections in a row.
   Choices where the paper leaves them open are listed in docs/baselines.md.
 
 Numpy only; no torch.
@@ -32,14 +32,15 @@ METHODS = ("mode-running-mean", "distribution-running-mean")
 
 @dataclass(frozen=True)
 class DRMParams:
-    """Parameters of the distribution running mean (defaults chosen on the val splits)."""
+    """Parameters of the distribution running mean (defaults chosen on the val splits, docs/baselines.md)."""
 
     k: int = 3                   # transitions in the window
     reject_deg: float = 90.0     # reject an observation whose mode is farther than this from the prediction's
-    fuse: str = "mean"           # "mean" | "product"
+    fuse: str = "product"        # "product" (normalised product, + floor) | "mean" (weighted average)
     obs_weight: float = 0.5      # weight of the observation in fuse="mean"
-    delta_scale: float = 1.0     # multiplies Delta (the paper's extra 1/k would be 1/3)
-    max_rejections: int = 3      # after this many rejections in a row the next far observation restarts the track (0: never)
+    delta_scale: float = 1.0 / 3.0   # multiplies the weighted mean transition: the paper's 1/k in front of the sum
+    max_rejections: int = 0      # > 0: after so many rejections in a row the next far observation restarts (0: never)
+    memory: float = 0.7          # fuse="product": prediction ** memory (< 1 forgets old evidence, follows turns)
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
 
 
@@ -129,7 +130,7 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
             if params.fuse == "mean":
                 new = (1.0 - params.obs_weight) * pred + params.obs_weight * obs
             elif params.fuse == "product":
-                new = _normalise(pred * obs + params.floor)
+                new = _normalise(pred ** params.memory * obs + params.floor)
             else:
                 raise ValueError(f"fuse must be 'mean' or 'product', got {params.fuse!r}")
         post[t] = new

@@ -3,7 +3,10 @@
 Measures, on a generated case (default 20 videos x 1500 frames x ~15 boats, ~420k gt boxes):
 
   (a) ``boatbench evaluate`` end to end on a tracking submission JSON against a COCO-video
-      ground-truth file: the CLI as a whole process, and ``boatbench.scoring.evaluate`` in process;
+      ground-truth file: the CLI as a whole process, and ``boatbench.scoring.evaluate`` in process,
+      each as a first run (an empty ground-truth cache: the file is parsed and stored) and with
+      the ground truth cached by an earlier run (``boatbench.scoring.gt_cache``; the cache folders
+      live in the benchmark's temporary folder, never the user's);
   (b) the reference engine (trackeval's HOTA, CLEAR, Identity in memory);
   (c) TrackEval's own file-based evaluation (``Evaluator`` + ``MotChallenge2DBox`` on MOT files);
   (d) the fast engine alone (and with a process pool);
@@ -161,7 +164,7 @@ def measure(kind: str, work: Path, workers: int) -> dict:
         seconds = time.perf_counter() - start
         comb = res["MotChallenge2DBox"]["bench"]["COMBINED_SEQ"]["pedestrian"]
         combined = tracking_fields(comb["HOTA"], comb["CLEAR"], comb["Identity"])
-    elif kind in ("evaluate", "hostile_evaluate"):
+    elif kind in ("evaluate", "evaluate_cached", "hostile_evaluate", "hostile_evaluate_cached"):
         import boatbench.scoring as scoring
         stem = "hostile" if kind.startswith("hostile") else "large"
         before = _rss_mb()
@@ -175,22 +178,35 @@ def measure(kind: str, work: Path, workers: int) -> dict:
     return {"seconds": seconds, "peak_rss_mb": peak, "rss_before_mb": before, "fields": _fields(combined)}
 
 
-def run_child(kind: str, work: Path, workers: int) -> dict:
+def _cache_env(work: Path, cached: bool) -> dict:
+    """Environment of a measured process: its ground-truth cache folder (boatbench.scoring.gt_cache).
+
+    ``cached``: the shared folder, filled by an earlier run; else a new empty one (a first run,
+    which parses the ground truth and stores it).
+    """
+    if cached:
+        folder = work / "gt-cache-warm"
+    else:
+        folder = Path(tempfile.mkdtemp(prefix="gt-cache-cold-", dir=work))
+    return dict(os.environ, BOATBENCH_GT_CACHE=str(folder))
+
+
+def run_child(kind: str, work: Path, workers: int, cached: bool = False) -> dict:
     out = subprocess.run([sys.executable, __file__, "--measure", kind, "--work", str(work), "--workers", str(workers)],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, env=_cache_env(work, cached))
     if out.returncode != 0:
         return {"error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}"}
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def run_cli(stem: str, work: Path) -> dict:
+def run_cli(stem: str, work: Path, cached: bool = False) -> dict:
     """``boatbench evaluate`` as a whole process: wall time and its own peak RSS (wait4)."""
     script = Path(sys.executable).parent / "boatbench"
     launcher = [str(script)] if script.exists() else [sys.executable, "-c", "from boatbench.cli import main; main()"]
     cmd = launcher + ["evaluate", str(work / f"{stem}_sub.json"), "--gt", str(work / f"{stem}_gt.json"),
                       "--format", "json", "-o", str(work / f"{stem}_result.json")]
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_cache_env(work, cached))
     _, status, usage = os.wait4(proc.pid, 0)
     seconds = time.perf_counter() - start
     stderr = proc.stderr.read().decode(errors="replace")
@@ -284,25 +300,38 @@ def main(argv=None) -> int:
                 ("file", "(c) TrackEval file-based (Evaluator + MotChallenge2DBox)"),
                 ("fast", "(d) fast engine"),
                 ("fast_pool", f"(d) fast engine, {args.workers} processes"),
-                ("evaluate", "(a) boatbench.scoring.evaluate in process"),
-                ("cli", "(a) boatbench evaluate CLI, whole process")]
-        skip_map = {"fast_pool": "fast"}
+                ("evaluate", "(a) boatbench.scoring.evaluate in process, first run"),
+                ("evaluate_cached", "(a) boatbench.scoring.evaluate in process, gt cached"),
+                ("cli", "(a) boatbench evaluate CLI, whole process, first run"),
+                ("cli_cached", "(a) boatbench evaluate CLI, whole process, gt cached")]
+        skip_map = {"fast_pool": "fast", "evaluate_cached": "evaluate", "cli_cached": "cli"}
+        if not {"evaluate", "cli"} <= set(args.skip):
+            run_child("evaluate", work, args.workers, cached=True)      # fills the shared gt cache
         for kind, label in plan:
             if skip_map.get(kind, kind) in args.skip:
                 continue
             print(f"  running {label} ...", file=sys.stderr)
-            r = _best(args.repeat, lambda: run_cli("large", work) if kind == "cli" else run_child(kind, work, args.workers))
+            cached = kind.endswith("_cached")
+            r = _best(args.repeat, lambda: run_cli("large", work, cached) if kind.startswith("cli")
+                      else run_child(kind, work, args.workers, cached))
             r["label"] = label
             report["case"][kind] = r
         if args.hostile_ids and "hostile" not in args.skip:
             report["hostile"]["size"] = sizes["hostile"]
-            for kind, label in [("hostile_fast", "fast engine"), ("hostile_evaluate", "boatbench.scoring.evaluate in process"),
-                                ("hostile_cli", "boatbench evaluate CLI, whole process")]:
-                base = kind.split("_", 1)[1]
+            if not {"evaluate", "cli"} <= set(args.skip):
+                run_child("hostile_evaluate", work, args.workers, cached=True)
+            for kind, label in [("hostile_fast", "fast engine"),
+                                ("hostile_evaluate", "boatbench.scoring.evaluate in process, first run"),
+                                ("hostile_evaluate_cached", "boatbench.scoring.evaluate in process, gt cached"),
+                                ("hostile_cli", "boatbench evaluate CLI, whole process, first run"),
+                                ("hostile_cli_cached", "boatbench evaluate CLI, whole process, gt cached")]:
+                base = kind.split("_")[1]
                 if base in args.skip:
                     continue
                 print(f"  running hostile {label} ...", file=sys.stderr)
-                r = _best(args.repeat, lambda: run_cli("hostile", work) if base == "cli" else run_child(kind, work, args.workers))
+                cached = kind.endswith("_cached")
+                r = _best(args.repeat, lambda: run_cli("hostile", work, cached) if base == "cli"
+                          else run_child(kind, work, args.workers, cached))
                 r["label"] = label
                 report["hostile"][kind] = r
     _print_report(report)

@@ -50,6 +50,34 @@ def draw(img: Image.Image, boxes, pitch_deg: float, scale: float) -> Image.Image
     return img
 
 
+def yaw_check(out: Path) -> None:
+    """One motorboat rendered by the generator at yaw 0, 90, 180, 270 under a downward camera
+    whose gimbal heading is 30 deg; the label arrows must point along the bows."""
+    from boatbench.angles import yaw_to_heading
+    from boatbench.synth.hulls import make_hull
+    from boatbench.synth.render import SeaTextures, render_frame
+    from boatbench.synth.scene import Boat, CameraPath, make_scene
+
+    panels = []
+    for yaw in (0, 90, 180, 270):
+        scene = make_scene(np.random.default_rng(5), "uav", "yaw-check", 1, 240, 240, 10.0, (1, 1))
+        one = np.ones(1)
+        scene.cam = CameraPath(0 * one, 0 * one, 14 * one, 90 * one, 30 * one, 0 * one, 30 * one, 0 * one, 0 * one)
+        heading = float(yaw_to_heading(yaw, 30.0))
+        scene.boats = [Boat(1, make_hull("motorboat", np.random.default_rng(1)), "stationary", 0 * one, 0 * one,
+                            heading * one, 0 * one, 0 * one, 0 * one)]
+        scene.preroll = 0
+        img, res, _ = render_frame(scene, SeaTextures(1, 0.0), 0, np.random.default_rng(0))
+        x0, y0, x1, y1 = res[0].extent
+        im = draw(img, [((x0, y0, x1 - x0, y1 - y0), float(yaw), False)], 90.0, 1.0)
+        ImageDraw.Draw(im).text((6, 6), f"yaw {yaw}", fill=(255, 255, 255))
+        panels.append(im)
+    sheet = Image.new("RGB", (240 * 4, 240))
+    for i, p in enumerate(panels):
+        sheet.paste(p, (240 * i, 0))
+    sheet.save(out / "synth_yaw_check.jpg", quality=85)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data-root", type=Path)
@@ -60,6 +88,7 @@ def main(argv=None) -> int:
     from boatbench.synth.generate import PRESETS, render_video
 
     args.out.mkdir(parents=True, exist_ok=True)
+    yaw_check(args.out)
     with tempfile.TemporaryDirectory() as tmp:
         for ds, split, idx, off, stem in FIGURES:
             if args.data_root:

@@ -37,17 +37,23 @@ def test_single_flip_is_rejected():
 
 
 def test_steady_turn_is_followed():
-    truth = 10.0 + 6.0 * np.arange(40)          # a turn of 6 deg per frame, 240 deg in all
+    # Defaults (product fusion, memory 0.7): a turn of 2 deg per frame (20 deg/s at 10 FPS), 120 deg in all.
+    truth = 10.0 + 2.0 * np.arange(60)
     obs = np.array([peak(t) for t in truth])
     post, modes, rej = A.distribution_running_mean(obs, return_rejected=True)
     assert not rej.any()
     err = yaw_error_deg(modes, truth)
-    assert err.max() < 10.0                      # lags by about one step of 6 deg
-    assert yaw_error_deg(modes[-1], truth[-1]) < 10.0
+    assert err.max() < 8.0                       # a lag of a few frames, not a lock
+    assert yaw_error_deg(modes[-1], truth[-1]) < 8.0
+    # The averaging fusion follows even a fast turn of 6 deg per frame (lags about one step).
+    truth = 10.0 + 6.0 * np.arange(40)
+    obs = np.array([peak(t) for t in truth])
+    _, modes, rej = A.distribution_running_mean(obs, A.DRMParams(fuse="mean", delta_scale=1.0), return_rejected=True)
+    assert not rej.any() and yaw_error_deg(modes, truth).max() < 10.0
 
 
 def test_flip_during_turn_is_rejected():
-    truth = 10.0 + 4.0 * np.arange(20)
+    truth = 10.0 + 2.0 * np.arange(20)
     obs = np.array([peak(t) for t in truth])
     obs[10] = peak(truth[10] + 180.0)
     _, modes, rej = A.distribution_running_mean(obs, return_rejected=True)

@@ -77,3 +77,38 @@ def test_components_equal_scipy():
         assert len(set(zip(got.tolist(), want.tolist()))) == k
     chain = np.arange(10_000)
     assert components(chain[1:][::-1], chain[:-1][::-1], 10_000).max() == 0
+
+
+def test_pairs_bit_identical_across_frame_shapes():
+    """Stacks of frames with different box counts (padded stacks, one-prediction frames with many
+    gt boxes, degenerate boxes): IoU and HOTA's similarity equal the per-frame dense formulas bit
+    for bit."""
+    rng = np.random.default_rng(11)
+    for trial in range(12):
+        num_frames = int(rng.integers(5, 60))
+        n_g, n_p = rng.integers(50, 600, 2)
+        g_t, p_t = rng.integers(0, num_frames, n_g), rng.integers(0, num_frames, n_p)
+        if trial % 3 == 0:                       # frames with one prediction and many gt boxes
+            p_t = rng.choice(num_frames, n_p, replace=True) % max(1, num_frames // 4)
+        in0 = np.flatnonzero(p_t == 0)
+        p_t[in0[1:]] = 1 if num_frames > 1 else 0            # frame 0: one prediction, many gt boxes
+        g_t[: max(10, n_g // num_frames)] = 0
+        g_box = np.c_[rng.uniform(0, 120, (n_g, 2)), rng.uniform(0, 40, (n_g, 2))]
+        p_box = g_box[rng.integers(0, n_g, n_p)] + rng.normal(0, 4, (n_p, 4))
+        if in0.size:
+            p_box[in0[0]] = [50, 50, 60, 60]                  # overlapping many of them
+        g_box[rng.random(n_g) < 0.05, 2] = 0.0   # degenerate boxes never overlap
+        fp = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
+        dense = box_iou(g_box, p_box) * (g_t[:, None] == p_t[None, :])
+        gi, pi = fp.g_order[fp.gr], fp.p_order[fp.pr]
+        assert len(gi) == np.count_nonzero(dense) and np.array_equal(dense[gi, pi], fp.sim)
+        for t in range(num_frames):
+            rows, cols = np.flatnonzero(g_t == t), np.flatnonzero(p_t == t)
+            if not rows.size or not cols.size:
+                continue
+            sim = box_iou(g_box[rows], p_box[cols])    # TrackEval's per-frame matrix, rows in input order
+            denom = sim.sum(0)[None, :] + sim.sum(1)[:, None] - sim
+            want = np.where(denom > EPS, sim / np.where(denom > EPS, denom, 1), 0)
+            lo, hi = fp.frame_slice(t)
+            assert np.array_equal(fp.dense(t, fp.sim, lo, hi), sim)
+            assert np.array_equal(fp.dense(t, fp.simiou, lo, hi), want)

@@ -78,9 +78,10 @@ def cmd_list(args) -> int:
             rows.append({"method": m, "checkpoint": None, "dataset": None, "val": None})
         for c in ckpts:
             side = read_sidecar(c) or {}
+            own = m == model          # aggregation methods reuse the single-image checkpoint
             rows.append({"method": m, "checkpoint": c.name, "dataset": side.get("dataset"),
-                         "size_bytes": c.stat().st_size, "val": side.get("val"),
-                         "train_seconds": side.get("train_seconds")})
+                         "size_bytes": c.stat().st_size, "val": side.get("val") if own else None,
+                         "train_seconds": side.get("train_seconds") if own else None})
     if args.format == "json":
         sys.stdout.write(json.dumps(rows, indent=2) + "\n")
         return 0
@@ -91,8 +92,8 @@ def cmd_list(args) -> int:
         acc = f"{v['acc30']:.1f}" if "acc30" in v else "-"
         med = f"{v['median_error']:.1f}" if "median_error" in v else "-"
         lines.append(f"{r['method']:<27} {r['checkpoint'] or '(no model)':<34} {size:>8} {acc:>9} {med:>10}")
-    lines.append("val numbers: single-image point estimate on the val split's labelled boxes "
-                 "(aggregation methods reuse the hyperposepdf checkpoint).")
+    lines.append("val: single-image point estimate on the val split's labelled boxes; the aggregation "
+                 "methods reuse the hyperposepdf checkpoint (their numbers: docs/results.md).")
     sys.stdout.write("\n".join(lines) + "\n")
     return 0
 

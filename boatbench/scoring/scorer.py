@@ -280,10 +280,16 @@ def _agree(sub: Submission, dataset, split) -> tuple[str, str]:
 
 
 def _prepare(submission, *, dataset, split, data_root, gt_file, max_bytes, gt):
+    """The checked submission, the ground truth and the sha256 of its file (None if not from one file)."""
+    from boatbench.scoring import gt_cache
+
+    # an explicit ground-truth file is hashed (for the cache and gt_sha256) while the submission is read
+    hasher = gt_cache.Hasher(Path(gt_file)) if gt is None and gt_file is not None and Path(gt_file).is_file() else None
     sub = load_submission(submission, max_bytes=max_bytes, dataset=dataset, split=split)
     ds_id, split_id = _agree(sub, dataset, split)
+    digest = None
     if gt is None:
-        ds = load_ground_truth(ds_id, split_id, data_root=data_root, gt_file=gt_file)
+        ds, digest = gt_cache.load_split_cached(ds_id, split_id, data_root=data_root, gt_file=gt_file, hasher=hasher)
         if gt_file is not None:
             # an explicit file names its own dataset and split (COCO-video ``info``): they must agree too
             for key, want in (("dataset", ds_id), ("split", split_id)):
@@ -297,15 +303,15 @@ def _prepare(submission, *, dataset, split, data_root, gt_file, max_bytes, gt):
         if gt is not None or gt_file is not None:
             raise InputError(f'the ground truth is {ds.dataset} {ds.split}, the submission is for {ds_id} {split_id}',
                              file=sub.name, pointer="/dataset" if ds.dataset != ds_id else "/split")
-    return sub, ds
+    return sub, ds, digest
 
 
 @gc_paused
 def validate(submission, *, dataset: str | None = None, split: str | None = None, data_root=None,
              gt_file=None, max_bytes: int = DEFAULT_MAX_BYTES, gt: Dataset | None = None, **_ignored) -> list[str]:
     """All checks, no scoring. Returns the warnings; raises :class:`InputError` with all problems."""
-    sub, ds = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
-                       max_bytes=max_bytes, gt=gt)
+    sub, ds, _ = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
+                          max_bytes=max_bytes, gt=gt)
     _, warnings = resolve(sub, ds)
     return list(sub.warnings) + warnings
 
@@ -324,8 +330,8 @@ def evaluate(submission, *, dataset: str | None = None, split: str | None = None
     """
     if engine not in ENGINES:
         raise InputError(f'unknown engine "{engine}" (expected one of {", ".join(ENGINES)})', pointer="--engine")
-    sub, ds = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
-                       max_bytes=max_bytes, gt=gt)
+    sub, ds, digest = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
+                               max_bytes=max_bytes, gt=gt)
     resolved, warnings = resolve(sub, ds)
     scored = score(sub, ds, engine=engine, progress=progress, resolved=resolved, breakdowns=breakdowns,
                    details=details)
@@ -335,7 +341,7 @@ def evaluate(submission, *, dataset: str | None = None, split: str | None = None
         "split": ds.split,
         "task": sub.task,
         "method": _plain(sub.method) if sub.method else {},
-        "gt_sha256": gt_fingerprint(ds, gt_file) or _dataset_digest(ds),
+        "gt_sha256": digest or gt_fingerprint(ds, gt_file) or _dataset_digest(ds),
         "submission_sha256": sub.sha256,
         "metrics": scored["metrics"],
         "per_video": scored["per_video"],

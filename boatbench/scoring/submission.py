@@ -17,6 +17,7 @@ import hashlib
 import itertools
 import json
 import operator
+import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
@@ -172,7 +173,7 @@ def read_bytes(source, *, max_bytes: int = DEFAULT_MAX_BYTES, name: str | None =
 
 def parse_json(data: bytes, name: str, warnings: list[str] | None = None):
     """Strict JSON (see module docstring) with messages that give line and column."""
-    if not data.strip():
+    if not data or data.isspace():          # (as ``not data.strip()``, without copying the file)
         raise InputError("empty file, expected a JSON object", file=name)
     if data[:4] in (b"\x00\x00\xfe\xff", b"\xff\xfe\x00\x00") or data[:2] in (b"\xfe\xff", b"\xff\xfe"):
         raise InputError("file is UTF-16/UTF-32 encoded, expected UTF-8 (save it as UTF-8)", file=name)
@@ -197,13 +198,21 @@ def load_submission(source, *, max_bytes: int = DEFAULT_MAX_BYTES, dataset: str 
     ``dataset``/``split`` are needed for a MOTChallenge zip (it names neither).
     """
     data, name = read_bytes(source, max_bytes=max_bytes, name=name)
-    sha = hashlib.sha256(data).hexdigest()
     if data[:4] == b"PK\x03\x04" or data[:4] == b"PK\x05\x06" or name.lower().endswith(".zip"):
         from boatbench.scoring.mot_zip import read_mot_zip
 
-        return read_mot_zip(data, name=name, sha256=sha, dataset=dataset, split=split, max_bytes=max_bytes)
+        return read_mot_zip(data, name=name, sha256=hashlib.sha256(data).hexdigest(), dataset=dataset,
+                            split=split, max_bytes=max_bytes)
+    # hashing releases the GIL: the digest is computed on another core while the JSON is parsed
+    digest: list = []
+    hasher = threading.Thread(target=lambda: digest.append(hashlib.sha256(data).hexdigest()), daemon=True)
+    hasher.start()
     warnings: list[str] = []
-    doc = parse_json(data, name, warnings)
+    try:
+        doc = parse_json(data, name, warnings)
+    finally:
+        hasher.join()
+    sha = digest[0]
     del data
     if not isinstance(doc, dict):
         raise InputError(f"expected a JSON object with dataset, split, task and predictions, got "
@@ -293,11 +302,13 @@ class _Columns:
             return None
         return [None if v is _ABSENT else v for v in values] if _ABSENT in values else values
 
-    def vectors(self, key, values, length: int | None, expected: str):
+    def vectors(self, key, values, length: int | None, expected: str, all_present: bool = False):
         """Arrays of numbers of one length: (n, length) float64 with NaN rows where absent."""
-        present = self.present(values)
-        idx = np.flatnonzero(present)
-        sel = [values[i] for i in idx] if idx.size != self.n else values
+        if all_present:
+            idx, sel = np.arange(self.n), values
+        else:
+            idx = np.flatnonzero(self.present(values))
+            sel = [values[i] for i in idx] if idx.size != self.n else values
         if not sel:
             return None
         if not set(map(type, sel)) <= {list}:
@@ -396,14 +407,15 @@ def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None 
         elif kind == "string":
             setattr(sub, k, cols.string(k, v))
         elif kind == "bbox":
-            sub.bbox = cols.vectors(k, v, 4, "an array of 4 numbers [x, y, w, h]")
+            sub.bbox = cols.vectors(k, v, 4, "an array of 4 numbers [x, y, w, h]", all_present=bool(present[k].all()))
         elif kind == "probs":
             if yaw_bins is None:
                 first = int(np.flatnonzero(present[k])[0])
                 pc.add('missing "yaw_bins": required when predictions carry yaw_probs', "/yaw_bins")
                 pc.add("yaw_probs given here", json_pointer("predictions", first, "yaw_probs"))
                 continue
-            sub.yaw_probs = cols.vectors(k, v, int(yaw_bins), f"an array of yaw_bins = {yaw_bins} numbers")
+            sub.yaw_probs = cols.vectors(k, v, int(yaw_bins), f"an array of yaw_bins = {yaw_bins} numbers",
+                                         all_present=bool(present[k].all()))
     pc.problems.sort(key=_row_order)
     pc.raise_if_any()
     if task == "yaw":

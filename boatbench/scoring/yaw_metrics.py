@@ -321,17 +321,36 @@ def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_
     return st
 
 
+class _Subset:
+    """What :func:`finalize` reads of ``stats.subset(mask)``, without copying the other columns."""
+
+    def __init__(self, stats: YawStats, mask: np.ndarray):
+        for k in ("pred", "err", "loglik", "hpd_above", "so3_err"):
+            setattr(self, k, getattr(stats, k)[mask])
+        keep = mask[stats.pair_i] & mask[stats.pair_j] if stats.pair_i.size else np.zeros(0, bool)
+        for k in _PAIR_FIELDS:
+            setattr(self, k, getattr(stats, k)[keep])
+        self.pair_i = stats.pair_i[keep]
+        self.has_probs = stats.has_probs
+        self.has_so3 = bool(np.any(~np.isnan(self.so3_err)))
+
+    def __len__(self) -> int:
+        return int(self.pred.shape[0])
+
+
 def breakdowns(stats: YawStats, *, count_missing: bool = True) -> dict:
     """Metrics per box size, distance class and motion (only groups with boxes)."""
     out: dict[str, dict] = {}
-    sizes = {name: finalize(stats.subset(stats.size == k), count_missing=count_missing)
-             for k, name in enumerate(SIZE_NAMES) if np.any(stats.size == k)}
+
+    def part(mask):
+        return finalize(_Subset(stats, mask), count_missing=count_missing)
+
+    sizes = {name: part(stats.size == k) for k, name in enumerate(SIZE_NAMES) if np.any(stats.size == k)}
     out["size"] = sizes
     dcls = distance_class(stats.distance)
     if np.any(dcls >= 0):
-        out["distance"] = {name: finalize(stats.subset(dcls == k), count_missing=count_missing)
-                           for k, name in enumerate(DISTANCE_NAMES) if np.any(dcls == k)}
+        out["distance"] = {name: part(dcls == k) for k, name in enumerate(DISTANCE_NAMES) if np.any(dcls == k)}
     if np.any(stats.moving >= 0):
-        out["motion"] = {name: finalize(stats.subset(stats.moving == k), count_missing=count_missing)
+        out["motion"] = {name: part(stats.moving == k)
                          for k, name in ((1, "moving"), (0, "stationary")) if np.any(stats.moving == k)}
     return out

@@ -57,7 +57,7 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
         "synth-usv": DatasetPreset(480, 270, 30.0, 40, {"train": 2, "val": 2, "test": 2}, (2, 5)),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 24, "val": 6, "test": 6}, (6, 14)),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 28, "val": 6, "test": 6}, (6, 14)),
         "synth-usv": DatasetPreset(960, 540, 30.0, 90, {"train": 26, "val": 7, "test": 7}, (3, 8)),
     },
 }

@@ -295,16 +295,16 @@ def draw_wakes_and_shadows(img: Image.Image, scene: Scene, frame: int, M, C, vis
         left = np.stack([-np.cos(hd), np.sin(hd)], -1)
         pos = np.stack([b.east[steps], b.north[steps]], -1)
         v_at = np.maximum(b.speed[steps], 0.0)
-        inten = np.clip(v_at / 6.0, 0.2, 1.0) * np.exp(-ages / 2.2)
+        inten = np.clip(v_at / 8.0, 0.12, 1.0) * np.exp(-ages / 1.6)
         stern = pos - fwd * (L / 2)
         bow = pos + fwd * (L * 0.35)
-        half = B * 0.3 + ages * np.minimum(v_at, 8) * 0.05
+        half = B * 0.25 + ages * np.minimum(v_at, 8) * 0.04
         arm = 0.35 * ages * np.minimum(v_at, 10) + B * 0.45
         arm_w = 0.15 + 0.01 * ages * np.minimum(v_at, 10)
         bands = [(stern, 0.0, half, 1.0)]
         if sp > 1.5:
-            short = ages <= 4.0
-            bands += [(bow, arm, arm_w, 0.4 * short), (bow, -arm, arm_w, 0.4 * short)]
+            short = ages <= 3.5
+            bands += [(bow, arm, arm_w, 0.35 * short), (bow, -arm, arm_w, 0.35 * short)]
         for centre, offs, width, gain in bands:
             a = centre + left * (offs + width)[:, None]
             c = centre + left * (offs - width)[:, None]

@@ -17,6 +17,16 @@ _EPS = np.finfo("float").eps
 _CHUNK = 1 << 18                    # IoU cells per stacked batch
 
 
+def _ladder(top: int) -> np.ndarray:
+    """Stack sizes 1, 2, ..., 6, 7, 8, 9, 10, 12, 14, 16, 19, ... (about 20 % apart) up to ``top`` or beyond."""
+    out, v = [], 1
+    while True:
+        out.append(v)
+        if v >= top:
+            return np.asarray(out, dtype=np.int64)
+        v = max(v + 1, int(v * 1.2))
+
+
 def _corners_and_area(box: np.ndarray):
     """(x0, y0, x1, y1) columns and areas of x, y, w, h boxes, as :mod:`.iou` computes them."""
     x0, y0 = box[:, 0].copy(), box[:, 1].copy()
@@ -61,11 +71,19 @@ class FramePairs:
         frames = self.active_frames
         parts = []
         if frames.size:
-            key = self.ng[frames] * (self.np_[frames].max() + 1) + self.np_[frames]
+            # Frames are stacked by (gt count, prediction count). With two or more predictions, gt
+            # counts within about 20 % share a stack, padded with masked rows: padding adds zero
+            # rows to the column sums (exact: TrackEval sums them row by row too) and leaves each
+            # row sum (over predictions, pairwise) as it is. With one prediction the column is the
+            # contiguous axis (summed pairwise), so there the gt count must be exact.
+            na, nb = self.ng[frames], self.np_[frames]
+            ladder = _ladder(int(na.max()))
+            bucket = np.where(nb >= 2, ladder[np.searchsorted(ladder, na)], na)
+            key = nb * (int(bucket.max()) + 1) + bucket
             order = np.argsort(key, kind="stable")
             cuts = np.flatnonzero(np.diff(key[order])) + 1
             for grp in np.split(order, cuts):
-                a, b = int(self.ng[frames[grp[0]]]), int(self.np_[frames[grp[0]]])
+                a, b = int(na[grp].max()), int(nb[grp[0]])
                 step = max(1, _CHUNK // (a * b))
                 for s in range(0, len(grp), step):
                     parts.append(self._pairs_of(frames[grp[s:s + step]], a, b, normalised))
@@ -84,6 +102,10 @@ class FramePairs:
         gs, ps = self.gs[frames], self.ps[frames]
         gi = gs[:, None] + np.arange(a)                       # (k, a) sorted gt rows
         pi = ps[:, None] + np.arange(b)                       # (k, b) sorted prediction rows
+        na = self.ng[frames]
+        padded = bool((na < a).any())
+        if padded:
+            gi = np.minimum(gi, len(self.g_t) - 1)            # padding rows: any valid row, masked below
         gc, pc = self._g_corners, self._p_corners
         w = np.minimum(gc[2][gi][:, :, None], pc[2][pi][:, None, :])
         w -= np.maximum(gc[0][gi][:, :, None], pc[0][pi][:, None, :])
@@ -91,6 +113,8 @@ class FramePairs:
         h -= np.maximum(gc[1][gi][:, :, None], pc[1][pi][:, None, :])
         cand = w > 0
         cand &= h > 0
+        if padded:
+            cand &= (np.arange(a)[None, :] < na[:, None])[:, :, None]
         k, i, j = np.nonzero(cand)
         g_rows, p_rows = gs[k] + i, ps[k] + j
         inter = w[k, i, j] * h[k, i, j]

@@ -1,0 +1,268 @@
+"""A cache of parsed ground truth, so that scoring many submissions parses the split once.
+
+Parsing a large ground-truth JSON file (half a million annotations) and checking it takes one to
+two seconds, more than the metrics themselves; a challenge server scores many submissions
+against the same file. After the first load, the :class:`~boatbench.dataset.model.Dataset` is
+kept as an uncompressed ``.npz`` (arrays as they are, the rest as JSON; no pickle) under
+``$XDG_CACHE_HOME/boatbench/gt-cache`` (default ``~/.cache/boatbench/gt-cache``), named by the
+sha256 of:
+
+* the file's bytes (the ``gt_sha256`` of the results, which is computed anyway),
+* its resolved path and the dataset id and split it is loaded as,
+* the boatbench version and the source code of the dataset loaders (a changed loader never
+  reads an old entry).
+
+So an entry is never stale; a damaged or unreadable one is ignored (the file is parsed again).
+Only single-file ground truth is cached (COCO-video JSON and other one-file layouts); folders
+are loaded as before. ``BOATBENCH_GT_CACHE=off`` turns the cache off; any other value is the
+folder to use. The newest :data:`MAX_ENTRIES` entries are kept.
+
+An explicit COCO-video file (``--gt x.json``) is cached as loaded without dataset id and split
+(they only name the result, and ``load_split`` sets them afterwards), so its entry does not
+depend on the submission.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import threading
+import time
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from boatbench import __version__
+from boatbench.camera import Intrinsics
+from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoInfo
+
+MAX_ENTRIES = 8
+FORMAT = 1
+_CLASSES = {c.__name__: c for c in (Dataset, Video, VideoInfo, FrameTable, BoxTable, Intrinsics)}
+
+
+# --- where -----------------------------------------------------------------------------------------
+
+def cache_dir() -> Path | None:
+    """The cache folder, or None when the cache is off."""
+    env = os.environ.get("BOATBENCH_GT_CACHE", "").strip()
+    if env.lower() in ("0", "off", "no", "false", "none"):
+        return None
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "boatbench" / "gt-cache"
+
+
+def gt_source_file(dataset: str, split: str, data_root=None, gt_file=None) -> Path | None:
+    """The single file ``load_split`` would read the ground truth from, or None (a folder, or unknown)."""
+    if gt_file is not None:
+        p = Path(gt_file)
+        return p if p.is_file() else None
+    from boatbench.dataset.registry import DATASETS, dataset_dir
+
+    s = DATASETS.get(dataset)
+    if s is None or s.layout != "coco-video":
+        return None
+    f = dataset_dir(dataset, data_root) / "annotations" / f"instances_{split}.json"
+    return f if f.is_file() else None
+
+
+@lru_cache(maxsize=1)
+def _code_fingerprint() -> str:
+    """sha256 over the dataset loaders' source files (and this module's)."""
+    h = hashlib.sha256(f"{__version__}\0{FORMAT}\0".encode())
+    import boatbench.dataset as pkg
+
+    files = sorted(Path(pkg.__file__).parent.glob("*.py")) + [Path(__file__)]
+    for f in files:
+        try:
+            h.update(f.name.encode() + b"\0" + f.read_bytes())
+        except OSError:
+            h.update(f.name.encode() + b"\0?")
+    return h.hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+class Hasher(threading.Thread):
+    """sha256 of a file in a background thread (hashlib and file reads release the GIL, so it
+    runs alongside JSON parsing on another core). ``result()`` waits; errors come back there."""
+
+    def __init__(self, path: Path):
+        super().__init__(daemon=True)
+        self.path, self._digest, self._error = Path(path), None, None
+        self.start()
+
+    def run(self):
+        try:
+            self._digest = file_sha256(self.path)
+        except BaseException as exc:  # noqa: BLE001  (re-raised in result())
+            self._error = exc
+
+    def result(self) -> str:
+        self.join()
+        if self._error is not None:
+            raise self._error
+        return self._digest
+
+
+def entry_path(folder: Path, digest: str, source: Path, dataset: str, split: str) -> Path:
+    key = hashlib.sha256("\0".join([digest, str(source.resolve()), str(dataset), str(split),
+                                    _code_fingerprint()]).encode()).hexdigest()
+    return folder / f"{key[:40]}.npz"
+
+
+# --- encoding: dataclasses and JSON values, arrays apart ------------------------------------------
+
+def _encode(obj, arrays: dict):
+    if isinstance(obj, np.ndarray):
+        if obj.dtype.hasobject:
+            raise TypeError("object array")
+        name = f"a{len(arrays)}"
+        arrays[name] = obj
+        return {"$a": name}
+    if dataclasses.is_dataclass(obj) and type(obj).__name__ in _CLASSES and type(obj) is _CLASSES[type(obj).__name__]:
+        return {"$c": type(obj).__name__,
+                "f": [[f.name, _encode(getattr(obj, f.name), arrays)] for f in dataclasses.fields(obj)]}
+    if isinstance(obj, dict):
+        if not all(type(k) is str for k in obj):
+            raise TypeError("non-string key")
+        return {"$d": [[k, _encode(v, arrays)] for k, v in obj.items()]}
+    if type(obj) is list:
+        return {"$l": [_encode(v, arrays) for v in obj]}
+    if obj is None or type(obj) in (str, int, float, bool):
+        return obj
+    if isinstance(obj, (np.integer, np.floating, np.bool_)):
+        return {"$n": obj.dtype.str, "v": obj.item()}
+    raise TypeError(f"cannot cache a {type(obj).__name__}")
+
+
+def _decode(obj, arrays):
+    if type(obj) is not dict:
+        return obj
+    if "$a" in obj:
+        return arrays[obj["$a"]]
+    if "$c" in obj:
+        return _CLASSES[obj["$c"]](**{k: _decode(v, arrays) for k, v in obj["f"]})
+    if "$d" in obj:
+        return {k: _decode(v, arrays) for k, v in obj["$d"]}
+    if "$l" in obj:
+        return [_decode(v, arrays) for v in obj["$l"]]
+    if "$n" in obj:
+        return np.dtype(obj["$n"]).type(obj["v"])
+    raise ValueError("bad cache entry")
+
+
+def save(path: Path, ds: Dataset) -> bool:
+    """Write ``ds`` to ``path`` (atomically); False if it cannot be cached."""
+    arrays: dict = {}
+    try:
+        header = json.dumps({"format": FORMAT, "dataset": _encode(ds, arrays)}, allow_nan=True)
+    except (TypeError, ValueError, OverflowError):
+        return False
+    arrays["header"] = np.frombuffer(header.encode("utf-8"), dtype=np.uint8)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, **arrays)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        _prune(path.parent)
+    except OSError:
+        return False
+    return True
+
+
+def load(path: Path) -> Dataset | None:
+    """The dataset stored at ``path``, or None (absent, damaged, other format)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        doc = json.loads(arrays.pop("header").tobytes().decode("utf-8"))
+        if doc.get("format") != FORMAT:
+            return None
+        ds = _decode(doc["dataset"], arrays)
+        return ds if isinstance(ds, Dataset) else None
+    except Exception:  # noqa: BLE001  (a damaged entry is parsed again from the source)
+        return None
+
+
+def _prune(folder: Path) -> None:
+    entries = sorted((p for p in folder.glob("*.npz") if not p.name.startswith(".")),
+                     key=lambda p: p.stat().st_mtime, reverse=True)
+    stale = [p for p in folder.glob(".tmp-*.npz") if p.stat().st_mtime < time.time() - 600]
+    for old in entries[MAX_ENTRIES:] + stale:
+        try:
+            old.unlink()
+        except OSError:
+            pass
+
+
+# --- the entry point -------------------------------------------------------------------------------
+
+def _explicit_json(source: Path, gt_file) -> bool:
+    """An explicit COCO-video file: cached without dataset id and split (see the module docstring)."""
+    return gt_file is not None and source.suffix.lower() == ".json"
+
+
+def _load_source(source: Path, dataset, split, data_root, gt_file) -> Dataset:
+    from boatbench.dataset.registry import load_path, load_split
+
+    if _explicit_json(source, gt_file):
+        return load_path(source)
+    return load_split(dataset, split, data_root=data_root, gt_file=gt_file)
+
+
+def load_split_cached(dataset: str, split: str, *, data_root=None, gt_file=None,
+                      hasher: Hasher | None = None) -> tuple[Dataset, str | None]:
+    """``load_split(dataset, split, data_root, gt_file)`` through the cache.
+
+    Returns the dataset and the sha256 of its source file (None for a folder). ``hasher``: a
+    :class:`Hasher` already running on the source file.
+    """
+    from boatbench.dataset.registry import load_split
+
+    source = gt_source_file(dataset, split, data_root, gt_file)
+    if source is None:
+        return load_split(dataset, split, data_root=data_root, gt_file=gt_file), None
+    if hasher is None or hasher.path != source:
+        hasher = Hasher(source)
+    folder = cache_dir()
+    try:
+        digest = hasher.result()
+    except OSError:
+        folder, digest = None, None
+    if folder is None:
+        return load_split(dataset, split, data_root=data_root, gt_file=gt_file), digest
+    explicit = _explicit_json(source, gt_file)
+    entry = entry_path(folder, digest, source, None if explicit else dataset, None if explicit else split)
+    ds = load(entry) if entry.is_file() else None
+    if ds is None:
+        ds = _load_source(source, dataset, split, data_root, gt_file)
+        save(entry, ds)
+    else:
+        try:
+            os.utime(entry)            # most recently used: kept longest
+        except OSError:
+            pass
+    if explicit:                       # as load_split names an explicit file's dataset
+        if dataset:
+            ds.dataset = dataset
+        if split:
+            ds.split = split
+    return ds, digest
