@@ -214,6 +214,7 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
         "first_loss": float(np.mean(losses[:20])),
         "final_loss": float(np.mean(losses[-max(1, steps_per_epoch):])),
         "torch": torch.__version__,
+        "generator_version": _generator_version(),
     }
     save_checkpoint(path, model, method, cfg, record)
     # Validate the model as shipped (fp16 weights reloaded), so the recorded numbers reproduce.
@@ -224,6 +225,7 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
     record.update({"val": val["metrics"], "val_seconds": val["seconds"],
                    "val_crops_per_second": val["crops_per_second"]})
     if subset_root is not None:
+        record["subset_generator_version"] = _generator_version()
         record["small_val_subset"] = evaluate_checkpointless(shipped, cfg, subset_root, False,
                                                              max_crops=VAL_SUBSET, keep_yaw=True)["metrics"]
     save_checkpoint(path, model, method, cfg, record)
@@ -255,6 +257,15 @@ def evaluate_checkpointless(model, cfg: dict, data_root=None, progress: bool = F
     return {"metrics": metrics, "seconds": round(dt, 1), "crops_per_second": round(len(va) / max(dt, 1e-9), 1)}
 
 
+def _generator_version():
+    try:
+        from boatbench.synth import GENERATOR_VERSION
+
+        return GENERATOR_VERSION
+    except ImportError:  # pragma: no cover
+        return None
+
+
 def rerecord_subset(path, subset_root) -> dict:
     """Re-record a checkpoint's ``small_val_subset`` (after a change of the synthetic generator).
 
@@ -265,6 +276,7 @@ def rerecord_subset(path, subset_root) -> dict:
 
     model, cfg, _ = load_checkpoint(path)
     side = read_sidecar(path) or {}
+    side["subset_generator_version"] = _generator_version()
     side["small_val_subset"] = evaluate_checkpointless(model, cfg, subset_root, False, max_crops=VAL_SUBSET,
                                                        keep_yaw=True)["metrics"]
     sidecar_path(path).write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")

@@ -20,12 +20,12 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 FIGURES = [  # (dataset, split, video index, frame offset, file stem)
-    ("synth-uav", "train", 0, 20, "synth_uav_1"),
-    ("synth-uav", "train", 3, 30, "synth_uav_2"),
-    ("synth-uav", "val", 1, 10, "synth_uav_3"),
-    ("synth-usv", "train", 0, 30, "synth_usv_1"),
-    ("synth-usv", "train", 2, 60, "synth_usv_2"),
-    ("synth-usv", "val", 3, 10, "synth_usv_3"),
+    ("synth-uav", "train", 6, 30, "synth_uav_1"),     # kayaks/canoes (near-symmetric), a motorboat
+    ("synth-uav", "train", 4, 30, "synth_uav_2"),     # pitch 30-40 deg: distant, tiny boats
+    ("synth-uav", "train", 10, 30, "synth_uav_3"),    # sun glint, small boats
+    ("synth-usv", "train", 8, 44, "synth_usv_1"),     # coastline, sailboats, a ferry
+    ("synth-usv", "train", 1, 44, "synth_usv_2"),     # into a low sun: glare and silhouettes
+    ("synth-usv", "train", 7, 44, "synth_usv_3"),     # overcast, boats behind boats
 ]
 
 

@@ -124,7 +124,12 @@ def test_four_checkpoints_are_shipped():
 def test_shipped_checkpoint_reproduces_recorded_numbers(path, synth_root):
     from boatbench.baselines.train import evaluate_checkpointless
 
+    from boatbench.synth import GENERATOR_VERSION
+
     side = read_sidecar(path)
+    assert side.get("subset_generator_version") == GENERATOR_VERSION, (
+        "the synthetic generator changed since this checkpoint's subset was recorded: retrain, or "
+        "re-record with boatbench.baselines.train.rerecord_subset(path, small_preset_root)")
     rec = side["small_val_subset"]
     model, cfg, _ = load_checkpoint(path)
     got = evaluate_checkpointless(model, cfg, synth_root, max_crops=rec["n"], keep_yaw=True)["metrics"]

@@ -173,3 +173,86 @@ def test_paused_gc_nests_and_restores():
         assert not gc.isenabled()          # was off before: stays off
     finally:
         gc.enable()
+
+
+def _track_row(**kw):
+    row = {"video": "v", "frame": 1, "track_id": 2, "bbox": [1, 2.5, 30, 40], "score": 0.9, "yaw": 12.25}
+    row.update(kw)
+    return {k: v for k, v in row.items() if v is not ...}
+
+
+def _doc(rows, task="tracking", **top):
+    d = {"dataset": "synth-uav", "split": "val", "task": task, "method": {"name": "m", "url": "u"}, "predictions": rows}
+    d.update(top)
+    return orjson.dumps(d)
+
+
+TYPED_CASES = {
+    "plain": _doc([_track_row(), _track_row(frame=2, yaw=...)]),
+    "tricky floats": _doc([_track_row(yaw=y, bbox=[5e-324, 2.2250738585072011e-308, 0.1, 1e300])
+                           for y in (0.1, -0.0, 1e-320, 9007199254740993, 359.99999999999994, 123456789012345678)])
+    .replace(b"0.1,", b"0.1000000000000000055511151231257827021181583404541015625,"),
+    "probs": _doc([_track_row(yaw_probs=[0.25, 0.75]), _track_row(frame=2)], yaw_bins=2),
+    "probs without yaw_bins": _doc([_track_row(yaw_probs=[0.25, 0.75])]),
+    "probs of another length": _doc([_track_row(yaw_probs=[1.0])], yaw_bins=2),
+    "integral float frame": _doc([_track_row(frame=3.0)]),
+    "null yaw": _doc([_track_row(yaw=None)]),
+    "bool score": _doc([_track_row(score=True)]),
+    "missing bbox": _doc([_track_row(bbox=...)]),
+    "bbox of 3": _doc([_track_row(bbox=[1, 2, 3])]),
+    "unknown row key": _doc([_track_row(extra=1)]),
+    "unknown top key": _doc([_track_row()], comment="x"),
+    "big track id": _doc([_track_row(track_id=777)]).replace(b"777", str(1 << 64).encode()),
+    "track id 2^63": _doc([_track_row(track_id=777)]).replace(b"777", str(1 << 63).encode()),
+    "bad envelope": _doc([_track_row()], task="tracking", yaw_bins=1),
+    "empty": _doc([]),
+    "yaw keyed": _doc([{"annotation_id": 4, "yaw": 10}, {"video": "v", "frame": 1, "track_id": 3, "yaw": 5.5,
+                        "elevation": 3, "theta": -2}], task="yaw"),
+    "yaw half keyed": _doc([{"video": "v", "frame": 1, "yaw": 5.5}], task="yaw"),
+    "yaw with bbox": _doc([{"annotation_id": 4, "yaw": 10, "bbox": [1, 2, 3, 4]}], task="yaw"),
+    "duplicate keys": b'{"dataset":"synth-uav","split":"val","task":"tracking","predictions":[{"video":"v","frame":1,'
+                      b'"track_id":2,"bbox":[1,2,3,4],"yaw":1,"yaw":2}],"split":"test"}',
+    "byte-order mark": b"\xef\xbb\xbf" + _doc([_track_row()]),
+    "NaN": _doc([_track_row()]).replace(b"12.25", b"NaN"),
+    "out of range": _doc([_track_row()]).replace(b"12.25", b"1e400"),
+    "lone surrogate": _doc([_track_row(video="\\ud800")]).replace(b"\\\\ud800", b"\\ud800"),
+    "trailing comma": _doc([_track_row()])[:-1] + b",}",
+    "not an object": b"[1, 2]",
+    "whitespace": b"  \n ",
+}
+
+
+def _outcome(data):
+    from boatbench.errors import InputError
+    from boatbench.scoring.submission import load_submission
+
+    try:
+        sub = load_submission(data, name="s.json")
+    except InputError as exc:
+        return ("error", str(exc))
+    out = {}
+    for f in dataclasses.fields(sub):
+        v = getattr(sub, f.name)
+        out[f.name] = (v.dtype.str, v.shape, v.tobytes()) if isinstance(v, np.ndarray) else v
+    return ("ok", out)
+
+
+@pytest.mark.parametrize("case", sorted(TYPED_CASES))
+def test_typed_fast_path_changes_nothing(case, monkeypatch):
+    """Every submission reads the same with and without the typed fast path (values bit for bit,
+    warnings and error messages included)."""
+    from boatbench.scoring import typed_json
+
+    data = TYPED_CASES[case]
+    fast = _outcome(data)
+    monkeypatch.setattr(typed_json, "decode", lambda data: None)
+    assert fast == _outcome(data)
+
+
+def test_typed_fast_path_takes_well_formed_files():
+    from boatbench.scoring import typed_json
+
+    for case in ("plain", "tricky floats", "probs", "empty", "yaw keyed"):
+        assert typed_json.decode(TYPED_CASES[case]) is not None, case
+    for case in ("integral float frame", "unknown row key", "byte-order mark", "big track id", "yaw half keyed"):
+        assert typed_json.decode(TYPED_CASES[case]) is None, case

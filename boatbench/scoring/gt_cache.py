@@ -7,12 +7,16 @@ kept as an uncompressed ``.npz`` (arrays as they are, the rest as JSON; no pickl
 ``$XDG_CACHE_HOME/boatbench/gt-cache`` (default ``~/.cache/boatbench/gt-cache``), named by the
 sha256 of:
 
-* the file's bytes (the ``gt_sha256`` of the results, which is computed anyway),
-* its resolved path and the dataset id and split it is loaded as,
+* the file's resolved path and its identity and state as the file system reports them (device,
+  inode, size, modification and change times in nanoseconds: any write to the file changes its
+  change time, which no program can set back),
+* the dataset id and split it is loaded as,
 * the boatbench version and the source code of the dataset loaders (a changed loader never
   reads an old entry).
 
-So an entry is never stale; a damaged or unreadable one is ignored (the file is parsed again).
+The entry also keeps the sha256 of the file's bytes (the results' ``gt_sha256``), computed while
+the file was first parsed, so a cached load reads nothing of the file itself. A damaged or
+unreadable entry is ignored (the file is parsed again).
 Only single-file ground truth is cached (COCO-video JSON and other one-file layouts); folders
 are loaded as before. ``BOATBENCH_GT_CACHE=off`` turns the cache off; any other value is the
 folder to use. The newest :data:`MAX_ENTRIES` entries are kept.
@@ -90,7 +94,7 @@ def _code_fingerprint() -> str:
 def file_sha256(path: Path) -> str:
     h = hashlib.sha256()
     with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
+        for chunk in iter(lambda: f.read(16 << 20), b""):   # few GIL hand-overs
             h.update(chunk)
     return h.hexdigest()
 
@@ -117,9 +121,12 @@ class Hasher(threading.Thread):
         return self._digest
 
 
-def entry_path(folder: Path, digest: str, source: Path, dataset: str, split: str) -> Path:
-    key = hashlib.sha256("\0".join([digest, str(source.resolve()), str(dataset), str(split),
-                                    _code_fingerprint()]).encode()).hexdigest()
+def entry_path(folder: Path, source: Path, dataset, split) -> Path:
+    """Where the entry of ``source`` (loaded as ``dataset``/``split``) lives."""
+    st = source.stat()
+    state = [st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns]
+    key = hashlib.sha256("\0".join(map(str, [source.resolve(), *state, dataset, split, _code_fingerprint()]))
+                         .encode()).hexdigest()
     return folder / f"{key[:40]}.npz"
 
 
@@ -164,11 +171,11 @@ def _decode(obj, arrays):
     raise ValueError("bad cache entry")
 
 
-def save(path: Path, ds: Dataset) -> bool:
-    """Write ``ds`` to ``path`` (atomically); False if it cannot be cached."""
+def save(path: Path, ds: Dataset, digest: str | None = None) -> bool:
+    """Write ``ds`` (and its source's sha256) to ``path`` (atomically); False if it cannot be cached."""
     arrays: dict = {}
     try:
-        header = json.dumps({"format": FORMAT, "dataset": _encode(ds, arrays)}, allow_nan=True)
+        header = json.dumps({"format": FORMAT, "sha256": digest, "dataset": _encode(ds, arrays)}, allow_nan=True)
     except (TypeError, ValueError, OverflowError):
         return False
     arrays["header"] = np.frombuffer(header.encode("utf-8"), dtype=np.uint8)
@@ -188,8 +195,8 @@ def save(path: Path, ds: Dataset) -> bool:
     return True
 
 
-def load(path: Path) -> Dataset | None:
-    """The dataset stored at ``path``, or None (absent, damaged, other format)."""
+def load(path: Path) -> tuple[Dataset, str | None] | None:
+    """The dataset stored at ``path`` and its source's sha256, or None (absent, damaged, other format)."""
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -197,7 +204,8 @@ def load(path: Path) -> Dataset | None:
         if doc.get("format") != FORMAT:
             return None
         ds = _decode(doc["dataset"], arrays)
-        return ds if isinstance(ds, Dataset) else None
+        digest = doc.get("sha256")
+        return (ds, digest) if isinstance(ds, Dataset) and (digest is None or isinstance(digest, str)) else None
     except Exception:  # noqa: BLE001  (a damaged entry is parsed again from the source)
         return None
 
@@ -228,6 +236,19 @@ def _load_source(source: Path, dataset, split, data_root, gt_file) -> Dataset:
     return load_split(dataset, split, data_root=data_root, gt_file=gt_file)
 
 
+def cached_entry(gt_file) -> Path | None:
+    """The existing cache entry of an explicit ground-truth JSON file, if any (no hashing needed then)."""
+    folder = cache_dir()
+    try:
+        source = Path(gt_file)
+        if folder is None or not _explicit_json(source, gt_file) or not source.is_file():
+            return None
+        entry = entry_path(folder, source, None, None)
+        return entry if entry.is_file() else None
+    except OSError:
+        return None
+
+
 def load_split_cached(dataset: str, split: str, *, data_root=None, gt_file=None,
                       hasher: Hasher | None = None) -> tuple[Dataset, str | None]:
     """``load_split(dataset, split, data_root, gt_file)`` through the cache.
@@ -240,27 +261,33 @@ def load_split_cached(dataset: str, split: str, *, data_root=None, gt_file=None,
     source = gt_source_file(dataset, split, data_root, gt_file)
     if source is None:
         return load_split(dataset, split, data_root=data_root, gt_file=gt_file), None
-    if hasher is None or hasher.path != source:
-        hasher = Hasher(source)
     folder = cache_dir()
-    try:
-        digest = hasher.result()
-    except OSError:
-        folder, digest = None, None
-    if folder is None:
-        return load_split(dataset, split, data_root=data_root, gt_file=gt_file), digest
     explicit = _explicit_json(source, gt_file)
-    entry = entry_path(folder, digest, source, None if explicit else dataset, None if explicit else split)
-    ds = load(entry) if entry.is_file() else None
-    if ds is None:
-        ds = _load_source(source, dataset, split, data_root, gt_file)
-        save(entry, ds)
-    else:
+    entry = None
+    if folder is not None:
+        try:
+            entry = entry_path(folder, source, None if explicit else dataset, None if explicit else split)
+        except OSError:
+            entry = None
+    got = load(entry) if entry is not None and entry.is_file() else None
+    if got is not None and got[1] is not None:
+        ds, digest = got
         try:
             os.utime(entry)            # most recently used: kept longest
         except OSError:
             pass
-    if explicit:                       # as load_split names an explicit file's dataset
+    else:
+        if hasher is None or hasher.path != source:
+            hasher = Hasher(source)
+        ds = _load_source(source, dataset, split, data_root, gt_file) if entry is not None \
+            else load_split(dataset, split, data_root=data_root, gt_file=gt_file)
+        try:
+            digest = hasher.result()
+        except OSError:
+            digest = None
+        if entry is not None and digest is not None:
+            save(entry, ds, digest)
+    if explicit and entry is not None:  # as load_split names an explicit file's dataset
         if dataset:
             ds.dataset = dataset
         if split:

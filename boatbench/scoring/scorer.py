@@ -283,8 +283,10 @@ def _prepare(submission, *, dataset, split, data_root, gt_file, max_bytes, gt):
     """The checked submission, the ground truth and the sha256 of its file (None if not from one file)."""
     from boatbench.scoring import gt_cache
 
-    # an explicit ground-truth file is hashed (for the cache and gt_sha256) while the submission is read
-    hasher = gt_cache.Hasher(Path(gt_file)) if gt is None and gt_file is not None and Path(gt_file).is_file() else None
+    # an explicit ground-truth file not cached yet is hashed (gt_sha256) while the submission is read
+    hasher = None
+    if gt is None and gt_file is not None and Path(gt_file).is_file() and gt_cache.cached_entry(gt_file) is None:
+        hasher = gt_cache.Hasher(Path(gt_file))
     sub = load_submission(submission, max_bytes=max_bytes, dataset=dataset, split=split)
     ds_id, split_id = _agree(sub, dataset, split)
     digest = None

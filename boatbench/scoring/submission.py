@@ -207,13 +207,18 @@ def load_submission(source, *, max_bytes: int = DEFAULT_MAX_BYTES, dataset: str 
     digest: list = []
     hasher = threading.Thread(target=lambda: digest.append(hashlib.sha256(data).hexdigest()), daemon=True)
     hasher.start()
-    warnings: list[str] = []
     try:
-        doc = parse_json(data, name, warnings)
+        sub = _load_typed(data, name)
+        if sub is None:
+            warnings: list[str] = []
+            doc = parse_json(data, name, warnings)
     finally:
         hasher.join()
-    sha = digest[0]
     del data
+    if sub is not None:
+        sub.sha256 = digest[0]
+        return sub
+    sha = digest[0]
     if not isinstance(doc, dict):
         raise InputError(f"expected a JSON object with dataset, split, task and predictions, got "
                          f"{describe_value(doc)}", file=name, pointer="")
@@ -226,6 +231,31 @@ def load_submission(source, *, max_bytes: int = DEFAULT_MAX_BYTES, dataset: str 
     unknown_top = sorted(set(doc) - {"dataset", "split", "task", "method", "yaw_bins", "predictions"})
     if unknown_top:
         sub.warnings.append(f"{name}: unknown top-level keys ignored: {', '.join(unknown_top)}")
+    return sub
+
+
+def _load_typed(data: bytes, name: str) -> Submission | None:
+    """The submission through the typed fast path (:mod:`boatbench.scoring.typed_json`), or None
+    when that path does not take the file (the general path then reads it, with its messages)."""
+    from boatbench.scoring import typed_json
+
+    got = typed_json.decode(data)
+    if got is None:
+        return None
+    envelope, task, cols, n = got
+    try:
+        check_envelope(dict(envelope, predictions=[]), name)
+    except InputError:
+        return None                     # reported by the general path, exactly as always
+    sub = Submission(task=task, dataset=envelope["dataset"], split=envelope["split"], method={},
+                     yaw_bins=envelope.get("yaw_bins"), n=n, name=name, sha256="")
+    for k, v in cols.items():
+        if k != "has_ann":
+            setattr(sub, k, v)
+    if task == "yaw":
+        sub.has_ann = cols["has_ann"]
+    _fill_defaults(sub, n)
+    sub.method = dict(envelope.get("method") or {})
     return sub
 
 
@@ -420,8 +450,15 @@ def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None 
     pc.raise_if_any()
     if task == "yaw":
         sub.has_ann = present.get("annotation_id", np.zeros(n, bool))
-        if sub.annotation_id is None:
-            sub.annotation_id = np.full(n, -1, np.int64)
+    _fill_defaults(sub, n)
+    sub.warnings = warnings
+    return sub
+
+
+def _fill_defaults(sub: Submission, n: int) -> None:
+    """Columns no row carries: NaN / -1 / None."""
+    if sub.task == "yaw" and sub.annotation_id is None:
+        sub.annotation_id = np.full(n, -1, np.int64)
     for k in ("yaw", "score", "elevation", "theta"):
         if getattr(sub, k) is None:
             setattr(sub, k, np.full(n, np.nan))
@@ -433,5 +470,3 @@ def columns_from_rows(rows: list, *, task: str, name: str, yaw_bins: int | None 
         sub.video = [None] * n
     if sub.bbox is None:
         sub.bbox = np.full((n, 4), np.nan)
-    sub.warnings = warnings
-    return sub

@@ -143,7 +143,8 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
     boxes = BoxTable.from_columns(frame=a[:, 0], track_id=a[:, 1], bbox=a[:, 2:6], yaw=yaw, heading=a[:, 6],
                                   ignore=a[:, 8].astype(bool), category_id=np.ones(len(a)),
                                   extra={"visibility": np.round(a[:, 9], 4), "distance": np.round(a[:, 10], 3)})
-    boxes.bbox = np.round(boxes.bbox, 2)
+    corners = np.round(np.concatenate([boxes.bbox[:, :2], boxes.bbox[:, :2] + boxes.bbox[:, 2:]], 1), 2)
+    boxes.bbox = np.concatenate([corners[:, :2], np.round(corners[:, 2:] - corners[:, :2], 2)], 1)
     boxes.yaw = np.round(boxes.yaw, 3)
     boxes.heading = np.round(boxes.heading, 3)
     lat, lon = offset_to_gps(scene.lat0, scene.lon0, cam.east, cam.north)

@@ -196,13 +196,15 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
     col = water * (1 - fres[:, None]) + refl * fres[:, None]
     spec = sea["glint"] * strength * np.clip(r @ sun, 0, 1) ** sea["shininess"]
     col += spec[:, None] * np.array([1.0, 0.97, 0.9], np.float32)
-    foam = np.clip((crest - (3.2 - 0.6 * sea["whitecaps"])) / 0.4, 0, 1) * sea["whitecaps"]
-    col = col * (1 - foam[:, None]) + foam[:, None] * 0.85
+    # whitecaps: speckled foam on the highest ripple crests (fine world-fixed noise breaks them up)
+    fn = _lookup(tex.layers[1][..., 0], ge / 0.12, gn / 0.12)
+    foam = (np.clip((crest - (3.0 - 0.5 * sea["whitecaps"])) / 0.5, 0, 1) * np.clip(fn - 0.8, 0, 1)
+            * sea["whitecaps"])
+    col = col * (1 - 0.7 * foam[:, None]) + 0.7 * foam[:, None] * 0.85
     hz = 1 - np.exp(-dist / sea["haze_dist"])
     col = col * (1 - hz[:, None]) + sea["haze"].astype(np.float32) * hz[:, None]
     out[below] = col
     # world-anchored foam texture for the wakes (0..1)
-    fn = _lookup(tex.layers[1][..., 0], ge / 0.12, gn / 0.12)
     foam_tex = np.full((h, w), 0.5, np.float32)
     foam_tex[below] = np.clip(0.55 + 0.35 * fn, 0, 1)
     # sky (only where visible)

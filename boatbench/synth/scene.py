@@ -150,7 +150,6 @@ _SPEEDS = {"motorboat": (3, 12), "sailboat": (1.5, 5), "dinghy": (0.5, 2.5), "ri
 def _simulate(rng, mesh: Mesh, motion: str, n: int, dt: float):
     """Track of one boat starting at the origin: east, north, heading, speed (length n)."""
     lo, hi = _SPEEDS[mesh.hull_type]
-    h = np.empty(n)
     h0 = rng.uniform(0, 360)
     drift = np.zeros(2)
     if motion == "straight":

@@ -71,53 +71,62 @@ class FramePairs:
         frames = self.active_frames
         parts = []
         if frames.size:
-            # Frames are stacked by (gt count, prediction count). With two or more predictions, gt
-            # counts within about 20 % share a stack, padded with masked rows: padding adds zero
-            # rows to the column sums (exact: TrackEval sums them row by row too) and leaves each
-            # row sum (over predictions, pairwise) as it is. With one prediction the column is the
-            # contiguous axis (summed pairwise), so there the gt count must be exact.
+            # Frames are stacked by box counts rounded up (about 20 % apart), padded with masked
+            # rows and columns: the IoU is elementwise, so padding cannot change it.
             na, nb = self.ng[frames], self.np_[frames]
-            ladder = _ladder(int(na.max()))
-            bucket = np.where(nb >= 2, ladder[np.searchsorted(ladder, na)], na)
-            key = nb * (int(bucket.max()) + 1) + bucket
+            ladder = _ladder(int(max(na.max(), nb.max())))
+            ba, bb = ladder[np.searchsorted(ladder, na)], ladder[np.searchsorted(ladder, nb)]
+            key = ba * (int(bb.max()) + 1) + bb
             order = np.argsort(key, kind="stable")
             cuts = np.flatnonzero(np.diff(key[order])) + 1
             for grp in np.split(order, cuts):
-                a, b = int(na[grp].max()), int(nb[grp[0]])
+                a, b = int(na[grp].max()), int(nb[grp].max())
                 step = max(1, _CHUNK // (a * b))
                 for s in range(0, len(grp), step):
-                    parts.append(self._pairs_of(frames[grp[s:s + step]], a, b, normalised))
+                    parts.append(self._pairs_of(frames[grp[s:s + step]], a, b))
         if parts:
             cols = [np.concatenate(c) for c in zip(*parts)]
             order = np.argsort(cols[0], kind="stable")
-            self.f, self.gr, self.pr, self.sim, self.simiou = (c[order] for c in cols)
+            self.f, self.gr, self.pr, self.sim = (c[order] for c in cols)
         else:
             z = np.zeros(0, np.int64)
             self.f, self.gr, self.pr = z, z, z
-            self.sim = self.simiou = np.zeros(0)
+            self.sim = np.zeros(0)
+        self.simiou = self._normalised() if normalised else np.zeros(len(self.sim))
 
-    def _pairs_of(self, frames, a, b, normalised):
-        # IoU as engine.iou computes it (the same operations on the same numbers, so bit-identical),
-        # but past the overlap test only for the pairs whose boxes intersect.
+    def _pairs_of(self, frames, a, b):
+        """Pairs with IoU > 0 of a stack of frames with at most ``a`` gt and ``b`` prediction boxes.
+
+        IoU as engine.iou computes it (the same operations on the same numbers, so bit-identical),
+        past the overlap test only for the pairs whose boxes intersect. Within a frame, pairs come
+        in row-major order (gt row, then prediction row).
+        """
         gs, ps = self.gs[frames], self.ps[frames]
+        na, nb = self.ng[frames], self.np_[frames]
         gi = gs[:, None] + np.arange(a)                       # (k, a) sorted gt rows
         pi = ps[:, None] + np.arange(b)                       # (k, b) sorted prediction rows
-        na = self.ng[frames]
-        padded = bool((na < a).any())
-        if padded:
-            gi = np.minimum(gi, len(self.g_t) - 1)            # padding rows: any valid row, masked below
+        pad_g, pad_p = bool((na < a).any()), bool((nb < b).any())
+        if pad_g:
+            gi = np.minimum(gi, len(self.g_t) - 1)            # padding: any valid row, masked below
+        if pad_p:
+            pi = np.minimum(pi, len(self.p_t) - 1)
         gc, pc = self._g_corners, self._p_corners
+        # overlap in x over the whole stack, then in y only where x overlaps
         w = np.minimum(gc[2][gi][:, :, None], pc[2][pi][:, None, :])
         w -= np.maximum(gc[0][gi][:, :, None], pc[0][pi][:, None, :])
-        h = np.minimum(gc[3][gi][:, :, None], pc[3][pi][:, None, :])
-        h -= np.maximum(gc[1][gi][:, :, None], pc[1][pi][:, None, :])
         cand = w > 0
-        cand &= h > 0
-        if padded:
+        if pad_g:
             cand &= (np.arange(a)[None, :] < na[:, None])[:, :, None]
+        if pad_p:
+            cand &= (np.arange(b)[None, :] < nb[:, None])[:, None, :]
         k, i, j = np.nonzero(cand)
         g_rows, p_rows = gs[k] + i, ps[k] + j
-        inter = w[k, i, j] * h[k, i, j]
+        w = w[k, i, j]
+        h = np.minimum(gc[3][g_rows], pc[3][p_rows]) - np.maximum(gc[1][g_rows], pc[1][p_rows])
+        y = h > 0
+        if not y.all():
+            k, g_rows, p_rows, w, h = k[y], g_rows[y], p_rows[y], w[y], h[y]
+        inter = w * h
         area1, area2 = self._g_area[g_rows], self._p_area[p_rows]
         union = area1 + area2 - inter
         inter = np.where((area1 <= _EPS) | (area2 <= _EPS) | (union <= _EPS), 0.0, inter)
@@ -125,17 +134,44 @@ class FramePairs:
         sim = inter / union
         pos = sim > 0
         if not pos.all():
-            k, i, j, g_rows, p_rows, sim = k[pos], i[pos], j[pos], g_rows[pos], p_rows[pos], sim[pos]
-        if normalised:
-            # TrackEval per frame: similarity.sum(0)[None, :] + similarity.sum(1)[:, None] - similarity
-            dense = np.zeros((len(frames), a, b))
-            dense[k, i, j] = sim
-            denom = dense.sum(1)[k, j] + dense.sum(2)[k, i] - sim
-            ok = denom > 0 + _EPS
-            simiou = np.where(ok, sim / np.where(ok, denom, 1.0), 0.0)
-        else:
-            simiou = np.zeros(len(k))
-        return frames[k], g_rows, p_rows, sim, simiou
+            k, g_rows, p_rows, sim = k[pos], g_rows[pos], p_rows[pos], sim[pos]
+        return frames[k], g_rows, p_rows, sim
+
+    def _normalised(self) -> np.ndarray:
+        """HOTA's similarity per pair, as TrackEval computes it per frame:
+        ``sim / (sim.sum(0)[None, :] + sim.sum(1)[:, None] - sim)`` (0 where that is <= eps).
+
+        A row or column sum over at most two non-zero values is the same in any summation order
+        (adding zeros is exact), so those come from sparse sums; frames with a box in three or
+        more pairs take the sums of their dense matrix, exactly as numpy sums it there.
+        """
+        gr, pr, sim = self.gr, self.pr, self.sim
+        if not sim.size:
+            return np.zeros(0)
+        row_sum = np.bincount(gr, weights=sim, minlength=len(self.g_t))
+        col_sum = np.bincount(pr, weights=sim, minlength=len(self.p_t))
+        denom = col_sum[pr] + row_sum[gr] - sim
+        crowded = (np.bincount(gr, minlength=len(self.g_t)) >= 3)[gr] | (np.bincount(pr, minlength=len(self.p_t)) >= 3)[pr]
+        if crowded.any():
+            frames = np.unique(self.f[crowded])
+            key = self.ng[frames] * (int(self.np_[frames].max()) + 1) + self.np_[frames]
+            order = np.argsort(key, kind="stable")
+            cuts = np.flatnonzero(np.diff(key[order])) + 1
+            for grp in np.split(order, cuts):
+                a, b = int(self.ng[frames[grp[0]]]), int(self.np_[frames[grp[0]]])
+                step = max(1, _CHUNK // (a * b))
+                for s in range(0, len(grp), step):
+                    fr = frames[grp[s:s + step]]
+                    lo = np.searchsorted(self.f, fr, "left")
+                    hi = np.searchsorted(self.f, fr, "right")
+                    idx = np.concatenate([np.arange(x, y) for x, y in zip(lo.tolist(), hi.tolist())])
+                    k = np.repeat(np.arange(len(fr)), hi - lo)
+                    i, j = gr[idx] - self.gs[fr][k], pr[idx] - self.ps[fr][k]
+                    dense = np.zeros((len(fr), a, b))
+                    dense[k, i, j] = sim[idx]
+                    denom[idx] = dense.sum(1)[k, j] + dense.sum(2)[k, i] - sim[idx]
+        ok = denom > 0 + _EPS
+        return np.where(ok, sim / np.where(ok, denom, 1.0), 0.0)
 
     def frame_slice(self, f: int) -> tuple[int, int]:
         """Range of pair positions of time step ``f``."""
