@@ -191,6 +191,15 @@ def _cache_env(work: Path, cached: bool) -> dict:
     return dict(os.environ, BOATBENCH_GT_CACHE=str(folder))
 
 
+def _settle(path: Path) -> None:
+    """Wait until a just-written file is old enough for the gt cache to keep it."""
+    from boatbench.scoring.gt_cache import RACY_SECONDS
+
+    age = time.time() - path.stat().st_ctime
+    if age <= RACY_SECONDS:
+        time.sleep(RACY_SECONDS - age + 0.1)
+
+
 def run_child(kind: str, work: Path, workers: int, cached: bool = False) -> dict:
     out = subprocess.run([sys.executable, __file__, "--measure", kind, "--work", str(work), "--workers", str(workers)],
                          capture_output=True, text=True, env=_cache_env(work, cached))
@@ -306,6 +315,7 @@ def main(argv=None) -> int:
                 ("cli_cached", "(a) boatbench evaluate CLI, whole process, gt cached")]
         skip_map = {"fast_pool": "fast", "evaluate_cached": "evaluate", "cli_cached": "cli"}
         if not {"evaluate", "cli"} <= set(args.skip):
+            _settle(work / "large_gt.json")
             run_child("evaluate", work, args.workers, cached=True)      # fills the shared gt cache
         for kind, label in plan:
             if skip_map.get(kind, kind) in args.skip:
@@ -319,6 +329,7 @@ def main(argv=None) -> int:
         if args.hostile_ids and "hostile" not in args.skip:
             report["hostile"]["size"] = sizes["hostile"]
             if not {"evaluate", "cli"} <= set(args.skip):
+                _settle(work / "hostile_gt.json")
                 run_child("hostile_evaluate", work, args.workers, cached=True)
             for kind, label in [("hostile_fast", "fast engine"),
                                 ("hostile_evaluate", "boatbench.scoring.evaluate in process, first run"),

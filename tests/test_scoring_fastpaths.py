@@ -53,6 +53,7 @@ def gt_and_submission(tmp_path):
 
 def test_gt_cache_round_trip_and_identical_results(gt_and_submission, tmp_path, monkeypatch):
     gt, sub = gt_and_submission
+    monkeypatch.setattr(gt_cache, "RACY_SECONDS", -1.0)       # files here are seconds old at most
     folder = tmp_path / "cache"
     monkeypatch.setenv("BOATBENCH_GT_CACHE", "off")
     want = results_json(evaluate(sub, gt_file=gt))
@@ -78,6 +79,14 @@ def test_gt_cache_round_trip_and_identical_results(gt_and_submission, tmp_path, 
     gt.write_bytes(orjson.dumps(doc))
     evaluate(sub, gt_file=gt)
     assert len(list(folder.glob("*.npz"))) == 2
+
+
+def test_gt_cache_skips_a_file_changed_just_now(gt_and_submission, tmp_path, monkeypatch):
+    gt, sub = gt_and_submission
+    monkeypatch.setenv("BOATBENCH_GT_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(gt_cache, "RACY_SECONDS", 3600.0)
+    evaluate(sub, gt_file=gt)
+    assert not list((tmp_path / "cache").glob("*.npz"))
 
 
 def test_gt_cache_keeps_the_newest_entries(tmp_path, monkeypatch):
@@ -250,6 +259,7 @@ def test_typed_fast_path_changes_nothing(case, monkeypatch):
 
 
 def test_typed_fast_path_takes_well_formed_files():
+    pytest.importorskip("msgspec")
     from boatbench.scoring import typed_json
 
     for case in ("plain", "tricky floats", "probs", "empty", "yaw keyed"):

@@ -15,8 +15,10 @@ sha256 of:
   reads an old entry).
 
 The entry also keeps the sha256 of the file's bytes (the results' ``gt_sha256``), computed while
-the file was first parsed, so a cached load reads nothing of the file itself. A damaged or
-unreadable entry is ignored (the file is parsed again).
+the file was first parsed, so a cached load reads nothing of the file itself. File times are
+kept in coarse ticks (a few milliseconds), so a file changed less than :data:`RACY_SECONDS` ago
+is parsed but not cached (two versions written within one tick would otherwise share a key). A
+damaged or unreadable entry is ignored (the file is parsed again).
 Only single-file ground truth is cached (COCO-video JSON and other one-file layouts); folders
 are loaded as before. ``BOATBENCH_GT_CACHE=off`` turns the cache off; any other value is the
 folder to use. The newest :data:`MAX_ENTRIES` entries are kept.
@@ -46,6 +48,8 @@ from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoI
 
 MAX_ENTRIES = 8
 FORMAT = 1
+#: A ground-truth file changed less than this many seconds ago is not cached.
+RACY_SECONDS = 2.0
 _CLASSES = {c.__name__: c for c in (Dataset, Video, VideoInfo, FrameTable, BoxTable, Intrinsics)}
 
 
@@ -236,6 +240,14 @@ def _load_source(source: Path, dataset, split, data_root, gt_file) -> Dataset:
     return load_split(dataset, split, data_root=data_root, gt_file=gt_file)
 
 
+def _settled(source: Path) -> bool:
+    """Whether ``source`` last changed long enough ago for its times to tell versions apart."""
+    try:
+        return time.time() - source.stat().st_ctime > RACY_SECONDS
+    except OSError:
+        return False
+
+
 def cached_entry(gt_file) -> Path | None:
     """The existing cache entry of an explicit ground-truth JSON file, if any (no hashing needed then)."""
     folder = cache_dir()
@@ -285,7 +297,7 @@ def load_split_cached(dataset: str, split: str, *, data_root=None, gt_file=None,
             digest = hasher.result()
         except OSError:
             digest = None
-        if entry is not None and digest is not None:
+        if entry is not None and digest is not None and _settled(source):
             save(entry, ds, digest)
     if explicit and entry is not None:  # as load_split names an explicit file's dataset
         if dataset:

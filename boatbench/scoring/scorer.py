@@ -221,10 +221,11 @@ def _tracking_engine(engine: str):
 
 
 def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool = False,
-          resolved: Resolved | None = None, breakdowns: bool = True, details: dict | None = None) -> dict:
+          resolved: Resolved | None = None, breakdowns: bool = True, details: dict | None = None,
+          gt: GtIndex | None = None) -> dict:
     """Metrics of a checked submission: ``{"metrics", "per_video", "breakdowns", "warnings"}``."""
     warnings: list[str] = []
-    gt = GtIndex.build(ds)
+    gt = gt or GtIndex.build(ds)
     if resolved is None:
         resolved, warnings = resolve(sub, ds, gt)
     per_video: dict[str, dict] = {}
@@ -334,9 +335,10 @@ def evaluate(submission, *, dataset: str | None = None, split: str | None = None
         raise InputError(f'unknown engine "{engine}" (expected one of {", ".join(ENGINES)})', pointer="--engine")
     sub, ds, digest = _prepare(submission, dataset=dataset, split=split, data_root=data_root, gt_file=gt_file,
                                max_bytes=max_bytes, gt=gt)
-    resolved, warnings = resolve(sub, ds)
+    gt_index = GtIndex.build(ds)
+    resolved, warnings = resolve(sub, ds, gt_index)
     scored = score(sub, ds, engine=engine, progress=progress, resolved=resolved, breakdowns=breakdowns,
-                   details=details)
+                   details=details, gt=gt_index)
     result = {
         "boatbench": __version__,
         "dataset": ds.dataset,
