@@ -16,7 +16,10 @@ from filelock import FileLock
 @pytest.fixture(scope="session")
 def synth_root(tmp_path_factory) -> Path:
     """A data root holding ``synth-uav`` and ``synth-usv`` of the small preset (seed 0)."""
-    shared = tmp_path_factory.getbasetemp().parent / "boatbench-synth-small"
+    from boatbench.dataset.root import generator_version
+
+    # The folder name carries the generator version, so a changed generator never reuses old data.
+    shared = tmp_path_factory.getbasetemp().parent / f"boatbench-synth-small-{generator_version()}"
     with FileLock(str(shared) + ".lock"):
         done = shared / ".complete"
         if not done.exists():

@@ -189,9 +189,11 @@ def _board(args):
 
 
 def _guard(fn):
-    from boatbench.leaderboard.service import ServiceError
+    """Turn the service's refusals into input errors (the service is imported only when called)."""
 
     def wrapper(args):
+        from boatbench.leaderboard.service import ServiceError
+
         try:
             return fn(args)
         except ServiceError as exc:
