@@ -39,7 +39,7 @@ class DRMParams:
     fuse: str = "product"        # "product" (normalised product, + floor) | "mean" (weighted average)
     obs_weight: float = 0.5      # weight of the observation in fuse="mean"
     delta_scale: float = 1.0 / 3.0   # multiplies the weighted mean transition: the paper's 1/k in front of the sum
-    max_rejections: int = 0      # > 0: after so many rejections in a row the next far observation restarts (0: never)
+    max_rejections: int = 3      # after so many rejections in a row the next far observation restarts (0: never)
     memory: float = 0.7          # fuse="product": prediction ** memory (< 1 forgets old evidence, follows turns)
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
 

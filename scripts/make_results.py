@@ -29,7 +29,7 @@ LABEL = {"implicitpdf": "ImplicitPDF", "hyperposepdf": "HyperPosePDF", "mode-run
          "distribution-running-mean": "+Distribution Running Mean", "trajectory": "Trajectory-based"}
 
 
-def run_all(data_root, splits, runs: Path, progress: bool):
+def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False):
     from boatbench.baselines.run import run_methods
     from boatbench.scoring import evaluate
 
@@ -37,8 +37,13 @@ def run_all(data_root, splits, runs: Path, progress: bool):
     for ds in DATASETS:
         for split in splits:
             out = runs / f"{ds}-{split}"
-            info = {}
-            paths = run_methods(METHODS, ds, split, "all", out, data_root=data_root, progress=progress, info=info)
+            paths = [out / t / f"{m}.json" for t in ("yaw", "tracking") for m in METHODS]
+            if reuse and all(p.exists() for p in paths) and (out / "run_info.json").exists():
+                info = json.loads((out / "run_info.json").read_text())
+            else:
+                info = {}
+                paths = run_methods(METHODS, ds, split, "all", out, data_root=data_root, progress=progress,
+                                    info=info)
             infos[(ds, split)] = info
             for p in paths:
                 task, method = p.parent.name, p.stem
@@ -160,7 +165,8 @@ def polar_figure(runs: Path, ds: str, split: str, data_root, path: Path, n: int 
         ax.bar(theta, p, width=2 * np.pi / B, color="tab:blue", alpha=0.8)
         ax.plot([np.deg2rad(cs.yaw[r])] * 2, [0, p.max() * 1.1], color="tab:green", lw=2, label="truth")
         ax.plot([np.deg2rad(e["yaw"])] * 2, [0, p.max() * 1.1], color="tab:red", lw=1.5, ls="--", label="mode")
-        ax.set_theta_zero_location("S")        # yaw 0 = bow towards the camera, drawn pointing down
+        ax.set_theta_zero_location("S")        # yaw 0 = bow towards the camera: drawn pointing down,
+        ax.set_theta_direction(-1)             # yaw 90 = bow image-left: drawn pointing left
         ax.set_yticklabels([])
         ax.tick_params(labelsize=7)
         if j == 0:
@@ -195,15 +201,18 @@ def sequence_figure(runs: Path, data_root, split: str, path: Path):
                 continue
             es = yaw_error_deg([single[_ckey(cs, r)] for r in rows], cs.yaw[rows])
             ed = yaw_error_deg([drm[_ckey(cs, r)] for r in rows], cs.yaw[rows])
-            score = np.sum(es > 90) - 3 * np.sum(ed > 90)
+            fixed = np.sum((es > 120) & (ed < 30))        # single-image flips the aggregation avoids
+            if fixed == 0 or np.mean(es < 30) < 0.5 or np.mean(ed < 30) < 0.8:
+                continue
             size = np.median(np.maximum(cs.bbox[rows, 2], cs.bbox[rows, 3]))
-            if np.sum(es > 90) >= 1 and np.sum(ed > 90) == 0 and (best is None or (score, size) > best[0]):
-                best = ((score, size), ds, v, t, rows, cs, single, drm)
+            if best is None or (fixed, size) > best[0]:
+                best = ((fixed, size), ds, v, t, rows, cs, single, drm)
     if best is None:
         return None
     _, ds, v, t, rows, cs, single, drm = best
     es = yaw_error_deg([single[_ckey(cs, r)] for r in rows], cs.yaw[rows])
-    flip_at = int(np.argmax(es))
+    ed = yaw_error_deg([drm[_ckey(cs, r)] for r in rows], cs.yaw[rows])
+    flip_at = int(np.argmax(np.where(ed < 30, es, -1)))
     lo = max(0, flip_at - 4)
     show = rows[lo:lo + 8]
     fig = plt.figure(figsize=(12, 5))
@@ -237,10 +246,11 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default=str(REPO / "runs" / "results"))
     ap.add_argument("--out", default=str(REPO / "docs" / "results.md"))
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--reuse", action="store_true", help="score existing submissions in --runs instead of rerunning")
     args = ap.parse_args(argv)
     runs = Path(args.runs)
     t0 = time.time()
-    results, infos = run_all(args.data_root, args.splits, runs, args.progress)
+    results, infos = run_all(args.data_root, args.splits, runs, args.progress, args.reuse)
     img = REPO / "docs" / "img"
     for ds in DATASETS:
         polar_figure(runs, ds, args.splits[0], args.data_root, img / f"baselines_polar_{ds}.png")
@@ -283,11 +293,12 @@ def main(argv=None) -> int:
     for ds in DATASETS:
         md += [f"![yaw distributions {ds}](img/baselines_polar_{ds}.png)", "",
                f"HyperPosePDF's yaw marginals on {ds} ({args.splits[0]}): crop above, distribution below "
-               "(green: truth, red dashed: refined mode; 0° = bow towards the camera, drawn downwards).", ""]
+               "(green: truth, red dashed: refined mode; 0° = bow towards the camera drawn downwards, "
+               "90° = bow image-left drawn to the left, as the boat appears from above).", ""]
     if seq:
         md += ["![sequence](img/baselines_sequence.png)", "",
                f"{seq[0]} video {seq[1]}, track {seq[2]}: the single-image prediction flips by about 180° "
-               "(red titles) while the distribution running mean rejects the flip (the paper's Figure 1).", ""]
+               "(red titles) while the distribution running mean keeps the right heading (the paper's Figure 1).", ""]
     md += ["## Cost", "", "| dataset | split | boxes (yaw / tracking) | run time all methods, both tasks (s) |",
            "|---|---|--:|--:|"]
     for (ds, split), info in infos.items():
