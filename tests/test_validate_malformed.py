@@ -94,6 +94,9 @@ CASES = [
     ("utf16", lambda g: ('{"a": 1}'.encode("utf-16"), []), "UTF-16"),
     ("bad-utf8", lambda g: (b'{"dataset": "\xff\xfe"}', []), "not valid JSON"),
     ("deep-nesting", lambda g: (b"[" * 5000 + b"]" * 5000, []), "nested deeper"),
+    # regression: a deep array inside a valid envelope once reached msgspec's recursion limit (exit 1)
+    ("deep-nesting-in-envelope", lambda g: (b'{"dataset":"synth-uav","split":"val","task":"yaw","predictions":'
+                                            + b"[" * 100000 + b"]" * 100000 + b"}", []), "nested deeper"),
     ("no-predictions", lambda g: (_mutate(_yaw_doc(g), _delete(["predictions"])), []), 'missing required key "predictions"'),
     ("predictions-object", lambda g: (_mutate(_yaw_doc(g), _set(["predictions"], {})), []), "/predictions: expected an array"),
     ("no-task", lambda g: (_mutate(_yaw_doc(g), _delete(["task"])), []), '"task"'),

@@ -92,8 +92,8 @@ def decode(data: bytes):
         rows = row_decs[task].decode(env.predictions)
         del env
         cols = _columns(rows, task, envelope.get("yaw_bins"), UNSET)
-    except (Error, orjson.JSONDecodeError, OverflowError, ValueError, TypeError):
-        return None
+    except (Error, orjson.JSONDecodeError, OverflowError, ValueError, TypeError, RecursionError):
+        return None                     # e.g. nesting too deep for msgspec: the general path reports it
     if cols is None:
         return None
     return envelope, task, cols, len(rows)
