@@ -9,7 +9,12 @@ Labels (all frames labelled, like the paper's interpolated labels):
 
 * ``bbox``: the tight box of the projected 3D model, clipped to the image; boxes with less than
   half of their area inside the image are dropped.
-* ``yaw = heading_to_yaw(boat heading, gimbal_heading)``; ``heading`` the true bow heading.
+* ``yaw = heading_to_yaw(true bow heading, true camera heading)`` (what the image shows);
+  ``heading = yaw_to_heading(yaw, recorded gimbal_heading)``, as for real data whose headings
+  come from image yaw and the camera's recorded heading (off the true bow heading by the heading
+  noise of ``META_NOISE``, a few degrees).
+* Frame metadata (GPS, altitude, gimbal angles, compass) is the RECORDED one: the exact render
+  camera plus bias, slow drift and jitter (``META_NOISE``); images use the exact camera.
 * ``ignore: true`` for boats smaller than 4 px (longer side), cut by the image border (less than
   75 % inside) or almost hidden (visibility < 0.1).
 * ``yaw: null`` on short runs of frames of some tracks (an annotator who skipped them).
@@ -28,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from boatbench.angles import heading_to_yaw
+from boatbench.angles import heading_to_yaw, yaw_to_heading
 from boatbench.camera import offset_to_gps
 from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoInfo
 
@@ -58,9 +63,43 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
     },
     "default": {
         "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 28, "val": 6, "test": 6}, (6, 14)),
-        "synth-usv": DatasetPreset(960, 540, 30.0, 90, {"train": 26, "val": 7, "test": 7}, (3, 8)),
+        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 78, "val": 21, "test": 21}, (4, 10)),
     },
 }
+
+# Noise of the RECORDED frame metadata (GPS receiver, compass/IMU, gimbal encoders); the images
+# are rendered with the exact camera. Per key: (per-video bias std, slow drift std, drift
+# correlation time s, white jitter std); metres for positions, degrees for angles.
+META_NOISE = {
+    "position": (1.2, 1.0, 10.0, 0.15),      # east and north, each
+    "altitude_uav": (0.4, 0.3, 10.0, 0.05),
+    "heading": (1.2, 0.8, 5.0, 0.1),          # gimbal_heading
+    "compass": (1.5, 1.0, 5.0, 0.2),          # compass_heading (independent of the gimbal's)
+    "attitude": (0.4, 0.4, 2.0, 0.1),         # gimbal_pitch and gimbal_roll, each
+}
+
+
+def _meta_noise(rng, n, dt, key):
+    """Bias + slowly drifting (OU) + white noise of length ``n`` for a ``META_NOISE`` key."""
+    from boatbench.synth.scene import _smooth_noise
+
+    bias, drift, tau, white = META_NOISE[key]
+    return rng.normal(0, bias) + _smooth_noise(rng, n, dt, tau, drift) + rng.normal(0, white, n)
+
+
+def recorded_metadata(cam, rng, dt: float, usv: bool) -> dict:
+    """The camera path as the platform records it: ``east``, ``north``, ``altitude``, ``pitch``,
+    ``heading``, ``roll``, ``compass`` with realistic sensor noise (see ``META_NOISE``)."""
+    n = len(cam.east)
+    return {
+        "east": cam.east + _meta_noise(rng, n, dt, "position"),
+        "north": cam.north + _meta_noise(rng, n, dt, "position"),
+        "altitude": cam.altitude + (0.0 if usv else _meta_noise(rng, n, dt, "altitude_uav")),
+        "pitch": cam.pitch + _meta_noise(rng, n, dt, "attitude"),
+        "heading": np.mod(cam.heading + _meta_noise(rng, n, dt, "heading"), 360),
+        "roll": cam.roll + _meta_noise(rng, n, dt, "attitude"),
+        "compass": np.mod(cam.compass + _meta_noise(rng, n, dt, "compass"), 360),
+    }
 
 _DS_CODE = {"synth-uav": 1, "synth-usv": 2}
 _SPLIT_CODE = {"train": 1, "val": 2, "test": 3}
@@ -99,12 +138,14 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
 
     scene = build_scene(seed, dataset, split, index, preset)
     ss = video_seed(seed, dataset, split, index)
-    r_frames, r_labels, r_det = (np.random.default_rng(s) for s in ss.spawn(4)[1:])
+    r_frames, r_labels, r_det, r_meta = (np.random.default_rng(s) for s in ss.spawn(5)[1:])
     tex = SeaTextures(scene.sea["tex_seed"], scene.sea["wind_dir"])
     usv = scene.kind == "usv"
     first = 1 if usv else 0
     W, H = scene.width, scene.height
     cam = scene.cam
+    rec = recorded_metadata(cam, r_meta, 1.0 / scene.fps, usv)
+    rec_heading = np.round(rec["heading"], 3)
     rows = []        # (frame, track, x, y, w, h, heading, yaw, ignore, vis, dist)
     glints = []
     if image_dir is not None:
@@ -127,9 +168,12 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
             vis = r.visible / r.area if r.area > 0 else 1.0
             b = scene.boats[r.index]
             ign = (max(cx1 - cx0, cy1 - cy0) < MIN_SIZE_PX or inside < IGNORE_INSIDE or vis < MIN_VISIBILITY)
-            hd = float(b.heading[step])
+            # yaw: what the image shows (true bow heading vs the true camera heading); heading: as
+            # the annotators of real data get it, from the yaw and the RECORDED camera heading
+            yw = round(float(heading_to_yaw(float(b.heading[step]), cam.heading[f])), 3)
+            hd = float(yaw_to_heading(yw, rec_heading[f]))
             rows.append((f + first, b.track_id, cx0, cy0, cx1 - cx0, cy1 - cy0, hd,
-                         float(heading_to_yaw(hd, cam.heading[f])), ign, vis, r.distance))
+                         yw, ign, vis, r.distance))
     a = np.array(rows, dtype=np.float64).reshape(-1, 11)
     yaw = a[:, 7].copy()
     # a few unlabelled runs (the annotator skipped some frames of some tracks)
@@ -147,13 +191,13 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
     boxes.bbox = np.concatenate([corners[:, :2], np.round(corners[:, 2:] - corners[:, :2], 2)], 1)
     boxes.yaw = np.round(boxes.yaw, 3)
     boxes.heading = np.round(boxes.heading, 3)
-    lat, lon = offset_to_gps(scene.lat0, scene.lon0, cam.east, cam.north)
+    lat, lon = offset_to_gps(scene.lat0, scene.lon0, rec["east"], rec["north"])
     fi = np.arange(scene.num_frames, dtype=np.int64) + first
     sub = "img1/" if usv else ""
     meta = {
-        "altitude": np.round(cam.altitude, 3), "gimbal_pitch": np.round(cam.pitch, 3),
-        "gimbal_heading": np.round(cam.heading, 3), "gimbal_roll": np.round(cam.roll, 3),
-        "compass_heading": np.round(cam.compass, 3), "latitude": np.round(lat, 8), "longitude": np.round(lon, 8),
+        "altitude": np.round(rec["altitude"], 3), "gimbal_pitch": np.round(rec["pitch"], 3),
+        "gimbal_heading": rec_heading, "gimbal_roll": np.round(rec["roll"], 3),
+        "compass_heading": np.round(rec["compass"], 3), "latitude": np.round(lat, 8), "longitude": np.round(lon, 8),
         "speed": np.round(cam.speed, 3), "timestamp": np.round(cam.timestamp, 4),
     }
     frames = FrameTable(fi, np.full(len(fi), -1, np.int64), [f"{scene.name}/{sub}{i:06d}.jpg" for i in fi], meta)
