@@ -114,7 +114,7 @@ def crop_dataset(dataset, *, boxes_of=None, size: int = CROP_SIZE, margin: float
                 pass
     cs = _crop_all(dataset, boxes_of, size, margin, default_elevation, progress)
     if path is not None:
-        tmp = path.with_suffix(".tmp.npz")
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")   # one per process: trainings may share a root
         fields = {k: getattr(cs, k) for k in cs.__dataclass_fields__}
         fields["video"] = fields["video"].astype(str)
         np.savez(tmp, **fields)

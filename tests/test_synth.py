@@ -72,7 +72,8 @@ def test_heading_formula_holds(synth_root, ds):
 
 @pytest.mark.parametrize("ds", DATASETS)
 def test_boxes_contain_projected_boat_centres(synth_root, ds):
-    """Project each boat's 3D centre with the frame metadata of the files (GPS, altitude, gimbal)."""
+    """Project each boat's 3D centre with the exact render camera of the scene (the recorded
+    metadata of the files carries sensor noise, see test_recorded_metadata_is_noisy_but_close)."""
     checked = 0
     for split in ("train", "val"):
         d = load_split(ds, split, data_root=synth_root)
@@ -81,8 +82,8 @@ def test_boxes_contain_projected_boat_centres(synth_root, ds):
             assert scene.name == v.name
             first = int(v.frames.frame_index[0])
             by_track = {b.track_id: j for j, b in enumerate(scene.boats)}
-            fr = v.frames
-            east, north = gps_to_offset(scene.lat0, scene.lon0, fr.column("latitude"), fr.column("longitude"))
+            cam = scene.cam
+            east, north = cam.east, cam.north
             b = v.boxes
             inner = ((b.bbox[:, 0] > 1) & (b.bbox[:, 1] > 1) & (b.bbox[:, 0] + b.bbox[:, 2] < v.info.width - 1)
                      & (b.bbox[:, 1] + b.bbox[:, 3] < v.info.height - 1))
@@ -90,14 +91,36 @@ def test_boxes_contain_projected_boat_centres(synth_root, ds):
                 f = int(b.frame[k]) - first
                 c = boat_world_center(scene, by_track[int(b.track_id[k])], scene.preroll + f)
                 rel = c - np.array([east[f], north[f], 0.0])
-                u, vv, z = world_to_pixel(rel, v.info.camera, fr.column("altitude")[f], fr.column("gimbal_pitch")[f],
-                                          fr.column("gimbal_heading")[f], fr.column("gimbal_roll")[f])
+                u, vv, z = world_to_pixel(rel, v.info.camera, cam.altitude[f], cam.pitch[f],
+                                          cam.heading[f], cam.roll[f])
                 x, y, w, h = b.bbox[k]
                 tol = 0.6          # metadata and boxes are rounded in the files
                 assert z > 0
                 assert x - tol <= u <= x + w + tol and y - tol <= vv <= y + h + tol, (v.name, b.frame[k], b.track_id[k])
                 checked += 1
     assert checked > 100
+
+
+@pytest.mark.parametrize("ds", DATASETS)
+def test_recorded_metadata_is_noisy_but_close(synth_root, ds):
+    """GPS off by a few metres, headings and attitude by a few degrees, never exact."""
+    from boatbench.angles import wrap_deg_signed
+
+    pos, hd, att = [], [], []
+    for i, v in enumerate(load_split(ds, "train", data_root=synth_root)):
+        scene = build_scene(0, ds, "train", i, PRESETS["small"][ds])
+        cam = scene.cam
+        fr = v.frames
+        east, north = gps_to_offset(scene.lat0, scene.lon0, fr.column("latitude"), fr.column("longitude"))
+        pos.append(np.hypot(east - cam.east, north - cam.north))
+        hd.append(np.abs(wrap_deg_signed(fr.column("gimbal_heading") - cam.heading)))
+        hd.append(np.abs(wrap_deg_signed(fr.column("compass_heading") - cam.compass)))
+        att.append(np.abs(fr.column("gimbal_pitch") - cam.pitch))
+        att.append(np.abs(fr.column("gimbal_roll") - cam.roll))
+    pos, hd, att = (np.concatenate(x) for x in (pos, hd, att))
+    assert 0.2 < np.median(pos) < 6.0 and np.max(pos) < 15.0
+    assert 0.1 < np.median(hd) < 4.0 and np.max(hd) < 12.0
+    assert 0.05 < np.median(att) < 2.0 and np.max(att) < 6.0
 
 
 def _bow_scene(yaw, cam_heading=30.0, hull="motorboat"):

@@ -71,20 +71,34 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
 # are rendered with the exact camera. Per key: (per-video bias std, slow drift std, drift
 # correlation time s, white jitter std); metres for positions, degrees for angles.
 META_NOISE = {
-    "position": (1.2, 1.0, 10.0, 0.15),      # east and north, each
-    "altitude_uav": (0.4, 0.3, 10.0, 0.05),
-    "heading": (1.2, 0.8, 5.0, 0.1),          # gimbal_heading
-    "compass": (1.5, 1.0, 5.0, 0.2),          # compass_heading (independent of the gimbal's)
-    "attitude": (0.4, 0.4, 2.0, 0.1),         # gimbal_pitch and gimbal_roll, each
+    "position": (1.2, 1.0, 10.0, 0.03),      # east and north, each (receivers filter: little jitter)
+    "altitude_uav": (0.4, 0.3, 10.0, 0.02),
+    "heading": (1.2, 0.8, 5.0, 0.03),         # gimbal_heading
+    "compass": (1.5, 1.0, 5.0, 0.1),          # compass_heading (independent of the gimbal's)
+    "attitude": (0.4, 0.4, 2.0, 0.03),        # gimbal_pitch and gimbal_roll, each
 }
 
 
-def _meta_noise(rng, n, dt, key):
-    """Bias + slowly drifting (OU) + white noise of length ``n`` for a ``META_NOISE`` key."""
+def _drift(rng, n, dt, tau, sigma):
+    """Smooth stationary drift of std ``sigma``: an OU process (time constant ``tau / 2``) passed
+    through a first-order low-pass of the same time constant, started after a burn-in, so its
+    frame-to-frame change is small (like a receiver's filtered output), unlike a bare OU."""
     from boatbench.synth.scene import _smooth_noise
 
+    burn = int(np.ceil(2.5 * tau / dt))
+    x = _smooth_noise(rng, n + burn, dt, tau / 2, sigma * np.sqrt(2.0))
+    a = np.exp(-dt / (tau / 2))
+    y = np.empty_like(x)
+    y[0] = x[0]
+    for i in range(1, len(x)):
+        y[i] = a * y[i - 1] + (1 - a) * x[i]
+    return y[burn:]
+
+
+def _meta_noise(rng, n, dt, key):
+    """Bias + smooth drift + white noise of length ``n`` for a ``META_NOISE`` key."""
     bias, drift, tau, white = META_NOISE[key]
-    return rng.normal(0, bias) + _smooth_noise(rng, n, dt, tau, drift) + rng.normal(0, white, n)
+    return rng.normal(0, bias) + _drift(rng, n, dt, tau, drift) + rng.normal(0, white, n)
 
 
 def recorded_metadata(cam, rng, dt: float, usv: bool) -> dict:
