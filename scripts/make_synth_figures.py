@@ -23,9 +23,9 @@ FIGURES = [  # (dataset, split, video index, frame offset, file stem)
     ("synth-uav", "train", 6, 30, "synth_uav_1"),     # kayaks/canoes (near-symmetric), a motorboat
     ("synth-uav", "train", 4, 30, "synth_uav_2"),     # pitch 30-40 deg: distant, tiny boats
     ("synth-uav", "train", 10, 30, "synth_uav_3"),    # sun glint, small boats
-    ("synth-usv", "train", 8, 44, "synth_usv_1"),     # coastline, sailboats, a ferry
-    ("synth-usv", "train", 1, 44, "synth_usv_2"),     # into a low sun: glare and silhouettes
-    ("synth-usv", "train", 7, 44, "synth_usv_3"),     # overcast, boats behind boats
+    ("synth-usv", "train", 8, 15, "synth_usv_1"),     # USV videos are 30 frames long (generator v5)
+    ("synth-usv", "train", 1, 15, "synth_usv_2"),
+    ("synth-usv", "train", 7, 15, "synth_usv_3"),
 ]
 
 
