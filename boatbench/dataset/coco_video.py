@@ -117,11 +117,7 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
     # videos
     videos_raw = doc.get("videos")
     vid_col = C.column(images, "video_id")
-    pres = C.presence(vid_col)
-    if pres == "some":
-        i = next(i for i, v in enumerate(vid_col) if v is C.MISSING)
-        pc.add('missing key "video_id" (other images have it)', json_pointer("images", i))
-        pc.raise_if_any()
+    pres = _presence_all_or_none(vid_col, "images", "video_id", pc)
     derived_names: dict[int, str] = {}
     if pres == "all":
         img_video = C.int_column(vid_col, "images", "video_id", pc)
@@ -138,11 +134,7 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
     pc.raise_if_any()
 
     fi_col = C.column(images, "frame_index")
-    pres = C.presence(fi_col)
-    if pres == "some":
-        i = next(i for i, v in enumerate(fi_col) if v is C.MISSING)
-        pc.add('missing key "frame_index" (other images have it)', json_pointer("images", i))
-        pc.raise_if_any()
+    pres = _presence_all_or_none(fi_col, "images", "frame_index", pc)
     if pres == "all":
         frame_index = C.int_column(fi_col, "images", "frame_index", pc, minimum=0)
     else:
@@ -189,10 +181,7 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
         pc.raise_if_any()
 
     tcol = C.column(anns, "track_id")
-    pres = C.presence(tcol)
-    if pres == "some":
-        i = next(i for i, v in enumerate(tcol) if v is C.MISSING)
-        pc.add('missing key "track_id" (other annotations have it)', json_pointer("annotations", i))
+    pres = _presence_all_or_none(tcol, "annotations", "track_id", pc)
     track_id = C.int_column(tcol, "annotations", "track_id", pc) if pres == "all" else ann_id.copy()
     ccol = C.column(anns, "category_id")
     category_id = (C.int_column(ccol, "annotations", "category_id", pc) if C.presence(ccol) == "all"
@@ -478,3 +467,13 @@ def save_coco_video(ds: Dataset, path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_bytes(orjson.dumps(coco_video_document(ds)))
     return path
+
+
+def _presence_all_or_none(col, section: str, key: str, pc) -> str:
+    """``C.presence`` of an optional key that must be in every row or in none; "some" is reported and raised."""
+    pres = C.presence(col)
+    if pres == "some":
+        i = next(i for i, v in enumerate(col) if v is C.MISSING)
+        pc.add(f'missing key "{key}" (other {section} have it)', json_pointer(section, i))
+        pc.raise_if_any()
+    return pres
