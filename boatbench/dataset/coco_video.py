@@ -424,12 +424,7 @@ def coco_video_document(ds: Dataset) -> dict:
         entry.update(vi.extra)
         videos.append(entry)
         fr = video.frames
-        ids = fr.image_id.copy()
-        for j in np.nonzero(ids < 0)[0]:
-            while next_img in used_img:
-                next_img += 1
-            ids[j] = next_img
-            used_img.add(next_img)
+        ids, next_img = _assign_missing_ids(fr.image_id, used_img, next_img)
         metas = {c: fr.column(c) for c in FRAME_META_COLUMNS}
         frame_to_img = dict(zip(fr.frame_index.tolist(), ids.tolist()))
         for j in range(len(fr)):
@@ -438,12 +433,7 @@ def coco_video_document(ds: Dataset) -> dict:
                            "file_name": fr.file_name[j], "width": int(vi.width), "height": int(vi.height),
                            "meta": meta or None})
         b = video.boxes
-        aid = b.ann_id.copy()
-        for j in np.nonzero(aid < 0)[0]:
-            while next_ann in used_ann:
-                next_ann += 1
-            aid[j] = next_ann
-            used_ann.add(next_ann)
+        aid, next_ann = _assign_missing_ids(b.ann_id, used_ann, next_ann)
         missing = set(b.frame.tolist()) - set(frame_to_img)
         if missing:
             raise ValueError(f"video {vi.name}: boxes in frames without an image: {sorted(missing)[:5]}")
@@ -477,3 +467,14 @@ def _presence_all_or_none(col, section: str, key: str, pc) -> str:
         pc.add(f'missing key "{key}" (other {section} have it)', json_pointer(section, i))
         pc.raise_if_any()
     return pres
+
+
+def _assign_missing_ids(ids: np.ndarray, used: set, next_id: int) -> tuple[np.ndarray, int]:
+    """A copy of ``ids`` where each -1 gets the next id not in ``used`` (which is updated)."""
+    out = ids.copy()
+    for j in np.nonzero(out < 0)[0]:
+        while next_id in used:
+            next_id += 1
+        out[j] = next_id
+        used.add(next_id)
+    return out, next_id
