@@ -213,3 +213,31 @@ def test_low_camera_bow_side(yaw, sign):
             assert sign * (u[0] - u[1]) > 0
         else:
             assert z[0] < z[1]
+
+
+def test_camera_draws_are_stratified_over_each_split():
+    """Every split covers the altitude/pitch (UAV) and height/sea-state (USV) ranges evenly: video
+    i of n falls in its own 1/n stratum, so val and test are not harder or easier by chance."""
+    from boatbench.synth.generate import STRATIFIED, split_strata
+
+    for ds in ("synth-uav", "synth-usv"):
+        for split in ("train", "val", "test"):
+            n = 12
+            q = [split_strata(0, ds, split, i, n) for i in range(n)]
+            for key in STRATIFIED[ds.split("-")[1]]:
+                vals = np.array([s[key] for s in q])
+                assert ((0 <= vals) & (vals < 1)).all()
+                assert sorted(np.floor(vals * n).astype(int)) == list(range(n)), (ds, split, key)
+            assert q == [split_strata(0, ds, split, i, n) for i in range(n)]       # deterministic
+    assert split_strata(0, "synth-uav", "val", 0, 12) != split_strata(0, "synth-uav", "test", 0, 12)
+
+
+def test_uav_path_uses_the_strata():
+    from boatbench.synth.scene import uav_path, usv_path
+
+    low = uav_path(np.random.default_rng(0), 5, 10.0, {"altitude": 0.0, "pitch": 0.999})
+    high = uav_path(np.random.default_rng(0), 5, 10.0, {"altitude": 0.999, "pitch": 0.0})
+    assert low.altitude[0] < 21 and high.altitude[0] > 119
+    assert low.pitch[0] > 89 and high.pitch[0] < 31
+    cam = usv_path(np.random.default_rng(0), 5, 30.0, {"height": 0.0, "sea_state": 0.0})
+    assert abs(cam.altitude[0] - 1.0) < 0.25

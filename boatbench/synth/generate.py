@@ -62,7 +62,7 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
         "synth-usv": DatasetPreset(480, 270, 30.0, 40, {"train": 2, "val": 2, "test": 2}, (2, 5)),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 60, {"train": 28, "val": 6, "test": 6}, (6, 14)),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 56, "val": 12, "test": 12}, (6, 14)),
         "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 78, "val": 21, "test": 21}, (4, 10)),
     },
 }
@@ -129,6 +129,27 @@ def video_name(dataset: str, split: str, index: int) -> str:
 
 # --- one video --------------------------------------------------------------------------------
 
+#: Camera draws stratified over the videos of a split, per platform kind (see :func:`split_strata`).
+STRATIFIED = {"uav": ("altitude", "pitch"), "usv": ("height", "sea_state")}
+
+
+def split_strata(seed: int, dataset: str, split: str, index: int, n_videos: int) -> dict:
+    """Latin-hypercube quantiles in [0, 1) of the camera draws of video ``index`` of a split.
+
+    Each stratified key gets its own permutation of the ``n_videos`` strata (seeded by
+    ``(seed, dataset, split)``), and the video a uniform point inside its stratum: every split,
+    however few videos it has, covers the whole range of altitudes and pitches (UAV) or camera
+    heights and sea states (USV) evenly, so val and test are equally hard.
+    """
+    keys = STRATIFIED[dataset.split("-")[1]]
+    n = max(1, int(n_videos))
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), _DS_CODE[dataset], _SPLIT_CODE[split], 0xA5]))
+    perms = {k: rng.permutation(n) for k in keys}
+    jitter = np.random.default_rng(np.random.SeedSequence([int(seed), _DS_CODE[dataset], _SPLIT_CODE[split],
+                                                            int(index), 0x5A])).uniform(size=len(keys))
+    return {k: float((perms[k][int(index) % n] + jitter[j]) / n) for j, k in enumerate(keys)}
+
+
 def build_scene(seed: int, dataset: str, split: str, index: int, preset: DatasetPreset):
     """The scene (camera, boats, light) of one video."""
     from boatbench.synth.scene import make_scene
@@ -136,8 +157,9 @@ def build_scene(seed: int, dataset: str, split: str, index: int, preset: Dataset
     ss = video_seed(seed, dataset, split, index)
     rng = np.random.default_rng(ss.spawn(1)[0])
     kind = dataset.split("-")[1]
+    strata = split_strata(seed, dataset, split, index, preset.videos[split])
     return make_scene(rng, kind, video_name(dataset, split, index), preset.frames, preset.width,
-                      preset.height, preset.fps, preset.boats, track_id_base=(index + 1) * 1000)
+                      preset.height, preset.fps, preset.boats, track_id_base=(index + 1) * 1000, strata=strata)
 
 
 def render_video(seed: int, dataset: str, split: str, index: int, preset: DatasetPreset,

@@ -86,13 +86,23 @@ def _smooth_noise(rng, n, dt, tau, sigma):
     return x
 
 
-def uav_path(rng, n, fps) -> CameraPath:
-    """A drone: altitude 20-120 m, gimbal pitch 30-90 deg, hovering, flying or circling."""
+def _quantile(rng, strata, key) -> float:
+    """A uniform draw in [0, 1): ``strata[key]`` where the split stratifies it, else from ``rng``."""
+    u = rng.uniform()
+    return float(strata[key]) if strata and key in strata else u
+
+
+def uav_path(rng, n, fps, strata=None) -> CameraPath:
+    """A drone: altitude 20-120 m, gimbal pitch 30-90 deg, hovering, flying or circling.
+
+    ``strata``: optional quantiles in [0, 1) for ``altitude`` and ``pitch`` (see
+    :func:`boatbench.synth.generate.split_strata`); missing keys are drawn from ``rng``.
+    """
     dt = 1.0 / fps
     t = np.arange(n) * dt
-    alt0 = 20 + 100 * rng.uniform() ** 0.7          # biased to high: many small boats
+    alt0 = 20 + 100 * _quantile(rng, strata, "altitude") ** 0.7     # biased to high: many small boats
     alt = np.clip(alt0 + np.cumsum(_smooth_noise(rng, n, dt, 5.0, 0.6)) * dt, 20, 120)
-    p0 = rng.uniform(30, 60) if rng.random() < 0.5 else rng.uniform(60, 90)
+    p0 = 30 + 60 * _quantile(rng, strata, "pitch")
     pitch = np.clip(p0 + np.cumsum(_smooth_noise(rng, n, dt, 4.0, 1.0)) * dt, 30, 90)
     mode = rng.choice(["hover", "fly", "circle"], p=[0.35, 0.45, 0.2])
     h0 = rng.uniform(0, 360)
@@ -117,12 +127,15 @@ def uav_path(rng, n, fps) -> CameraPath:
     return CameraPath(east, north, alt, pitch, heading, np.zeros(n), compass, speed, t)
 
 
-def usv_path(rng, n, fps) -> CameraPath:
-    """A camera 1-3 m above the water on a small boat: roll and pitch from the waves."""
+def usv_path(rng, n, fps, strata=None) -> CameraPath:
+    """A camera 1-3 m above the water on a small boat: roll and pitch from the waves.
+
+    ``strata``: optional quantiles in [0, 1) for ``height`` and ``sea_state``.
+    """
     dt = 1.0 / fps
     t = np.arange(n) * dt
-    h_cam = rng.uniform(1.0, 3.0)
-    sea_state = rng.uniform(0.3, 1.0)
+    h_cam = 1.0 + 2.0 * _quantile(rng, strata, "height")
+    sea_state = 0.3 + 0.7 * _quantile(rng, strata, "sea_state")
     ph = rng.uniform(0, 2 * np.pi, 6)
     roll = sea_state * (rng.uniform(1.5, 7) * np.sin(2 * np.pi * t / rng.uniform(3, 7) + ph[0])
                         + rng.uniform(0.5, 2) * np.sin(2 * np.pi * t / rng.uniform(1.2, 2.5) + ph[1]))
@@ -206,15 +219,18 @@ def _hull_weights(kind):
 
 
 def make_scene(rng: np.random.Generator, kind: str, name: str, num_frames: int, width: int, height: int,
-               fps: float, num_boats: tuple[int, int], track_id_base: int = 0) -> Scene:
-    """A random scene: camera path, boats placed to pass through the view, light and sea."""
+               fps: float, num_boats: tuple[int, int], track_id_base: int = 0, strata=None) -> Scene:
+    """A random scene: camera path, boats placed to pass through the view, light and sea.
+
+    ``strata``: quantiles of the camera draws fixed by the split (:func:`uav_path`, :func:`usv_path`).
+    """
     dt = 1.0 / fps
     if kind == "uav":
         K = Intrinsics.from_fov(width, height, rng.uniform(60, 85))
-        cam = uav_path(rng, num_frames, fps)
+        cam = uav_path(rng, num_frames, fps, strata)
     else:
         K = Intrinsics.from_fov(width, height, rng.uniform(65, 90))
-        cam = usv_path(rng, num_frames, fps)
+        cam = usv_path(rng, num_frames, fps, strata)
     pre = int(round(WAKE_SECONDS * fps))
     n = pre + num_frames
     boats: list[Boat] = []
