@@ -1,6 +1,6 @@
 """Checkpoints of the single-image models: a small torch file (fp16 weights) plus a JSON sidecar.
 
-``<name>.pt`` holds ``{"format": "boatbench-baseline/1", "method", "config", "state_dict"}``;
+``<name>.pt`` holds ``{"format": "boatbench-baseline/2", "method", "config", "state_dict"}``;
 ``<name>.json`` beside it records the config, the data version (sha256 of the train annotation
 file), training time and the validation metrics, so ``boatbench baseline list`` can show them
 without torch.
@@ -13,7 +13,9 @@ from pathlib import Path
 
 from boatbench.errors import InputError
 
-FORMAT = "boatbench-baseline/1"
+#: /2: the models predict the ray-relative rotation (:mod:`boatbench.baselines.viewpoint`);
+#: /1 checkpoints (camera-relative labels) are refused with a hint to retrain.
+FORMAT = "boatbench-baseline/2"
 CHECKPOINT_DIR = Path(__file__).resolve().parent / "checkpoints"
 
 
@@ -63,6 +65,10 @@ def load_checkpoint(path, expect_method: str | None = None):
         blob = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # a corrupt or non-torch file is the user's input
         raise InputError(f"not a readable torch checkpoint ({type(exc).__name__}: {exc})", file=str(path)) from None
+    if isinstance(blob, dict) and blob.get("format") == "boatbench-baseline/1":
+        raise InputError("a checkpoint of format 'boatbench-baseline/1' (camera-relative labels) cannot be "
+                         "used any more: retrain it with `boatbench baseline train`", file=str(path),
+                         pointer="/format")
     if not isinstance(blob, dict) or blob.get("format") != FORMAT:
         raise InputError(f"expected a boatbench baseline checkpoint (format {FORMAT!r}), "
                          f"got {describe(blob)}", file=str(path), pointer="/format")

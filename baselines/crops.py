@@ -10,7 +10,11 @@ of the boxes, the image list and the crop settings, so training epochs and repea
 decode JPEGs again.
 
 Augmentations (training only, torch): colour jitter (brightness, contrast, saturation), a small
-shift, and a horizontal flip that mirrors the label: yaw -> 360 - yaw, theta -> -theta.
+shift, and a horizontal flip that mirrors the label rotation (:func:`viewpoint.mirror`).
+
+Each crop carries its view ``W`` (:func:`viewpoint.view_rotations`): the rotation from the camera
+looking through the box to the level frame, which turns a camera-relative yaw into the
+ray-relative rotation the models learn, and a predicted rotation back into yaw.
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from boatbench.baselines import viewpoint
 
 CROP_SIZE = 64
 MARGIN = 0.25
-CACHE_VERSION = "crops/1"
+CACHE_VERSION = "crops/2"
 
 
 def crop_image(image, bbox: np.ndarray, size: int = CROP_SIZE, margin: float = MARGIN) -> np.ndarray:
@@ -57,8 +61,7 @@ class CropSet:
     bbox: np.ndarray           # (N, 4) float64
     yaw: np.ndarray            # (N,) degrees, NaN = unlabelled
     labelled: np.ndarray       # (N,) bool: labelled and not ignored
-    elevation: np.ndarray      # (N,) degrees, camera above the boat's horizontal plane
-    theta: np.ndarray          # (N,) degrees, in-plane rotation (camera roll)
+    view: np.ndarray           # (N, 3, 3) ray camera -> level frame (viewpoint.view_rotations)
 
     def __len__(self) -> int:
         return int(self.crops.shape[0])
@@ -67,8 +70,8 @@ class CropSet:
         return CropSet(**{k: getattr(self, k)[index] for k in self.__dataclass_fields__})
 
 
-def _key(dataset, size: int, margin: float, boxes_of) -> str:
-    h = hashlib.sha256(f"{CACHE_VERSION}|{dataset.dataset}|{dataset.split}|{size}|{margin}".encode())
+def _key(dataset, size: int, margin: float, default_pitch: float, boxes_of) -> str:
+    h = hashlib.sha256(f"{CACHE_VERSION}|{dataset.dataset}|{dataset.split}|{size}|{margin}|{default_pitch}".encode())
     for video in dataset:
         b = boxes_of(video)
         h.update(video.name.encode())
@@ -97,7 +100,7 @@ def cache_folder(data_root) -> Path:
 
 
 def crop_dataset(dataset, *, boxes_of=None, size: int = CROP_SIZE, margin: float = MARGIN,
-                 cache_dir=None, default_elevation: float = 30.0, progress: bool = False) -> CropSet:
+                 cache_dir=None, default_pitch: float = 30.0, progress: bool = False) -> CropSet:
     """Crops of every box of every video (``boxes_of(video)`` -> BoxTable, default the ground truth).
 
     With ``cache_dir`` the result is read from / written to ``<cache_dir>/<ds>-<split>-<key>.npz``.
@@ -105,14 +108,14 @@ def crop_dataset(dataset, *, boxes_of=None, size: int = CROP_SIZE, margin: float
     boxes_of = boxes_of or (lambda v: v.boxes)
     path = None
     if cache_dir is not None:
-        path = Path(cache_dir) / f"{dataset.dataset}-{dataset.split}-{_key(dataset, size, margin, boxes_of)}.npz"
+        path = Path(cache_dir) / f"{dataset.dataset}-{dataset.split}-{_key(dataset, size, margin, default_pitch, boxes_of)}.npz"
         if path.exists():
             try:
                 z = np.load(path, allow_pickle=False)
                 return CropSet(**{k: (z[k].astype(object) if k == "video" else z[k]) for k in z.files})
             except Exception:       # a damaged cache file is rebuilt
                 pass
-    cs = _crop_all(dataset, boxes_of, size, margin, default_elevation, progress)
+    cs = _crop_all(dataset, boxes_of, size, margin, default_pitch, progress)
     if path is not None:
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")   # one per process: trainings may share a root
         fields = {k: getattr(cs, k) for k in cs.__dataclass_fields__}
@@ -122,7 +125,7 @@ def crop_dataset(dataset, *, boxes_of=None, size: int = CROP_SIZE, margin: float
     return cs
 
 
-def _crop_all(dataset, boxes_of, size, margin, default_elevation, progress) -> CropSet:
+def _crop_all(dataset, boxes_of, size, margin, default_pitch, progress) -> CropSet:
     from PIL import Image
     from tqdm import tqdm
 
@@ -147,7 +150,6 @@ def _crop_all(dataset, boxes_of, size, margin, default_elevation, progress) -> C
                 im.draft("RGB", (im.width, im.height))
                 crops[lo:hi] = crop_image(im, b.bbox[lo:hi], size, margin)
             bar.update(hi - lo)
-        el, th = viewpoint.box_viewpoint(video, b.frame, b.bbox, default_elevation)
         parts["crops"].append(crops)
         parts["video"].append(np.full(n, video.name, dtype=object))
         parts["frame"].append(b.frame)
@@ -156,24 +158,22 @@ def _crop_all(dataset, boxes_of, size, margin, default_elevation, progress) -> C
         parts["bbox"].append(b.bbox)
         parts["yaw"].append(b.yaw)
         parts["labelled"].append(b.labelled)
-        parts["elevation"].append(el)
-        parts["theta"].append(th)
+        parts["view"].append(viewpoint.view_rotations(video, b.frame, b.bbox, default_pitch))
     bar.close()
     if not parts["crops"]:
         return CropSet(np.zeros((0, size, size, 3), np.uint8), np.zeros(0, object), np.zeros(0, np.int64),
                        np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros(0),
-                       np.zeros(0, bool), np.zeros(0), np.zeros(0))
+                       np.zeros(0, bool), np.zeros((0, 3, 3)))
     return CropSet(**{k: np.concatenate(v) for k, v in parts.items()})
 
 
 # --- augmentation (torch) -----------------------------------------------------------------------
 
-def augment(images, yaw_deg, theta_deg, generator, *, jitter: float = 0.25, shift: int = 4,
-            flip: bool = True):
+def augment(images, rotations, generator, *, jitter: float = 0.25, shift: int = 4, flip: bool = True):
     """Random colour jitter, shift and label-mirroring horizontal flip of a uint8 NHWC batch.
 
-    Returns (images uint8, yaw degrees, theta degrees) as torch tensors; a flipped crop has yaw
-    ``360 - yaw`` and theta ``-theta`` (elevation is unchanged).
+    ``rotations`` (B, 3, 3) are the labels (boat -> ray camera); a flipped crop gets
+    ``viewpoint.mirror(R)``. Returns (images uint8, rotations float64) as torch tensors.
     """
     import torch
 
@@ -198,11 +198,10 @@ def augment(images, yaw_deg, theta_deg, generator, *, jitter: float = 0.25, shif
         for i in range(B):
             out[i] = pad[i, :, dy[i]:dy[i] + H, dx[i]:dx[i] + W]
         x = out.permute(0, 2, 3, 1)
-    yaw = torch.as_tensor(yaw_deg, dtype=torch.float64).clone()
-    theta = torch.as_tensor(theta_deg, dtype=torch.float64).clone()
+    R = torch.as_tensor(rotations, dtype=torch.float64).clone()
     if flip:
         f = torch.rand(B, generator=g) < 0.5
         x = torch.where(f[:, None, None, None], x.flip(2), x)
-        yaw = torch.where(f, torch.remainder(360.0 - yaw, 360.0), yaw)
-        theta = torch.where(f, -theta, theta)
-    return x.clamp(0, 255).round().to(torch.uint8), yaw, theta
+        mirrored = torch.from_numpy(viewpoint.mirror(R.numpy()))
+        R = torch.where(f[:, None, None], mirrored, R)
+    return x.clamp(0, 255).round().to(torch.uint8), R

@@ -314,32 +314,50 @@ def _marginal_matrix(level: int, yaw_bins: int) -> torch.Tensor:
     return torch.from_numpy(M.astype(np.float32))
 
 
-def predict(model: PoseDistributionModel, crops: np.ndarray, *, yaw_bins: int = 72, batch: int = 64,
-            level: int | None = None, refine_steps: int = 10, progress=None) -> dict:
+def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarray | None = None,
+            yaw_bins: int = 72, batch: int = 64, level: int | None = None, refine_steps: int = 10,
+            progress=None) -> dict:
     """Run a model on uint8 crops (N, H, W, 3).
+
+    ``views`` (N, 3, 3): each crop's view ``W`` (:func:`boatbench.baselines.viewpoint.view_rotations`);
+    the yaws are then camera-relative (``viewpoint.yaw_of``). Without views a crop is taken as
+    seen along the optical axis and the yaw is the PASCAL3D+ azimuth of the rotation.
 
     Returns numpy arrays: ``yaw_probs`` (N, yaw_bins) the yaw marginal of the grid distribution,
     ``yaw`` (N,) degrees, the yaw of the SO(3) mode (grid argmax refined by gradient ascent),
-    ``rotation`` (N, 3, 3) that mode.
+    ``rotation`` (N, 3, 3) that mode (boat -> ray camera).
     """
+    from boatbench.baselines import viewpoint
     from boatbench.rotations import rotation_to_viewpoint
 
     model.eval()
     level = model.eval_level if level is None else int(level)
-    M = _marginal_matrix(level, yaw_bins)
     G = model.grid(level)
     n = crops.shape[0]
+    if views is None:
+        M = _marginal_matrix(level, yaw_bins)
+    else:
+        G64 = G.double().numpy()
+        spacing = so3_grid.yaw_spacing_deg(so3_grid.grid_yaw_deg(level))
     probs_out = np.zeros((n, yaw_bins), np.float64)
     rot_out = np.zeros((n, 3, 3), np.float64)
     for i in range(0, n, batch):
         x = torch.from_numpy(np.ascontiguousarray(crops[i:i + batch]))
         p, feat = model.grid_probs(x, level)
-        probs_out[i:i + batch] = (p @ M).double().numpy()
+        if views is None:
+            probs_out[i:i + batch] = (p @ M).double().numpy()
+        else:
+            W = np.asarray(views[i:i + batch], dtype=np.float64)
+            probs_out[i:i + batch] = so3_grid.yaw_histogram(p.double().numpy(), viewpoint.grid_yaws(G64, W),
+                                                             yaw_bins, spacing)
         R0 = G[p.argmax(dim=1)]
         R = model.refine(feat, R0, steps=refine_steps) if refine_steps > 0 else R0
         rot_out[i:i + batch] = R.double().numpy()
         if progress is not None:
             progress.update(x.shape[0])
     probs_out /= probs_out.sum(axis=1, keepdims=True)
-    yaw, _, _ = rotation_to_viewpoint(rot_out)
+    if views is None:
+        yaw, _, _ = rotation_to_viewpoint(rot_out)
+    else:
+        yaw = viewpoint.yaw_of(rot_out, np.asarray(views, dtype=np.float64))
     return {"yaw_probs": probs_out, "yaw": np.asarray(yaw, dtype=np.float64).reshape(n), "rotation": rot_out}

@@ -84,7 +84,7 @@ class _Models:
     def crop_config(self, name: str) -> dict:
         return self.get(name)[1]["data"]
 
-    def predict(self, name: str, key: str, crops: np.ndarray) -> dict:
+    def predict(self, name: str, key: str, crops: np.ndarray, views: np.ndarray) -> dict:
         if (name, key) not in self.preds:
             from tqdm import tqdm
 
@@ -94,7 +94,7 @@ class _Models:
             ev = cfg.get("eval", {})
             t = time.time()
             with tqdm(total=len(crops), desc=f"{name}", unit="crop", disable=not self.progress, leave=False) as bar:
-                self.preds[(name, key)] = predict(model, crops, yaw_bins=int(ev.get("yaw_bins", 72)),
+                self.preds[(name, key)] = predict(model, crops, views=views, yaw_bins=int(ev.get("yaw_bins", 72)),
                                                   refine_steps=int(ev.get("refine_steps", 10)), progress=bar)
             self.seconds[(name, key)] = time.time() - t
         return self.preds[(name, key)]
@@ -116,7 +116,7 @@ def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, dr
             rows = np.flatnonzero(cs.video == name)
             yaw[rows] = trajectory_yaw(videos[name], cs.frame[rows], cs.track_id[rows], cs.bbox[rows])
         return yaw, None
-    pred = models.predict(METHODS[method]["model"], key, cs.crops)
+    pred = models.predict(METHODS[method]["model"], key, cs.crops, cs.view)
     if method in ("hyperposepdf", "implicitpdf"):
         return pred["yaw"], pred["yaw_probs"]
     yaw = pred["yaw"].copy()
@@ -182,7 +182,7 @@ def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root
     models = _Models(dataset, checkpoints, progress)
     needs_model = [METHODS[m]["model"] for m in methods if METHODS[m]["model"]]
     crop_cfg = models.crop_config(needs_model[0]) if needs_model else {"crop_size": 64, "margin": 0.25,
-                                                                       "default_elevation": 30.0}
+                                                                       "default_pitch": 30.0}
     out_dir = Path(out_dir)
     written = []
     info = {} if info is None else info
@@ -198,7 +198,7 @@ def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root
         info.setdefault("tracking_seconds", {})[t] = round(time.time() - ts, 2)
         tc = time.time()
         cs = crop_dataset(ds, boxes_of=boxes_of, size=crop_cfg["crop_size"], margin=crop_cfg["margin"],
-                          cache_dir=cache_folder(root), default_elevation=crop_cfg["default_elevation"],
+                          cache_dir=cache_folder(root), default_pitch=crop_cfg["default_pitch"],
                           progress=progress)
         info.setdefault("crop_seconds", {})[t] = round(time.time() - tc, 2)
         info["boxes"][t] = len(cs)

@@ -155,13 +155,41 @@ def yaw_marginal_matrix(yaw_deg, yaw_bins: int = 72, mode: str = "triangle") -> 
         raise ValueError(f"mode must be 'triangle' or 'hard', got {mode!r}")
     s = min(yaw_spacing_deg(y), 90.0)
     d = np.mod(centres[None, :] - y[:, None] + 180.0, 360.0) - 180.0     # (N, B) signed, degrees
-
-    def cdf(x):   # CDF of the triangular density on [-s, s]
-        x = np.clip(x / s, -1.0, 1.0)
-        return np.where(x < 0, 0.5 * (1 + x) ** 2, 1.0 - 0.5 * (1 - x) ** 2)
-
-    M = cdf(d + width / 2.0) - cdf(d - width / 2.0)
+    M = _triangle_cdf(d + width / 2.0, s) - _triangle_cdf(d - width / 2.0, s)
     return M / M.sum(axis=1, keepdims=True)
+
+
+def _triangle_cdf(x, s):
+    """CDF of the triangular density of half-width ``s`` centred at 0 (degrees)."""
+    x = np.clip(x / s, -1.0, 1.0)
+    return np.where(x < 0, 0.5 * (1 + x) ** 2, 1.0 - 0.5 * (1 - x) ** 2)
+
+
+def yaw_histogram(probs, yaw_deg, yaw_bins: int = 72, spacing_deg: float = 15.0) -> np.ndarray:
+    """Per-row yaw marginals: probabilities (B, N) at yaws (B, N) degrees -> (B, yaw_bins).
+
+    The same triangular spreading as :func:`yaw_marginal_matrix` (half-width ``spacing_deg``, the
+    grid's yaw lattice spacing), for yaws that differ per row: the grid seen through each box's
+    view (:func:`boatbench.baselines.viewpoint.grid_yaws`). Each row keeps its total mass.
+    """
+    p = np.asarray(probs, dtype=np.float64)
+    y = np.mod(np.asarray(yaw_deg, dtype=np.float64), 360.0)
+    B = p.shape[0]
+    width = 360.0 / yaw_bins
+    s = float(spacing_deg)
+    reach = int(np.ceil((s + width / 2.0) / width))
+    nearest = np.floor(y / width + 0.5).astype(np.int64)
+    out = np.zeros(B * yaw_bins)
+    base = (np.arange(B) * yaw_bins)[:, None]
+    parts = []
+    for k in range(-reach, reach + 1):
+        j = nearest + k
+        d = j * width - y
+        parts.append((j, _triangle_cdf(d + width / 2.0, s) - _triangle_cdf(d - width / 2.0, s)))
+    total = sum(w for _, w in parts)
+    for j, w in parts:
+        out += np.bincount((base + np.mod(j, yaw_bins)).ravel(), (p * w / total).ravel(), B * yaw_bins)
+    return out.reshape(B, yaw_bins)
 
 
 def yaw_marginal(probs, yaw_deg, yaw_bins: int = 72, mode: str = "triangle") -> np.ndarray:

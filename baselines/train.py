@@ -2,7 +2,8 @@
 
 A config (``configs/<method>-<dataset>.json``) fixes everything: seed, model sizes, optimiser,
 epochs, crop settings. Training maximises the log density of the true relative rotation
-``viewpoint_to_rotation(yaw, elevation, theta)`` (:mod:`boatbench.baselines.viewpoint`) on a
+``viewpoint.label_rotations(yaw, view)`` (boat -> the camera looking through the box, see
+:mod:`boatbench.baselines.viewpoint`) on a
 randomly rotated coarse grid containing it; validation evaluates the fixed finer grid. The result
 is ``checkpoints/<method>-<dataset>.pt`` (fp16 weights) with a JSON sidecar holding the config,
 the data version (sha256 of the train annotations), the training time and the val metrics.
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from boatbench.angles import yaw_error_deg
+from boatbench.baselines.viewpoint import label_rotations
 from boatbench.errors import InputError
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -30,9 +32,13 @@ DEFAULT_CONFIG = {
     "model": {"widths": [16, 32, 64, 128], "n_freq": 3, "train_level": 1, "eval_level": 2},
     "train": {"epochs": 10, "batch_size": 64, "lr": 2e-3, "weight_decay": 1e-4, "warmup_steps": 100,
               "jitter": 0.25, "shift": 4, "flip": True, "threads": None, "max_train_crops": None},
-    "data": {"crop_size": 64, "margin": 0.25, "default_elevation": 30.0},
+    "data": {"crop_size": 64, "margin": 0.25, "default_pitch": 30.0},
     "eval": {"yaw_bins": 72, "refine_steps": 10, "val_max_crops": None},
 }
+
+
+#: Config sections whose keys are fixed (the model section depends on the method).
+CHECKED_SECTIONS = ("train", "data", "eval")
 
 
 def config_path(method: str, dataset: str) -> Path:
@@ -61,6 +67,12 @@ def load_config(path=None, *, method: str | None = None, dataset: str | None = N
     cfg = copy.deepcopy(DEFAULT_CONFIG)
     for k, v in user.items():
         if isinstance(v, dict) and isinstance(cfg.get(k), dict):
+            if k in CHECKED_SECTIONS:
+                for sub in v:
+                    if sub not in DEFAULT_CONFIG[k]:
+                        hint = " (renamed to default_pitch)" if sub == "default_elevation" else ""
+                        raise InputError(f"unknown key {sub!r}{hint}; expected one of "
+                                         f"{', '.join(DEFAULT_CONFIG[k])}", file=str(path), pointer=f"/{k}/{sub}")
             cfg[k].update(v)
         else:
             cfg[k] = v
@@ -92,12 +104,6 @@ def data_version(dataset) -> str:
     return h.hexdigest()
 
 
-def rotations_of(yaw, elevation, theta) -> np.ndarray:
-    from boatbench.rotations import viewpoint_to_rotation
-
-    return viewpoint_to_rotation(yaw, elevation, theta)
-
-
 def yaw_metrics(pred, truth) -> dict:
     """acc30/acc15 (%, inclusive), median/mean error (degrees) of point predictions."""
     e = yaw_error_deg(np.asarray(pred), np.asarray(truth))
@@ -117,7 +123,7 @@ def load_crops(dataset_id: str, split: str, cfg: dict, data_root=None, progress:
     ds = load_split(dataset_id, split, data_root=root)
     d = cfg["data"]
     cs = crop_dataset(ds, size=d["crop_size"], margin=d["margin"], cache_dir=cache_folder(root),
-                      default_elevation=d["default_elevation"], progress=progress)
+                      default_pitch=d["default_pitch"], progress=progress)
     return ds, cs
 
 
@@ -170,7 +176,7 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
         return tc["lr"] * 0.5 * (1 + math.cos(math.pi * (step - warm) / max(1, total - warm)))
 
     crops_t = torch.from_numpy(tr.crops)
-    el_t = tr.elevation
+    labels = label_rotations(tr.yaw, tr.view)
     model.train()
     t1 = time.time()
     bar = tqdm(total=total, desc=f"train {method}/{dataset_id}", unit="step", disable=not progress)
@@ -180,9 +186,9 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
         perm = rng.permutation(len(tr))
         for i in range(steps_per_epoch):
             idx = perm[i * bs:(i + 1) * bs]
-            x, yaw, theta = augment(crops_t[idx], tr.yaw[idx], tr.theta[idx], gen,
-                                    jitter=tc["jitter"], shift=tc["shift"], flip=tc["flip"])
-            R = torch.from_numpy(rotations_of(yaw.numpy(), el_t[idx], theta.numpy())).float()
+            x, R = augment(crops_t[idx], labels[idx], gen, jitter=tc["jitter"], shift=tc["shift"],
+                           flip=tc["flip"])
+            R = R.float()
             for gparam in opt.param_groups:
                 gparam["lr"] = lr_at(step)
             loss = model.loss(x, R, generator=gen)
@@ -249,7 +255,7 @@ def evaluate_checkpointless(model, cfg: dict, data_root=None, progress: bool = F
     if limit:
         va = va.take(np.arange(min(len(va), int(limit))))
     t = time.time()
-    out = predict(model, va.crops, yaw_bins=ev["yaw_bins"], refine_steps=ev["refine_steps"])
+    out = predict(model, va.crops, views=va.view, yaw_bins=ev["yaw_bins"], refine_steps=ev["refine_steps"])
     dt = time.time() - t
     metrics = yaw_metrics(out["yaw"], va.yaw)
     if keep_yaw:
