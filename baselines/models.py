@@ -16,6 +16,7 @@ true rotation on a randomly rotated coarse grid that contains it (Implicit-PDF's
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -43,6 +44,21 @@ def set_threads(n: int | None = None) -> int:
     n = max(1, min(int(n), 2))
     torch.set_num_threads(n)
     return n
+
+
+@contextlib.contextmanager
+def flushed_denormals():
+    """Flush denormal floats to zero inside the block (training and inference), restore after.
+
+    Denormals in the implicit heads made Implicit-PDF training up to 3 times slower on CPU. The
+    flag is the CPU's, so it is process-wide: it is switched off again on exit, because numpy
+    code elsewhere (and hypothesis's subnormal checks) rely on IEEE-754 gradual underflow.
+    """
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
 
 
 # --- backbone ------------------------------------------------------------------------------------
@@ -343,15 +359,16 @@ def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarra
     rot_out = np.zeros((n, 3, 3), np.float64)
     for i in range(0, n, batch):
         x = torch.from_numpy(np.ascontiguousarray(crops[i:i + batch]))
-        p, feat = model.grid_probs(x, level)
+        with flushed_denormals():
+            p, feat = model.grid_probs(x, level)
+            R0 = G[p.argmax(dim=1)]
+            R = model.refine(feat, R0, steps=refine_steps) if refine_steps > 0 else R0
         if views is None:
             probs_out[i:i + batch] = (p @ M).double().numpy()
         else:
             W = np.asarray(views[i:i + batch], dtype=np.float64)
             probs_out[i:i + batch] = so3_grid.yaw_histogram(p.double().numpy(), viewpoint.grid_yaws(G64, W),
                                                              yaw_bins, spacing)
-        R0 = G[p.argmax(dim=1)]
-        R = model.refine(feat, R0, steps=refine_steps) if refine_steps > 0 else R0
         rot_out[i:i + batch] = R.double().numpy()
         if progress is not None:
             progress.update(x.shape[0])

@@ -139,7 +139,7 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
 
     from boatbench.baselines.checkpoint import default_checkpoint, save_checkpoint
     from boatbench.baselines.crops import augment
-    from boatbench.baselines.models import build_model
+    from boatbench.baselines.models import build_model, flushed_denormals
 
     method, dataset_id = cfg["method"], cfg["dataset"]
     tc = cfg["train"]
@@ -191,10 +191,11 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
             R = R.float()
             for gparam in opt.param_groups:
                 gparam["lr"] = lr_at(step)
-            loss = model.loss(x, R, generator=gen)
-            opt.zero_grad(set_to_none=True)
-            loss.backward()
-            opt.step()
+            with flushed_denormals():
+                loss = model.loss(x, R, generator=gen)
+                opt.zero_grad(set_to_none=True)
+                loss.backward()
+                opt.step()
             losses.append(loss.item())
             step += 1
             bar.update(1)

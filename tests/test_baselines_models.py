@@ -77,6 +77,17 @@ def test_refinement_never_lowers_the_score_and_stays_on_so3():
     assert ((out["yaw"] >= 0) & (out["yaw"] < 360)).all()
 
 
+def test_denormals_are_flushed_only_inside_the_models():
+    """Training and inference flush denormals (speed), but the process gets IEEE-754 back."""
+    tiny = np.array([5e-324])
+    with M.flushed_denormals():
+        assert (tiny * 1.0)[0] == 0.0
+    assert (tiny * 1.0)[0] > 0.0
+    model = M.build_model("hyperposepdf", {**SMALL, "hidden": 16}).eval()
+    M.predict(model, _images(2).numpy(), level=1, refine_steps=1)
+    assert (tiny * 1.0)[0] > 0.0
+
+
 def test_project_to_so3():
     A = torch.randn(5, 3, 3, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
     R = M.project_to_so3(A).numpy()

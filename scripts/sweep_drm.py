@@ -1,0 +1,112 @@
+"""Choose the distribution-running-mean parameters on a val split: a grid over ``DRMParams``.
+
+Re-aggregates the single-image HyperPosePDF submissions that ``boatbench baseline run`` wrote
+(their ``yaw_probs`` and refined ``yaw``) with every parameter combination and scores each with
+``boatbench.scoring.evaluate``. No network runs here, so a grid of a few dozen takes a minute.
+Usage::
+
+    boatbench baseline run --method hyperposepdf --dataset synth-uav --split val --task all --out runs/uav
+    python scripts/sweep_drm.py --data-root DIR runs/uav runs/usv [--reject 90 150] [--memory 0.7 0.85]
+
+Prints one Markdown row per combination: acc30 % / median error degrees per run and task, the
+single-image row first. Never run it on a test split: that is choosing on the test data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+
+def _track_keys(sub: dict, data_root) -> list[tuple[str, int, int]]:
+    """(video, frame, track_id) of every prediction (yaw-task rows may be keyed by annotation id)."""
+    preds = sub["predictions"]
+    if all("video" in p for p in preds):
+        return [(p["video"], int(p["frame"]), int(p["track_id"])) for p in preds]
+    from boatbench.dataset.registry import load_split
+
+    where = {}
+    for v in load_split(sub["dataset"], sub["split"], data_root=data_root):
+        b = v.boxes
+        for a, f, t in zip(b.ann_id, b.frame, b.track_id):
+            where[int(a)] = (v.name, int(f), int(t))
+    return [where[int(p["annotation_id"])] for p in preds]
+
+
+def reaggregate(sub: dict, keys, params) -> dict:
+    """A copy of a single-image submission with yaw from the distribution running mean."""
+    from boatbench.baselines.aggregate import aggregate_boxes
+
+    preds = sub["predictions"]
+    probs = np.array([p["yaw_probs"] for p in preds], dtype=np.float64)
+    modes = np.array([p["yaw"] for p in preds], dtype=np.float64)
+    video = np.array([k[0] for k in keys])
+    frame = np.array([k[1] for k in keys])
+    track = np.array([k[2] for k in keys])
+    yaw = modes.copy()
+    for name in np.unique(video):
+        rows = np.flatnonzero(video == name)
+        _, yaw[rows] = aggregate_boxes(frame[rows], track[rows], probs[rows], modes[rows],
+                                       "distribution-running-mean", params=params)
+    out = {k: v for k, v in sub.items() if k not in ("predictions", "yaw_bins")}
+    out["predictions"] = [{**{k: v for k, v in p.items() if k != "yaw_probs"}, "yaw": float(y)}
+                          for p, y in zip(preds, yaw)]
+    return out
+
+
+def score(sub: dict, data_root) -> tuple[float, float]:
+    from boatbench.scoring import evaluate
+
+    fd, path = tempfile.mkstemp(suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(sub, f)
+        y = evaluate(path, data_root=data_root)["metrics"]["yaw"]
+    finally:
+        os.unlink(path)
+    return y["acc30"], y["median_error"]
+
+
+def main(argv=None) -> int:
+    from boatbench.baselines.aggregate import DRMParams
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+", type=Path, help="folders written by `boatbench baseline run`")
+    ap.add_argument("--data-root", required=True)
+    ap.add_argument("--tasks", nargs="+", default=["yaw", "tracking"])
+    ap.add_argument("--reject", nargs="+", type=float, default=[90.0, 150.0])
+    ap.add_argument("--max-rejections", nargs="+", type=int, default=[1, 3])
+    ap.add_argument("--memory", nargs="+", type=float, default=[0.7, 0.85])
+    args = ap.parse_args(argv)
+
+    subs = []
+    for run in args.runs:
+        for task in args.tasks:
+            path = run / task / "hyperposepdf.json"
+            if not path.exists():
+                print(f"error: {path}: not found (run `boatbench baseline run --method hyperposepdf`)", file=sys.stderr)
+                return 2
+            sub = json.loads(path.read_text())
+            if sub.get("split") == "test":
+                print(f"error: {path}: a test split; choose parameters on val", file=sys.stderr)
+                return 2
+            subs.append((f"{sub['dataset']} {task}", sub, _track_keys(sub, args.data_root)))
+    print("| variant | " + " | ".join(name for name, _, _ in subs) + " |")
+    print("|---|" + "--:|" * len(subs))
+    print("| single image | " + " | ".join("%.1f / %.1f" % score(s, args.data_root) for _, s, _ in subs) + " |")
+    for rej, mr, mem in itertools.product(args.reject, args.max_rejections, args.memory):
+        params = DRMParams(reject_deg=rej, max_rejections=mr, memory=mem)
+        cells = ["%.1f / %.1f" % score(reaggregate(s, keys, params), args.data_root) for _, s, keys in subs]
+        print(f"| reject {rej:g}°, re-init after {mr}, memory {mem:g} | " + " | ".join(cells) + " |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
