@@ -73,3 +73,20 @@ def test_train_config_errors(tmp_path, capsys):
     assert "expected JSON" in capsys.readouterr().err
     assert main(["baseline", "train", "--method", "hyperposepdf", "--dataset", "boarient"]) == 2
     assert "no shipped config" in capsys.readouterr().err
+    cfg.write_text('{"method": "hyperposepdf", "dataset": "synth-uav", "data": {"default_elevation": 60}}')
+    assert main(["baseline", "train", "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err
+    assert f"error: {cfg}: /data/default_elevation: unknown key 'default_elevation' (renamed to default_pitch)" in err
+
+
+def test_camera_relative_checkpoints_are_refused(synth_root, tmp_path, capsys):
+    """Format /1 checkpoints learned camera-relative rotations: loading one says to retrain."""
+    import torch
+
+    old = tmp_path / "old.pt"
+    torch.save({"format": "boatbench-baseline/1", "method": "hyperposepdf", "config": {}, "state_dict": {}}, old)
+    rc = main(["baseline", "run", "--checkpoint", str(old), "--dataset", "synth-uav", "--data-root", str(synth_root),
+               "--out", str(tmp_path)])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert f"error: {old}: /format:" in err and "retrain it" in err and "Traceback" not in err
