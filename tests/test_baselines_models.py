@@ -132,6 +132,17 @@ def test_four_checkpoints_are_shipped():
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_shipped_checkpoint_was_trained_with_its_shipped_config(path):
+    """`boatbench baseline train --method M --dataset D` reruns exactly the shipped training."""
+    from boatbench.baselines.train import load_config
+
+    side = read_sidecar(path)
+    assert side["config"] == load_config(method=side["method"], dataset=side["dataset"])
+    _, cfg, _ = load_checkpoint(path)
+    assert cfg == side["config"]
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_checkpoint_reproduces_recorded_numbers(path, synth_root):
     from boatbench.baselines.train import evaluate_checkpointless
 
