@@ -139,7 +139,7 @@ def split_strata(seed: int, dataset: str, split: str, index: int, n_videos: int)
     Each stratified key gets its own permutation of the ``n_videos`` strata (seeded by
     ``(seed, dataset, split)``), and the video a uniform point inside its stratum: every split,
     however few videos it has, covers the whole range of altitudes and pitches (UAV) or camera
-    heights and sea states (USV) evenly, so val and test are equally hard.
+    heights and sea states (USV) evenly, so that val and test do not differ in these by chance.
     """
     keys = STRATIFIED[dataset.split("-")[1]]
     n = max(1, int(n_videos))
