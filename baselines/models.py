@@ -234,13 +234,16 @@ class HyperPosePDF(PoseDistributionModel):
 
     name = "hyperposepdf"
 
-    def __init__(self, *, hidden: int = 64, **kw):
+    def __init__(self, *, hidden: int = 64, hyper_hidden: int = 0, **kw):
         super().__init__(**kw)
         self.hidden = int(hidden)
         d, h = enc_dim(self.n_freq), self.hidden
         self._shapes = (d * h, h, h, 1)
         n_out = sum(self._shapes)
-        self.hyper = nn.Linear(self.backbone.out_dim, n_out)
+        # hyper_hidden > 0: one hidden ReLU layer between the feature and the predicted weights.
+        self.hyper_in = (nn.Sequential(nn.Linear(self.backbone.out_dim, int(hyper_hidden)), nn.ReLU())
+                         if hyper_hidden else nn.Identity())
+        self.hyper = nn.Linear(int(hyper_hidden) or self.backbone.out_dim, n_out)
         # The bias holds a well-scaled shared target network; the feature-dependent part starts small.
         with torch.no_grad():
             self.hyper.weight.mul_(0.1)
@@ -250,7 +253,7 @@ class HyperPosePDF(PoseDistributionModel):
 
     def target_weights(self, feat):
         d, h = enc_dim(self.n_freq), self.hidden
-        w = self.hyper(feat)
+        w = self.hyper(self.hyper_in(feat))
         W1, b1, w2, b2 = torch.split(w, self._shapes, dim=-1)
         return W1.view(-1, d, h), b1, w2, b2
 
