@@ -134,3 +134,24 @@ def test_no_singularity_looking_straight_down(pitch):
     W = vp.view_rotations_from(K, _boxes_at(rng.uniform(0, 960, n), rng.uniform(0, 540, n)),
                                np.full(n, pitch), np.zeros(n))
     assert _angle_err(vp.yaw_of(vp.label_rotations(yaw, W), W), yaw).max() < 1e-9
+
+
+def test_flip_augmentation_mirrors_the_label():
+    """A horizontally flipped crop gets MIRROR R MIRROR: for a centred box yaw -> 360 - yaw."""
+    import torch
+
+    from boatbench.baselines.crops import augment
+
+    n = 64
+    rng = np.random.default_rng(6)
+    yaw = rng.uniform(0, 360, n)
+    W = vp.view_rotations_from(K, _boxes_at(np.full(n, K.cx), np.full(n, K.cy)), np.full(n, 20.0), np.zeros(n))
+    R = vp.label_rotations(yaw, W)
+    images = torch.from_numpy(rng.integers(0, 255, (n, 8, 8, 3), dtype=np.uint8))
+    out, R2 = augment(images, R, torch.Generator().manual_seed(0), jitter=0.0, shift=0, flip=True)
+    flipped = (out.numpy() != images.numpy()).any(axis=(1, 2, 3))
+    assert 0 < flipped.sum() < n
+    np.testing.assert_array_equal(out.numpy()[flipped], images.numpy()[flipped][:, :, ::-1])
+    got = vp.yaw_of(R2.numpy(), W)
+    assert _angle_err(got[flipped], 360.0 - yaw[flipped]).max() < 1e-9
+    assert _angle_err(got[~flipped], yaw[~flipped]).max() < 1e-9
