@@ -42,6 +42,7 @@ class DRMParams:
     max_rejections: int = 3      # after so many rejections in a row the next far observation restarts (0: never)
     memory: float = 0.7          # fuse="product": prediction ** memory (< 1 forgets old evidence, follows turns)
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
+    pool: bool = True            # fuse="product": report the normalised log-linear pool (see below)
 
 
 def distribution_mode_deg(probs: np.ndarray) -> np.ndarray:
@@ -92,13 +93,23 @@ def _normalise(p: np.ndarray) -> np.ndarray:
 
 def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams(),
                               return_rejected: bool = False):
-    """Aggregate one track segment of distributions (T, B) -> (posteriors (T, B), modes (T,) degrees).
+    """Aggregate one track segment of distributions (T, B) -> (distributions (T, B), modes (T,) degrees).
 
     With ``return_rejected`` also a (T,) bool array: which observations were rejected.
+
+    The filter's posterior after n fused frames is about ``prod_i obs_i ** w_i`` with weights
+    ``w_i = memory ** age`` summing to ``S = 1 + memory + ... `` (up to ``1 / (1 - memory)``):
+    consecutive frames of one boat are far from independent, so it is over-confident (on generator
+    v6 val its 90 % credible sets held the truth 40-62 % of the time). With ``params.pool`` the
+    reported distribution is ``posterior ** (1 / S)``, normalised: the log-linear pool
+    of the fused observations with weights summing to 1 (a constant observation is reported as
+    itself). It has the same mode as the posterior (the log-probabilities are scaled, so the
+    argmax and the parabola refinement do not move); the filter itself runs on the posterior.
     """
     P = np.asarray(probs, dtype=np.float64)
     T, B = P.shape
     post = np.zeros_like(P)
+    weight = np.ones(T)                  # S: total weight of the observations fused into post[t]
     rejected = np.zeros(T, bool)
     hist: list[np.ndarray] = []          # posteriors of this segment
     run = 0
@@ -108,6 +119,7 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
             post[t] = obs
             hist.append(obs)
             continue
+        S = weight[t - 1]
         pred = hist[-1]
         n_tr = min(params.k, len(hist) - 1)
         if n_tr > 0:
@@ -125,22 +137,29 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
             run = 0
             hist = []
             new = obs
+            S = 1.0
         else:
             run = 0
             if params.fuse == "mean":
                 new = (1.0 - params.obs_weight) * pred + params.obs_weight * obs
             elif params.fuse == "product":
                 new = _normalise(pred ** params.memory * obs + params.floor)
+                S = params.memory * S + 1.0
             else:
                 raise ValueError(f"fuse must be 'mean' or 'product', got {params.fuse!r}")
         post[t] = new
+        weight[t] = S
         hist.append(new)
         if len(hist) > params.k + 1:
             hist.pop(0)
     modes = distribution_mode_deg(post)
+    out = post
+    if params.pool and params.fuse == "product":
+        out = post ** (1.0 / weight[:, None])
+        out = out / out.sum(axis=1, keepdims=True)
     if return_rejected:
-        return post, modes, rejected
-    return post, modes
+        return out, modes, rejected
+    return out, modes
 
 
 def aggregate_track(frames, probs=None, modes=None, method: str = "distribution-running-mean", *,

@@ -140,3 +140,23 @@ def test_trajectory_stationary_boat_keeps_default_or_previous():
     yaw = trajectory_yaw(video, np.arange(n), np.ones(n, int), bbox)
     # heading 90 (east), camera heading 0: yaw = 90 - 0 - 180 = 270.
     assert np.allclose(yaw[2:], 270.0, atol=1e-6)
+
+
+def test_reported_distribution_is_the_log_linear_pool():
+    """The filter's posterior sharpens as frames are fused (consecutive frames are not
+    independent); the reported distribution is post ** (1/S): a constant observation is reported
+    as itself, with the same mode, while the raw posterior is far sharper."""
+    obs = np.array([peak(40.0, kappa=4.0)] * 15)
+    raw, modes_raw = A.distribution_running_mean(obs, A.DRMParams(pool=False))
+    pooled, modes = A.distribution_running_mean(obs)
+    assert np.allclose(modes, modes_raw)
+    assert np.allclose(pooled[0], obs[0])                       # first frame: the observation
+    # steady state: itself again, up to the prediction step's extrapolation of the sharpening
+    assert np.abs(pooled[-1] - obs[-1]).max() < 0.15 * obs[-1].max()
+    assert raw[-1].max() > 1.5 * obs[-1].max()                 # the posterior is over-confident
+    assert np.allclose(pooled.sum(1), 1.0)
+    # with a flip rejected in the middle the modes still agree
+    obs[7] = peak(220.0, kappa=4.0)
+    raw, modes_raw = A.distribution_running_mean(obs, A.DRMParams(pool=False))
+    pooled, modes = A.distribution_running_mean(obs)
+    assert np.allclose(modes, modes_raw) and yaw_error_deg(modes, 40.0).max() < 1.0
