@@ -77,7 +77,10 @@ def load_checkpoint(path, expect_method: str | None = None):
         raise InputError(f"expected a checkpoint of {expect_method!r}, got one of {method!r}",
                          file=str(path), pointer="/method")
     config = blob["config"]
-    model = build_model(method, config.get("model", {}))
+    try:
+        model = build_model(method, config.get("model", {}))
+    except ValueError as exc:
+        raise InputError(str(exc), file=str(path), pointer="/config/model") from None
     model.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in blob["state_dict"].items()})
     model.eval()
     return model, config, method

@@ -135,7 +135,7 @@ class PoseDistributionModel(nn.Module):
     name = "base"
 
     def __init__(self, *, widths=(16, 32, 64, 128), n_freq: int = 3, train_level: int = 1,
-                 eval_level: int = 3, **_ignored):
+                 eval_level: int = 3):
         super().__init__()
         self.backbone = SmallResNet(tuple(widths))
         self.n_freq = int(n_freq)
@@ -296,13 +296,35 @@ class ImplicitPDF(PoseDistributionModel):
 MODEL_CLASSES = {"hyperposepdf": HyperPosePDF, "implicitpdf": ImplicitPDF}
 
 
+def model_keys(method: str) -> tuple[str, ...]:
+    """The settings the ``model`` section of a config may hold for ``method`` (constructor keywords)."""
+    import inspect
+
+    cls = MODEL_CLASSES[method]
+    keys = []
+    for c in (PoseDistributionModel, cls):
+        keys += [p.name for p in inspect.signature(c.__init__).parameters.values()
+                 if p.kind is p.KEYWORD_ONLY and p.name not in keys]
+    return tuple(keys)
+
+
 def build_model(method: str, model_config: dict) -> PoseDistributionModel:
-    """Model of ``method`` ("hyperposepdf" | "implicitpdf") from the ``model`` part of a config."""
+    """Model of ``method`` ("hyperposepdf" | "implicitpdf") from the ``model`` part of a config.
+
+    Raises ValueError for an unknown method, an unknown key or a bad value (the caller says where).
+    """
     try:
         cls = MODEL_CLASSES[method]
     except KeyError:
         raise ValueError(f"unknown model {method!r}; expected one of {sorted(MODEL_CLASSES)}") from None
-    return cls(**model_config)
+    unknown = [k for k in model_config if k not in model_keys(method)]
+    if unknown:
+        raise ValueError(f"unknown {method} model setting {unknown[0]!r}; expected one of "
+                         f"{', '.join(model_keys(method))}")
+    try:
+        return cls(**model_config)
+    except (TypeError, ValueError) as exc:   # a value of the wrong type
+        raise ValueError(f"bad {method} model setting: {exc}") from None
 
 
 # --- rotation helpers ----------------------------------------------------------------------------

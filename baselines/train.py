@@ -83,6 +83,17 @@ def load_config(path=None, *, method: str | None = None, dataset: str | None = N
     for key in ("method", "dataset"):
         if not isinstance(cfg.get(key), str):
             raise InputError(f'expected a string "{key}"', file=str(path), pointer=f"/{key}")
+    from boatbench.baselines.models import MODEL_CLASSES, model_keys
+
+    if cfg["method"] not in MODEL_CLASSES:
+        raise InputError(f"unknown method {cfg['method']!r}; expected one of {', '.join(sorted(MODEL_CLASSES))}",
+                         file=str(path), pointer="/method")
+    if isinstance(cfg.get("model"), dict):
+        allowed = model_keys(cfg["method"])
+        for sub in cfg["model"]:
+            if sub not in allowed:
+                raise InputError(f"unknown key {sub!r} for {cfg['method']}; expected one of {', '.join(allowed)}",
+                                 file=str(path), pointer=f"/model/{sub}")
     return cfg
 
 
@@ -152,6 +163,12 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     gen = torch.Generator().manual_seed(seed)
+    # built first (a bad model setting is reported before the data is read); nothing between the
+    # seeding and here draws from torch's generator, so the initial weights are as before
+    try:
+        model = build_model(method, cfg["model"])
+    except ValueError as exc:
+        raise InputError(str(exc), pointer="/model") from None
 
     t0 = time.time()
     train_ds, tr = load_crops(dataset_id, "train", cfg, data_root, progress)
@@ -163,7 +180,6 @@ def train(cfg: dict, *, data_root=None, out=None, epochs: int | None = None, pro
         raise InputError(f"no labelled boxes in {dataset_id}/train")
     t_data = time.time() - t0
 
-    model = build_model(method, cfg["model"])
     opt = torch.optim.AdamW(model.parameters(), lr=tc["lr"], weight_decay=tc["weight_decay"])
     bs = int(tc["batch_size"])
     steps_per_epoch = max(1, len(tr) // bs)

@@ -77,6 +77,12 @@ def test_train_config_errors(tmp_path, capsys):
     assert main(["baseline", "train", "--config", str(cfg)]) == 2
     err = capsys.readouterr().err
     assert f"error: {cfg}: /data/default_elevation: unknown key 'default_elevation' (renamed to default_pitch)" in err
+    cfg.write_text('{"method": "hyperposepdf", "dataset": "synth-uav", "model": {"hiddn": 32}}')
+    assert main(["baseline", "train", "--config", str(cfg)]) == 2
+    assert f"error: {cfg}: /model/hiddn: unknown key 'hiddn' for hyperposepdf" in capsys.readouterr().err
+    cfg.write_text('{"method": "posenet", "dataset": "synth-uav"}')
+    assert main(["baseline", "train", "--config", str(cfg)]) == 2
+    assert f"error: {cfg}: /method: unknown method 'posenet'" in capsys.readouterr().err
 
 
 def test_camera_relative_checkpoints_are_refused(synth_root, tmp_path, capsys):
