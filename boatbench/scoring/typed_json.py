@@ -111,6 +111,10 @@ def _columns(rows, task, yaw_bins, UNSET):
         v = list(map(operator.attrgetter(key), rows))
         return v, operator.countOf(v, UNSET)     # UNSET compares equal to nothing but itself
 
+    def present(v):
+        """Which rows carry the key whose values are ``v``."""
+        return np.fromiter(map(operator.is_not, v, itertools.repeat(UNSET)), bool, count=n)
+
     for k in _NUMBER[task]:
         v, absent = values(k)
         if absent == n:
@@ -126,7 +130,7 @@ def _columns(rows, task, yaw_bins, UNSET):
         out[k] = (np.fromiter(v, np.int64, count=n) if not absent
                   else np.array([-1 if x is UNSET else x for x in v], dtype=np.int64))
         if k == "annotation_id":
-            out["has_ann"] = np.fromiter(map(operator.is_not, v, itertools.repeat(UNSET)), bool, count=n)
+            out["has_ann"] = present(v)
     v, absent = values("video")
     if absent < n:
         out["video"] = v if not absent else [None if x is UNSET else x for x in v]
@@ -135,16 +139,9 @@ def _columns(rows, task, yaw_bins, UNSET):
                                   np.float64, count=4 * n).reshape(n, 4)
     else:
         # the schema's anyOf: an annotation id, or all of video, frame and track_id
-        keyed = np.ones(n, bool)
-        for k in ("video", "frame", "track_id"):
-            if k == "video":
-                keyed &= np.fromiter(map(operator.is_not, v, itertools.repeat(UNSET)), bool, count=n) \
-                    if absent else np.ones(n, bool)
-            elif k in out:
-                keyed &= np.fromiter(map(operator.is_not, map(operator.attrgetter(k), rows), itertools.repeat(UNSET)),
-                                     bool, count=n)
-            else:
-                keyed &= False
+        keyed = present(v) if absent else np.ones(n, bool)           # v: the video values
+        for k in ("frame", "track_id"):
+            keyed &= present(map(operator.attrgetter(k), rows)) if k in out else False
         has_ann = out.get("has_ann", np.zeros(n, bool))
         if not np.all(has_ann | keyed):
             return None
@@ -153,7 +150,7 @@ def _columns(rows, task, yaw_bins, UNSET):
         if yaw_bins is None or type(yaw_bins) is not int:
             return None
         if absent:
-            idx = np.flatnonzero(np.fromiter(map(operator.is_not, probs, itertools.repeat(UNSET)), bool, count=n))
+            idx = np.flatnonzero(present(probs))
             sel = [probs[i] for i in idx]
         else:
             idx, sel = None, probs

@@ -87,7 +87,9 @@ def _smooth_noise(rng, n, dt, tau, sigma):
 
 
 def _quantile(rng, strata, key) -> float:
-    """A uniform draw in [0, 1): ``strata[key]`` where the split stratifies it, else from ``rng``."""
+    """A uniform draw in [0, 1): ``strata[key]`` where the split stratifies it, else from ``rng``.
+
+    ``rng`` is drawn from either way, so the later draws of a scene do not depend on ``strata``."""
     u = rng.uniform()
     return float(strata[key]) if strata and key in strata else u
 

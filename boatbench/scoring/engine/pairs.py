@@ -27,6 +27,20 @@ def _ladder(top: int) -> np.ndarray:
         v = max(v + 1, int(v * 1.2))
 
 
+def _stacks(frames, na, nb, key_a, key_b):
+    """Chunks of ``frames`` stacked by (``key_a``, ``key_b``) and cut to at most ``_CHUNK`` cells:
+    yields (frames of the chunk, a, b), ``a``/``b`` the largest gt/prediction box counts
+    (``na``, ``nb``) in its stack, the matrix size the chunk is padded to."""
+    key = key_a * (int(key_b.max()) + 1) + key_b
+    order = np.argsort(key, kind="stable")
+    cuts = np.flatnonzero(np.diff(key[order])) + 1
+    for grp in np.split(order, cuts):
+        a, b = int(na[grp].max()), int(nb[grp].max())
+        step = max(1, _CHUNK // (a * b))
+        for s in range(0, len(grp), step):
+            yield frames[grp[s:s + step]], a, b
+
+
 def _corners_and_area(box: np.ndarray):
     """(x0, y0, x1, y1) columns and areas of x, y, w, h boxes, as :mod:`.iou` computes them."""
     x0, y0 = box[:, 0].copy(), box[:, 1].copy()
@@ -76,14 +90,8 @@ class FramePairs:
             na, nb = self.ng[frames], self.np_[frames]
             ladder = _ladder(int(max(na.max(), nb.max())))
             ba, bb = ladder[np.searchsorted(ladder, na)], ladder[np.searchsorted(ladder, nb)]
-            key = ba * (int(bb.max()) + 1) + bb
-            order = np.argsort(key, kind="stable")
-            cuts = np.flatnonzero(np.diff(key[order])) + 1
-            for grp in np.split(order, cuts):
-                a, b = int(na[grp].max()), int(nb[grp].max())
-                step = max(1, _CHUNK // (a * b))
-                for s in range(0, len(grp), step):
-                    parts.append(self._pairs_of(frames[grp[s:s + step]], a, b))
+            for chunk, a, b in _stacks(frames, na, nb, ba, bb):
+                parts.append(self._pairs_of(chunk, a, b))
         if parts:
             cols = [np.concatenate(c) for c in zip(*parts)]
             order = np.argsort(cols[0], kind="stable")
@@ -154,22 +162,16 @@ class FramePairs:
         crowded = (np.bincount(gr, minlength=len(self.g_t)) >= 3)[gr] | (np.bincount(pr, minlength=len(self.p_t)) >= 3)[pr]
         if crowded.any():
             frames = np.unique(self.f[crowded])
-            key = self.ng[frames] * (int(self.np_[frames].max()) + 1) + self.np_[frames]
-            order = np.argsort(key, kind="stable")
-            cuts = np.flatnonzero(np.diff(key[order])) + 1
-            for grp in np.split(order, cuts):
-                a, b = int(self.ng[frames[grp[0]]]), int(self.np_[frames[grp[0]]])
-                step = max(1, _CHUNK // (a * b))
-                for s in range(0, len(grp), step):
-                    fr = frames[grp[s:s + step]]
-                    lo = np.searchsorted(self.f, fr, "left")
-                    hi = np.searchsorted(self.f, fr, "right")
-                    idx = np.concatenate([np.arange(x, y) for x, y in zip(lo.tolist(), hi.tolist())])
-                    k = np.repeat(np.arange(len(fr)), hi - lo)
-                    i, j = gr[idx] - self.gs[fr][k], pr[idx] - self.ps[fr][k]
-                    dense = np.zeros((len(fr), a, b))
-                    dense[k, i, j] = sim[idx]
-                    denom[idx] = dense.sum(1)[k, j] + dense.sum(2)[k, i] - sim[idx]
+            na, nb = self.ng[frames], self.np_[frames]
+            for fr, a, b in _stacks(frames, na, nb, na, nb):          # exact sizes: no padding
+                lo = np.searchsorted(self.f, fr, "left")
+                hi = np.searchsorted(self.f, fr, "right")
+                idx = np.concatenate([np.arange(x, y) for x, y in zip(lo.tolist(), hi.tolist())])
+                k = np.repeat(np.arange(len(fr)), hi - lo)
+                i, j = gr[idx] - self.gs[fr][k], pr[idx] - self.ps[fr][k]
+                dense = np.zeros((len(fr), a, b))
+                dense[k, i, j] = sim[idx]
+                denom[idx] = dense.sum(1)[k, j] + dense.sum(2)[k, i] - sim[idx]
         ok = denom > 0 + _EPS
         return np.where(ok, sim / np.where(ok, denom, 1.0), 0.0)
 
