@@ -37,42 +37,92 @@ PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf-marginal-
 RESAMPLES = 10_000
 
 
+#: The result tasks: (name, run_methods task, yaw-task boxes, run folder suffix, methods).
+TASKS = (("yaw", "yaw", "gt", "", METHODS),
+         ("tracking", "tracking", "gt", "", METHODS),
+         ("yaw on detector boxes", "yaw", "detections", "-detector-boxes",
+          ("hyperposepdf", "hyperposepdf-marginal-mode", "mode-running-mean", "distribution-running-mean-paper",
+           "distribution-running-mean")))
+TASK_NAMES = tuple(t[0] for t in TASKS)
+#: Training seeds reported (0 = the shipped checkpoints; k > 0 from baselines/checkpoints/seeds/).
+SEEDS = (0, 1, 2)
+#: Methods rerun with the other seeds' checkpoints (on the first split only), and pairs compared per seed.
+SEED_METHODS = ("hyperposepdf", "distribution-running-mean", "implicitpdf")
+SEED_PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf", "implicitpdf"))
+
+
+def seed_checkpoints(ds: str, seed: int) -> dict | None:
+    """``{model: checkpoint}`` of training seed ``seed`` (None for seed 0: the shipped ones); ``{}``
+    when that seed's checkpoints are not there (it is then left out)."""
+    if seed == 0:
+        return None
+    from boatbench.baselines.checkpoint import CHECKPOINT_DIR
+
+    found = {m: CHECKPOINT_DIR / "seeds" / f"{m}-{ds}-seed{seed}.pt" for m in ("hyperposepdf", "implicitpdf")}
+    return {m: p for m, p in found.items() if p.is_file()}
+
+
+def run_folder(runs: Path, ds: str, split: str, task_name: str, seed: int = 0) -> Path:
+    suffix = dict((t[0], t[3]) for t in TASKS)[task_name]
+    return runs / (f"{ds}-{split}{suffix}" + (f"-seed{seed}" if seed else ""))
+
+
+def submission_path(runs: Path, ds: str, split: str, task_name: str, method: str, seed: int = 0) -> Path:
+    task = dict((t[0], t[1]) for t in TASKS)[task_name]
+    return run_folder(runs, ds, split, task_name, seed) / task / f"{method}.json"
+
+
 def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES):
+    """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
+    :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, infos,
+    seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run."""
     from boatbench.baselines.run import run_methods
     from boatbench.scoring.intervals import evaluate_with_intervals
 
-    results, infos = {}, {}
-    for ds in DATASETS:
-        for split in splits:
-            out = runs / f"{ds}-{split}"
-            paths = [out / t / f"{m}.json" for t in ("yaw", "tracking") for m in METHODS]
-            if reuse and all(p.exists() for p in paths) and (out / "run_info.json").exists():
-                info = json.loads((out / "run_info.json").read_text())
-            else:
-                info = {}
-                paths = run_methods(METHODS, ds, split, "all", out, data_root=data_root, progress=progress,
-                                    info=info)
-            infos[(ds, split)] = info
-            for p in paths:
-                task, method = p.parent.name, p.stem
-                results[(ds, split, task, method)] = evaluate_with_intervals(p, data_root=data_root,
-                                                                             resamples=resamples)
-    return results, infos
+    results, infos, seeds_run = {}, {}, {0}
+    jobs = [(ds, split, t, 0) for ds in DATASETS for split in splits for t in TASKS]
+    for seed in SEEDS[1:]:
+        jobs += [(ds, splits[0], t, seed) for ds in DATASETS for t in TASKS]
+    for ds, split, (name, task, boxes, _, methods), seed in jobs:
+        ckpts = seed_checkpoints(ds, seed)
+        if seed:
+            methods = [m for m in methods if m in SEED_METHODS
+                       and (m == "distribution-running-mean" and "hyperposepdf" in ckpts or m in ckpts)]
+            if not methods:
+                continue
+            seeds_run.add(seed)
+        out = run_folder(runs, ds, split, name, seed)
+        paths = [out / task / f"{m}.json" for m in methods]
+        if reuse and all(p.exists() for p in paths) and (out / "run_info.json").exists():
+            info = json.loads((out / "run_info.json").read_text())
+        else:
+            info = {}
+            paths = run_methods(methods, ds, split, task, out, data_root=data_root, progress=progress,
+                                info=info, boxes=boxes, checkpoints=ckpts)
+        infos[(ds, split, name, seed)] = info
+        for p in paths:
+            results[(ds, split, name, p.stem, seed)] = evaluate_with_intervals(p, data_root=data_root,
+                                                                               resamples=resamples)
+    return results, infos, sorted(seeds_run)
 
 
-def comparisons(runs: Path, data_root, splits, resamples: int = RESAMPLES) -> dict:
-    """``(dataset, split, task, a, b) -> {metric: comparison}`` for :data:`PAIRS` (acc30, median error)."""
+def comparisons(runs: Path, data_root, splits, seeds, resamples: int = RESAMPLES) -> dict:
+    """``(dataset, split, task name, a, b, seed) -> {metric: comparison}`` for :data:`PAIRS` (the
+    shipped checkpoints) and :data:`SEED_PAIRS` (every seed, first split); acc30 and median error."""
     from boatbench.scoring.intervals import compare_submissions
 
+    todo = [(ds, split, name, a, b, 0) for ds in DATASETS for split in splits for name in TASK_NAMES
+            for a, b in PAIRS]
+    todo += [(ds, splits[0], name, a, b, seed) for seed in seeds if seed for ds in DATASETS
+             for name in TASK_NAMES for a, b in SEED_PAIRS]
     out = {}
-    for ds in DATASETS:
-        for split in splits:
-            for task in ("yaw", "tracking"):
-                for a, b in PAIRS:
-                    rep = compare_submissions([runs / f"{ds}-{split}" / task / f"{m}.json" for m in (a, b)],
-                                              names=[a, b], metrics=["acc30", "median_error"], data_root=data_root,
-                                              resamples=resamples)
-                    out[(ds, split, task, a, b)] = {c["metric"]: c for c in rep["comparisons"]}
+    for ds, split, name, a, b, seed in todo:
+        paths = [submission_path(runs, ds, split, name, m, seed) for m in (a, b)]
+        if not all(p.exists() for p in paths):
+            continue
+        rep = compare_submissions(paths, names=[a, b], metrics=["acc30", "median_error"], data_root=data_root,
+                                  resamples=resamples)
+        out[(ds, split, name, a, b, seed)] = {c["metric"]: c for c in rep["comparisons"]}
     return out
 
 
@@ -87,32 +137,70 @@ def significance_table(comps, results, split):
     lines = ["| Dataset | Task | b − a | videos | Δacc30 [95% CI] | p | ΔME ° [95% CI] | p | verdict (acc30) |",
              "|---|---|---|--:|--:|--:|--:|--:|---|"]
     for ds in DATASETS:
-        for task in ("yaw", "tracking"):
-            n_videos = len(results[(ds, split, task, "hyperposepdf")]["per_video"])
+        for task in TASK_NAMES:
             for a, b in PAIRS:
+                if (ds, split, task, a, b) not in comps:
+                    continue
+                n_videos = len(results[(ds, split, task, a)]["per_video"])
                 c = comps[(ds, split, task, a, b)]
                 acc, me = c["acc30"], c["median_error"]
-                verdict = ("significant (p < 0.05)" if acc["p_value"] is not None and acc["p_value"] < 0.05
-                           else "not significant")
                 lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {n_videos} | "
                              f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
                              f"{acc['p_value']:.4f} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
-                             f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict} |")
+                             f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict(acc)} |")
     return "\n".join(lines)
+
+
+def verdict(comparison) -> str:
+    p = comparison["p_value"]
+    return "significant (p < 0.05)" if p is not None and p < 0.05 else "not significant"
 
 
 def drm_statement(comps, split) -> str:
     """The plain sentence: is the DRM's gain over the single image significant, per dataset and task?"""
     parts = []
     for ds in DATASETS:
-        for task in ("yaw", "tracking"):
+        for task in TASK_NAMES:
             acc = comps[(ds, split, task, "hyperposepdf", "distribution-running-mean")]["acc30"]
             sig = acc["p_value"] < 0.05
-            parts.append(f"{ds} task {task}: {acc['difference']:+.1f} acc30 points "
+            parts.append(f"{ds}, {task}: {acc['difference']:+.1f} acc30 points "
                          f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], p = {acc['p_value']:.3f}, "
                          + ("significant" if sig else "**not significant**"))
-    return ("On " + split + ", the distribution running mean's gain over the single image (HyperPosePDF): "
-            + "; ".join(parts) + ".")
+    return ("On " + split + ", the distribution running mean's gain over the single image (HyperPosePDF), "
+            "shipped checkpoints: " + "; ".join(parts) + ".")
+
+
+def seed_table(results, comps, split, seeds):
+    """Mean ± standard deviation over training seeds (and each seed's paired DRM − single-image difference)."""
+    lines = ["| Dataset | Task | Method | seeds | Acc30 mean ± sd | Acc30 per seed | ME ° mean ± sd |",
+             "|---|---|---|--:|--:|---|--:|"]
+    for ds in DATASETS:
+        for task in TASK_NAMES:
+            for m in SEED_METHODS:
+                got = [(sd, results[(ds, split, task, m, sd)]["metrics"]["yaw"]) for sd in seeds
+                       if (ds, split, task, m, sd) in results]
+                if not got:
+                    continue
+                acc = np.array([y["acc30"] for _, y in got], float)
+                me = np.array([y["median_error"] for _, y in got], float)
+                sd_acc = f" ± {acc.std(ddof=1):.1f}" if len(acc) > 1 else ""
+                sd_me = f" ± {me.std(ddof=1):.1f}" if len(me) > 1 else ""
+                lines.append(f"| {ds} | {task} | {LABEL[m].lstrip('+')} | {len(got)} | {acc.mean():.1f}{sd_acc} | "
+                             + ", ".join(f"{sd}: {y['acc30']:.1f}" for sd, y in got)
+                             + f" | {me.mean():.1f}{sd_me} |")
+    lines += ["", "| Dataset | Task | b − a | seed | Δacc30 [95% CI] | p | verdict (acc30) |", "|---|---|---|--:|--:|--:|---|"]
+    for ds in DATASETS:
+        for task in TASK_NAMES:
+            for a, b in SEED_PAIRS:
+                for sd in seeds:
+                    c = comps.get((ds, split, task, a, b, sd))
+                    if c is None:
+                        continue
+                    acc = c["acc30"]
+                    lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {sd} | "
+                                 f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
+                                 f"{acc['p_value']:.4f} | {verdict(acc)} |")
+    return "\n".join(lines)
 
 
 def fmt(v, nd=1):
@@ -128,6 +216,17 @@ def table1(results, split):
             name = "**+Run. Mean**" if m == "distribution-running-mean" else LABEL[m]
             lines.append(f"| {name} | {ds} | {fmt_ci(r, 'acc30')} | {fmt_ci(r, 'median_error')} | {fmt(y['acc15'])} | "
                          f"{fmt(y.get('flip_rate'))} | {fmt(y.get('loglik'), 2)} |")
+    return "\n".join(lines)
+
+
+def table_detector_boxes(results, split):
+    lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | boxes | flip rate ↓ |", "|---|---|--:|--:|--:|--:|--:|"]
+    for ds in DATASETS:
+        for m in TASKS[2][4]:
+            r = results[(ds, split, "yaw on detector boxes", m)]
+            y = r["metrics"]["yaw"]
+            lines.append(f"| {LABEL[m]} | {ds} | {fmt_ci(r, 'acc30')} | {fmt_ci(r, 'median_error')} | {fmt(y['acc15'])} | "
+                         f"{y['n']} | {fmt(y.get('flip_rate'))} |")
     return "\n".join(lines)
 
 
@@ -157,7 +256,7 @@ def yaw_table_all(results, split, task):
     keys = ("acc30", "acc15", "median_error", "mean_error", "loglik", "flip_rate", "jitter", "n")
     lines = ["| Dataset | Method | " + " | ".join(keys) + " |", "|---|---|" + "--:|" * len(keys)]
     for ds in DATASETS:
-        for m in METHODS:
+        for m in dict((t[0], t[4]) for t in TASKS)[task]:
             y = results[(ds, split, task, m)]["metrics"]["yaw"]
             cells = [str(y[k]) if isinstance(y.get(k), int) else fmt(y.get(k), 2) for k in keys]
             lines.append(f"| {ds} | {m} | " + " | ".join(cells) + " |")
@@ -319,8 +418,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     runs = Path(args.runs)
     t0 = time.time()
-    results, infos = run_all(args.data_root, args.splits, runs, args.progress, args.reuse, args.resamples)
-    comps = comparisons(runs, args.data_root, args.splits, args.resamples)
+    all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse, args.resamples)
+    all_comps = comparisons(runs, args.data_root, args.splits, seeds, args.resamples)
+    results = {k[:4]: v for k, v in all_results.items() if k[4] == 0}      # the shipped checkpoints
+    comps = {k[:5]: v for k, v in all_comps.items() if k[5] == 0}
     img = REPO / "docs" / "img"
     for ds in DATASETS:
         polar_figure(runs, ds, args.splits[0], args.data_root, img / f"baselines_polar_{ds}.png")
@@ -356,10 +457,26 @@ def main(argv=None) -> int:
         "differences between methods are paired (same videos) with a paired permutation test "
         "(docs/metrics.md, \"Intervals and paired tests\").",
         "",
+        "Three tasks: **yaw** on the ground-truth boxes (the paper's Table 1 regime), **yaw on detector "
+        "boxes** (each labelled box replaced by the public detection matched to it, IoU ≥ 0.5; unmatched "
+        "boxes are not scored; the paper's detected-box regime), and **tracking** (ByteTrack on the "
+        "public detections, yaw scored on the tracked boxes matched to ground truth; Table 3). The "
+        "shipped models were trained with one jittered copy of every training box "
+        "(`data.box_jitter_copies`, noise measured on the train split's public detections), so they "
+        "have seen the box noise of the last two tasks.",
+        "",
     ]
     for split in args.splits:
         md += [f"## Does time help? Paired differences ({split})", "", drm_statement(comps, split), "",
                significance_table(comps, results, split), ""]
+    md += [f"## Training seeds ({args.splits[0]})", "",
+           f"Every shipped model trained with seeds {', '.join(map(str, seeds))} (the same config, only `seed` "
+           "changed; `scripts/train_seeds.py`); mean ± sample standard deviation over the seeds, and each "
+           "seed's paired difference with its 95 % interval over videos. A gain that holds for every seed "
+           "is a property of the method, not of one training run.", "",
+           seed_table(all_results, all_comps, args.splits[0], seeds), ""]
+    for split in args.splits:
+        md += [f"## Yaw from detector boxes ({split})", "", table_detector_boxes(results, split), ""]
     for split in args.splits:
         md += [f"## Yaw from ground-truth boxes ({split}; the paper's Table 1 layout)", "", table1(results, split), ""]
         md += [f"## Tracking + yaw ({split}; the paper's Table 3 layout)", "",
@@ -368,7 +485,7 @@ def main(argv=None) -> int:
         md += [f"Tracker alone ({split}; the paper's Table 2 columns):", "", table2(results, split), ""]
     md += ["## All yaw metrics", ""]
     for split in args.splits:
-        for task in ("yaw", "tracking"):
+        for task in TASK_NAMES:
             md += [f"### {split}, task {task}", "", yaw_table_all(results, split, task), ""]
     md += ["## Figures", ""]
     for ds in DATASETS:
@@ -380,14 +497,14 @@ def main(argv=None) -> int:
         md += ["![sequence](img/baselines_sequence.png)", "",
                f"{seq[0]} video {seq[1]}, track {seq[2]}: the single-image prediction flips by about 180° "
                "(red titles) while the distribution running mean keeps the right heading (the paper's Figure 1).", ""]
-    md += ["## Cost", "", "| dataset | split | boxes (yaw / tracking) | run time all methods, both tasks (s) |",
-           "|---|---|--:|--:|"]
-    for (ds, split), info in infos.items():
-        md.append(f"| {ds} | {split} | {info['boxes'].get('yaw')} / {info['boxes'].get('tracking')} | "
+    md += ["## Cost", "", "| dataset | split | task | seed | boxes | methods | run time (s) |",
+           "|---|---|---|--:|--:|--:|--:|"]
+    for (ds, split, task, seed), info in infos.items():
+        md.append(f"| {ds} | {split} | {task} | {seed} | {sum(info['boxes'].values())} | {len(info['methods'])} | "
                   f"{info['total_seconds']:.0f} |")
     md += ["", "| checkpoint | size | train boxes | epochs | train time (s) | train crops/s | val acc30 | val ME |",
            "|---|--:|--:|--:|--:|--:|--:|--:|"]
-    for c in sorted(CHECKPOINT_DIR.glob("*.pt")):
+    for c in sorted(CHECKPOINT_DIR.glob("*.pt")) + sorted((CHECKPOINT_DIR / "seeds").glob("*.pt")):
         s = read_sidecar(c) or {}
         v = s.get("val", {})
         md.append(f"| {c.name} | {c.stat().st_size / 1e6:.2f} MB | {s.get('train_boxes')} | {s.get('epochs')} | "
@@ -404,7 +521,7 @@ def main(argv=None) -> int:
             kept = "\n" + old[old.index(begin):old.index(end) + len(end)] + "\n"
     out.write_text("\n".join(md) + kept)
     (runs / "results.json").write_text(json.dumps(
-        {"|".join(k): v["metrics"] for k, v in results.items()}, indent=1))
+        {"|".join(map(str, k)): v["metrics"] for k, v in all_results.items()}, indent=1))
     print(args.out)
     return 0
 

@@ -11,6 +11,7 @@ import pytest
 from boatbench.angles import yaw_error_deg, yaw_to_heading
 from boatbench.camera import gps_to_offset, world_to_pixel
 from boatbench.dataset.registry import load_public_detections, load_split
+from boatbench.dataset.root import PRESET_VIDEO_EFFECTS
 from boatbench.synth import PRESETS, write_benchmark
 from boatbench.synth.generate import build_scene
 from boatbench.synth.render import SeaTextures, boat_world_center, render_frame
@@ -373,13 +374,15 @@ def test_video_effects_recorded_in_info_and_marker(tmp_path):
     assert all(len(v.frames) == 6 for v in d)
     gen = json.loads((tmp_path / "synth-usv" / "synth_generator.json").read_text())
     assert gen["video_effects"] is True and gen["preset"] == "tiny-test"
-    # data written with the effects is not current for the default generator (effects off)
+    # the default preset renders with the effects: data written without them is not current
     (tmp_path / "synth-uav").mkdir()
-    write_marker(tmp_path, "default", 0, video_effects=True)
+    write_marker(tmp_path, "default", 0, video_effects=False)
     assert not split_is_current(tmp_path, "synth-usv", "val")
     assert (tmp_path / "synth-usv" / ".synth-val").read_text().split()[1:] == [
-        "preset=default", "seed=0", "video_effects=1"]
+        "preset=default", "seed=0", "video_effects=0"]
     write_marker(tmp_path, "default", 0)
+    assert (tmp_path / "synth-usv" / ".synth-val").read_text().split()[1:] == [
+        "preset=default", "seed=0", "video_effects=1"]
     assert split_is_current(tmp_path, "synth-usv", "val")
     assert not synthetic_is_current(tmp_path)              # synth-uav's splits are not on disk
 
@@ -491,6 +494,7 @@ def test_cli_first_use_renders_only_the_needed_split(tmp_path, monkeypatch, caps
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.setitem(PRESETS, "default", PRESETS["small"])        # the small preset's sizes
+    monkeypatch.setitem(PRESET_VIDEO_EFFECTS, "default", False)      # ... and setting
     assert main(["data", "info", "synth-uav", "--split", "val"]) == 0
     cap = capsys.readouterr()
     assert "boatbench: generating synth-uav val (first use; default preset, seed 0)" in cap.err
@@ -539,6 +543,7 @@ def test_whole_render_marker_is_honoured_and_a_stale_one_rerenders_per_split(syn
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     monkeypatch.setitem(PRESETS, "default", PRESETS["small"])
+    monkeypatch.setitem(PRESET_VIDEO_EFFECTS, "default", False)
     root = default_cache_root()
     for d in DATASETS:
         shutil.copytree(synth_root / d, root / d)

@@ -33,10 +33,11 @@ def register(subparsers) -> None:
                    help="the dataset to write (default: both)")
     s.add_argument("--split", choices=("train", "val", "test", "all"), default="all",
                    help="the split to write (default: every split); the others on disk are kept")
-    s.add_argument("--video-effects", action="store_true",
+    s.add_argument("--video-effects", action=argparse.BooleanOptionalAction, default=None,
                    help="frames that vary like video: sensor noise, exposure drift, motion blur, H.264, "
-                        "waves and spray, flicker; longer synth-usv videos with manoeuvres (off by default: "
-                        "the shipped checkpoints were trained without it)")
+                        "waves and spray, flicker; longer synth-usv videos with manoeuvres (default: the "
+                        "preset's setting, on for default, off for small; the shipped checkpoints were "
+                        "trained with it)")
     s.set_defaults(func=cmd_synth)
 
     i = sub.add_parser("info", help="summarise a dataset split (videos, frames, boxes, labelled, tracks)")
@@ -101,8 +102,11 @@ def cmd_synth(args) -> int:
     out = resolve_data_root(args.out)
     datasets = SYNTH_DATASETS if getattr(args, "dataset", "all") == "all" else (args.dataset,)
     splits = SYNTH_SPLITS if getattr(args, "split", "all") == "all" else (args.split,)
-    effects = bool(getattr(args, "video_effects", False))
-    if effects:
+    from boatbench.synth.generate import PRESETS
+
+    chosen = getattr(args, "video_effects", None)
+    effects_of = {d: PRESETS[args.preset][d].video_effects if chosen is None else bool(chosen) for d in datasets}
+    if any(effects_of.values()):
         try:
             import av  # noqa: F401
         except ImportError:
@@ -111,15 +115,15 @@ def cmd_synth(args) -> int:
             raise InputError("the video effects need PyAV (pip install 'boatbench[video]')",
                              pointer="--video-effects") from None
     summary = write_benchmark(out, preset=args.preset, seed=args.seed, progress=sys.stderr.isatty(),
-                              video_effects=effects, datasets=datasets, splits=splits)
+                              video_effects=chosen, datasets=datasets, splits=splits)
     if in_default_cache(out):
-        if datasets == SYNTH_DATASETS and splits == SYNTH_SPLITS:
-            write_marker(out, args.preset, args.seed, video_effects=effects)
+        if datasets == SYNTH_DATASETS and splits == SYNTH_SPLITS and len(set(effects_of.values())) == 1:
+            write_marker(out, args.preset, args.seed, video_effects=effects_of[datasets[0]])
         else:
             for d in datasets:
                 for sp in splits:
-                    write_split_marker(out, d, sp, args.preset, args.seed, video_effects=effects)
-    extra = ", video effects" if effects else ""
+                    write_split_marker(out, d, sp, args.preset, args.seed, video_effects=effects_of[d])
+    extra = ", video effects" if all(effects_of.values()) else ""
     which = "" if splits == SYNTH_SPLITS else f" {splits[0]}"
     sys.stdout.write(f"wrote {', '.join(datasets)}{which} ({args.preset} preset, seed {args.seed}{extra}) to {out}\n")
     rows = []

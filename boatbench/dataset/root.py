@@ -22,7 +22,10 @@ SYNTH_DATASETS = ("synth-uav", "synth-usv")
 SYNTH_SPLITS = ("train", "val", "test")
 MARKER = ".synth-version"
 #: Bumped whenever the synthetic generator's files change; cached data roots are regenerated then.
-GENERATOR_VERSION = 8
+GENERATOR_VERSION = 9
+#: Whether a preset renders with the video effects (``synth.generate.PRESETS`` takes it from here);
+#: a split whose marker records another setting than its preset's is not current.
+PRESET_VIDEO_EFFECTS = {"small": False, "default": True}
 
 
 class SyntheticNotGenerated(InputError):
@@ -103,15 +106,26 @@ def split_on_disk(root: Path, dataset: str, split: str) -> bool:
     return (d / split).is_dir()
 
 
-def marker_text(preset: str, seed: int, video_effects: bool = False) -> str:
-    """What a marker records: the generator version (``+video`` with the video effects, which is
-    not current for the default, effects off), the preset and the seed."""
-    version = generator_version() + ("+video" if video_effects else "")
-    return f"{version} preset={preset} seed={int(seed)} video_effects={int(bool(video_effects))}\n"
+def marker_text(preset: str, seed: int, video_effects: bool | None = None) -> str:
+    """What a marker records: the generator version, the preset, the seed and the video effects
+    (``None``: the preset's setting)."""
+    if video_effects is None:
+        video_effects = PRESET_VIDEO_EFFECTS.get(preset, False)
+    return f"{generator_version()} preset={preset} seed={int(seed)} video_effects={int(bool(video_effects))}\n"
+
+
+def _marker_is_current(text: str) -> bool:
+    """A marker of the current generator whose video-effects setting is its preset's (a marker
+    without the setting predates the effects: off)."""
+    words = text.split()
+    fields = dict(w.split("=", 1) for w in words[1:] if "=" in w)
+    expected = PRESET_VIDEO_EFFECTS.get(fields.get("preset", ""), False)
+    return bool(words) and words[0] == generator_version() and fields.get("video_effects", "0") == str(int(expected))
 
 
 def split_is_current(root: Path, dataset: str, split: str) -> bool:
-    """Whether ``dataset``/``split`` in ``root`` was written by the current generator (effects off).
+    """Whether ``dataset``/``split`` in ``root`` was written by the current generator, with the
+    default preset's video-effects setting.
 
     Its own marker decides; a root without per-split markers falls back on the root marker of a
     whole-benchmark render (``.synth-version``)."""
@@ -119,8 +133,7 @@ def split_is_current(root: Path, dataset: str, split: str) -> bool:
         return False
     marker = split_marker(root, dataset, split)
     if marker.is_file():
-        words = marker.read_text().split()
-        return bool(words) and words[0] == generator_version()
+        return _marker_is_current(marker.read_text())
     return _root_marker_current(Path(root))
 
 
@@ -128,8 +141,7 @@ def _root_marker_current(root: Path) -> bool:
     marker = root / MARKER
     if not (marker.is_file() and all((root / d).is_dir() for d in SYNTH_DATASETS)):
         return False
-    words = marker.read_text().split()
-    return bool(words) and words[0] == generator_version()
+    return _marker_is_current(marker.read_text())
 
 
 def synthetic_is_current(root: Path) -> bool:
@@ -141,7 +153,7 @@ def synthetic_is_current(root: Path) -> bool:
 
 
 def write_split_marker(root: Path, dataset: str, split: str, preset: str, seed: int,
-                       video_effects: bool = False) -> None:
+                       video_effects: bool | None = None) -> None:
     """Record (atomically) which generator, preset and seed wrote ``dataset``/``split`` in ``root``."""
     marker = split_marker(root, dataset, split)
     tmp = marker.with_name(f"{marker.name}.{os.getpid()}.tmp")
@@ -149,7 +161,7 @@ def write_split_marker(root: Path, dataset: str, split: str, preset: str, seed: 
     os.replace(tmp, marker)
 
 
-def write_marker(root: Path, preset: str, seed: int, video_effects: bool = False) -> None:
+def write_marker(root: Path, preset: str, seed: int, video_effects: bool | None = None) -> None:
     """Record which generator (and preset/seed) wrote ALL the synthetic datasets in ``root``: the
     root marker ``.synth-version`` and every split's marker."""
     for d in SYNTH_DATASETS:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from boatbench.dataset.root import (SYNTH_DATASETS, SYNTH_SPLITS, split_is_current, split_marker,
                                     split_on_disk, write_split_marker)
-from boatbench.synth.generate import split_paths, write_benchmark
+from boatbench.synth.generate import PRESETS, split_paths, write_benchmark
 
 try:
     import fcntl
@@ -72,7 +72,7 @@ def _ensure_split(root, dataset, split, preset, seed, announce, progress, worker
                 _move_split(tmp / dataset, root / dataset, dataset, split)
             finally:
                 shutil.rmtree(tmp, ignore_errors=True)
-            write_split_marker(root, dataset, split, preset, seed)
+            write_split_marker(root, dataset, split, preset, seed, PRESETS[preset][dataset].video_effects)
             return True
         finally:
             if fcntl is not None:

@@ -36,6 +36,7 @@ import numpy as np
 from boatbench.angles import heading_to_yaw, yaw_to_heading
 from boatbench.camera import offset_to_gps
 from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoInfo
+from boatbench.dataset.root import PRESET_VIDEO_EFFECTS
 from boatbench.safe_names import join_inside
 
 SPLITS = ("train", "val", "test")
@@ -56,6 +57,7 @@ class DatasetPreset:
     videos: dict                      # split -> number of videos
     boats: tuple[int, int]            # boats per video (min, max)
     video_frames: int = 0             # per video with video_effects (0: ``frames``)
+    video_effects: bool = False       # rendered with the video effects unless told otherwise
 
     def with_effects(self, video_effects: bool) -> "DatasetPreset":
         """The preset as rendered with or without the video effects (longer videos with them)."""
@@ -66,12 +68,16 @@ class DatasetPreset:
 
 PRESETS: dict[str, dict[str, DatasetPreset]] = {
     "small": {
-        "synth-uav": DatasetPreset(480, 270, 10.0, 30, {"train": 2, "val": 2, "test": 2}, (4, 7)),
-        "synth-usv": DatasetPreset(480, 270, 30.0, 40, {"train": 2, "val": 2, "test": 2}, (2, 5), 90),
+        "synth-uav": DatasetPreset(480, 270, 10.0, 30, {"train": 2, "val": 2, "test": 2}, (4, 7),
+                                   video_effects=PRESET_VIDEO_EFFECTS["small"]),
+        "synth-usv": DatasetPreset(480, 270, 30.0, 40, {"train": 2, "val": 2, "test": 2}, (2, 5), 90,
+                                   video_effects=PRESET_VIDEO_EFFECTS["small"]),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 56, "val": 12, "test": 12}, (6, 14)),
-        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 78, "val": 21, "test": 21}, (4, 10), 90),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 56, "val": 20, "test": 20}, (6, 14),
+                                   video_effects=PRESET_VIDEO_EFFECTS["default"]),
+        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 78, "val": 60, "test": 60}, (4, 10), 90,
+                                   video_effects=PRESET_VIDEO_EFFECTS["default"]),
     },
 }
 
@@ -360,14 +366,14 @@ def split_paths(dataset_dir: Path, dataset: str, split: str) -> list[Path]:
 
 
 def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DATASETS,
-                    progress: bool = False, workers: int | None = None, video_effects: bool = False,
+                    progress: bool = False, workers: int | None = None, video_effects: bool | None = None,
                     splits=SPLITS) -> dict:
     """Write the synthetic benchmark under ``out_dir`` (``synth-uav``, ``synth-usv``).
 
     ``workers``: processes to render with (default: the CPUs available, at most one per video);
     the files do not depend on it. ``video_effects``: frames that vary like video (noise, drift,
-    blur, H.264, waves, flicker; longer synth-usv videos with manoeuvres), off by default and
-    recorded in the datasets' ``info``. ``splits``: the splits to write (default all); the files
+    blur, H.264, waves, flicker; longer synth-usv videos with manoeuvres); ``None`` (default): the
+    preset's setting (on for ``default``, off for ``small``); recorded in the datasets' ``info``. ``splits``: the splits to write (default all); the files
     of a split do not depend on which others are written with it, and only the written splits'
     files (:func:`split_paths`) are replaced. Returns ``{dataset: {split: {"videos", "frames",
     "boxes", "labelled", "ignored"}}}``.
@@ -385,6 +391,7 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
         if ds not in PRESETS[preset]:
             raise ValueError(f"unknown synthetic dataset {ds!r} (expected one of {', '.join(DATASETS)})")
         p = PRESETS[preset][ds]
+        effects = p.video_effects if video_effects is None else bool(video_effects)
         root = out / ds
         if splits == SPLITS and root.exists():
             shutil.rmtree(root)
@@ -395,7 +402,7 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
                 name = video_name(ds, split, i)
                 img_dir = (join_inside(root / "images", name) if ds == "synth-uav"
                            else join_inside(root / split, name) / "img1")
-                jobs.append((int(seed), ds, split, i, p, str(img_dir), bool(video_effects)))
+                jobs.append((int(seed), ds, split, i, p, str(img_dir), effects))
                 where.append((ds, split))
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
@@ -425,6 +432,7 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
     summary: dict = {}
     for ds in datasets:
         root = out / ds
+        effects = PRESETS[preset][ds].video_effects if video_effects is None else bool(video_effects)
         for split in splits:
             sel = [r for r, w in zip(results, where) if w == (ds, split)]
             videos = [v for v, _, _ in sel]
@@ -434,7 +442,7 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
             dset = Dataset(ds, split, {v.name: v for v in videos},
                            info={"description": f"boatbench synthetic {ds}", "version": "1.0",
                                  "generator": "boatbench.synth", "preset": preset, "seed": int(seed),
-                                 **({"video_effects": True} if video_effects else {})})
+                                 **({"video_effects": True} if effects else {})})
             if ds == "synth-uav":
                 save_coco_video(dset, root / "annotations" / f"instances_{split}.json")
                 for name, d in dets.items():
@@ -442,7 +450,7 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
             else:
                 save_boarient(dset, root / split, detections=dets)
             (root / f"synth_tracks_{split}.json").write_text(json.dumps(tracks, indent=1, sort_keys=True) + "\n")
-            if video_effects:       # the BOArienT layout has no dataset info block: a file beside
+            if effects:             # the BOArienT layout has no dataset info block: a file beside
                 gen = {"generator": "boatbench.synth", "preset": preset, "seed": int(seed), "video_effects": True}
                 (root / "synth_generator.json").write_text(json.dumps(gen, indent=1, sort_keys=True) + "\n")
             summary.setdefault(ds, {})[split] = {
