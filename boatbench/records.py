@@ -521,38 +521,53 @@ class Record:
     @cached_property
     def struct(self):
         """A msgspec Struct of these keys (unknown keys refused; optional keys default to ABSENT)."""
-        fields, rename = [], {}
-        for k in self.keys:
-            t = k.kind.annotation()
-            fields.append((k.name, t) if k.required and not k.aliases else (k.name, t | msgspec.UnsetType, ABSENT))
-            for j, a in enumerate(k.aliases):
-                fields.append((f"{k.name}__alias{j}", t | msgspec.UnsetType, ABSENT))
-                rename[f"{k.name}__alias{j}"] = a.name
-        return msgspec.defstruct(f"_{self.name.replace(' ', '_')}", fields, kw_only=True, rename=rename or None,
-                                 forbid_unknown_fields=True, gc=False)
+        return self.struct_of(None)
 
-    @cached_property
-    def _rows_decoder(self):
-        return msgspec.json.Decoder(list[self.struct])
+    def struct_of(self, names: frozenset | None):
+        """The Struct of the required keys and the optional ones in ``names`` (None: every key), so
+        that reading rows that carry few of the optional keys costs no pass over the others. A row
+        with another key of the record is refused as an unknown key, as by :attr:`struct` a key of
+        no record; :func:`decode_typed` then decodes again with the full struct."""
+        if names is not None and (any(k.aliases for k in self.keys) or names >= set(self.by_name)):
+            names = None
+        cache = self.__dict__.setdefault("_structs", {})
+        if names not in cache:
+            fields, rename = [], {}
+            for k in self.keys:
+                if names is not None and not k.required and k.name not in names:
+                    continue
+                t = k.kind.annotation()
+                fields.append((k.name, t) if k.required and not k.aliases else (k.name, t | msgspec.UnsetType, ABSENT))
+                for j, a in enumerate(k.aliases):
+                    fields.append((f"{k.name}__alias{j}", t | msgspec.UnsetType, ABSENT))
+                    rename[f"{k.name}__alias{j}"] = a.name
+            cache[names] = msgspec.defstruct(f"_{self.name.replace(' ', '_')}", fields, kw_only=True,
+                                             rename=rename or None, forbid_unknown_fields=True, gc=False)
+        return cache[names]
+
+    def keys_in(self, first_rows: bytes) -> frozenset:
+        """The names of this record's keys that occur quoted in ``first_rows`` (the first bytes of an
+        array of these rows): the optional keys :meth:`struct_of` is built for."""
+        return frozenset(k.name for k in self.keys if b'"%s"' % k.name.encode() in first_rows)
 
     def decode_json(self, data, *, context: dict | None = None) -> Columns | None:
         """Typed decoding of a JSON array of these rows straight into columns, or None where the
         typed decoder does not take the bytes exactly or the checker finds a problem (the general
         path then reads them and reports, through the same checker)."""
-        try:
-            rows = self._rows_decoder.decode(data)
-        except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
-            return None
-        return self.struct_columns(rows, context=context)
+        rows = decode_typed(data, lambda structs: _list_decoder(structs[0]), ((self, b"["),))
+        return None if rows is None else self.struct_columns(rows, context=context)
 
     def struct_columns(self, rows: list, *, context: dict | None = None) -> Columns | None:
-        """Columns of rows that the typed decoder made (instances of :attr:`struct`), or None where
-        the checker finds a problem (the general path then reports it with the pointers)."""
+        """Columns of rows that the typed decoder made (instances of :meth:`struct_of`), or None where
+        the checker finds a problem (the general path then reports it with the pointers). Keys the
+        rows' struct lacks are absent from every row; required keys are in every row."""
         if any(k.aliases for k in self.keys):
             return None          # the general path reads aliases, with their warning
-        values = {k.name: list(map(operator.attrgetter(k.name), rows)) for k in self.keys}
+        names = type(rows[0]).__struct_fields__ if rows else ()
+        values = {name: list(map(operator.attrgetter(name), rows)) for name in names}
+        absent = {name: 0 if self.by_name[name].required else operator.countOf(v, ABSENT) for name, v in values.items()}
         pc = ProblemCollector()
-        cols = self._columns(values, len(rows), pc, "rows", context or {}, seen=None, typed=True)
+        cols = self._columns(values, len(rows), pc, "rows", context or {}, seen=None, typed=True, absent=absent)
         return None if pc.problems or pc.total else cols
 
     # -- the checker --
@@ -616,17 +631,18 @@ class Record:
         values = {k.name: [obj.get(k.name, ABSENT)] for k in self.keys if k.name in obj}
         return self._columns(values, 1, pc, None, context or {}, seen=set(obj), base=pointer)
 
-    def _columns(self, values, n, pc, pointer, context, *, seen, base: str = "", typed: bool = False) -> Columns:
+    def _columns(self, values, n, pc, pointer, context, *, seen, base: str = "", typed: bool = False,
+                 absent: dict | None = None) -> Columns:
         def where_row(i, key=None):
             parts = ((pointer, i) if pointer is not None else ()) + ((key,) if key is not None else ())
             return base + json_pointer(*parts)
 
         present, absent_counts = {}, {}
         for name, v in values.items():
-            absent = absent_counts[name] = operator.countOf(v, ABSENT)
-            if absent == n:
+            count = absent_counts[name] = absent[name] if absent is not None else operator.countOf(v, ABSENT)
+            if count == n:
                 continue
-            present[name] = (np.ones(n, bool) if not absent
+            present[name] = (np.ones(n, bool) if not count
                              else np.fromiter(map(operator.is_not, v, itertools.repeat(ABSENT)), bool, count=n))
         nobody = np.zeros(n, bool)
         for k in self.keys:
@@ -671,6 +687,36 @@ class Record:
             if k.default is not None and isinstance(col, np.ndarray) and not present[k.name].all():
                 col[~present[k.name]] = k.default
         return Columns(cols, present, n)
+
+
+#: How many bytes of an array's start name the keys its rows are decoded for (:func:`decode_typed`).
+FIRST_ROWS_BYTES = 8192
+
+
+@lru_cache(maxsize=None)
+def _list_decoder(struct):
+    return msgspec.json.Decoder(list[struct])
+
+
+def decode_typed(data: bytes, decoder_of, arrays):
+    """Decode ``data`` with ``decoder_of(structs)`` (a msgspec decoder, cached by the caller), one
+    struct per ``(record, anchor)`` of ``arrays``: the record's :meth:`Record.struct_of` for the keys
+    quoted in the :data:`FIRST_ROWS_BYTES` after the first ``anchor`` (``b'"annotations"'``), so
+    that no pass runs over keys no row has; where msgspec refuses that (a later row carries another
+    key of the record), once more with the full structs. None where msgspec refuses the bytes."""
+    guessed = []
+    for rec, anchor in arrays:
+        at = data.find(anchor)
+        guessed.append(rec.struct if at < 0 else rec.struct_of(rec.keys_in(data[at:at + FIRST_ROWS_BYTES])))
+    tries = dict.fromkeys((tuple(guessed), tuple(rec.struct for rec, _ in arrays)))
+    for structs in tries:
+        try:
+            return decoder_of(structs).decode(data)
+        except msgspec.ValidationError:
+            continue                    # a type or key the structs do not take: perhaps the full ones do
+        except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
+            return None                 # not JSON (or nested too deep for msgspec): the general path says why
+    return None
 
 
 # --- the records of a submission ----------------------------------------------------------------------
@@ -895,5 +941,5 @@ def check_envelope(doc: dict, record: Record, file: str) -> Columns:
 __all__ = ["ABSENT", "Alias", "Array", "Bool", "COCO_ANNOTATION", "COCO_BOX_NUMBERS", "COCO_CATEGORY",
            "COCO_DOCUMENT", "COCO_IMAGE", "COCO_ROWS", "COCO_VIDEO", "Columns", "Enum", "InputError", "Int",
            "Key", "Label", "Obj", "PREDICTION", "Probs", "Real", "Record", "SUBMISSION", "Str", "TASKS",
-           "Vector", "annotations_schema", "check_envelope", "load_schema", "repeated_rows", "schema_text",
+           "Vector", "annotations_schema", "check_envelope", "decode_typed", "load_schema", "repeated_rows", "schema_text",
            "submission_schema"]

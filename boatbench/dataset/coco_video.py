@@ -31,7 +31,7 @@ from boatbench.dataset.meta_keys import META_KEYS, REF_KEYS, UNKNOWN_VALUES, WRI
 from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.errors import InputError, Problem, ProblemCollector, describe_value, json_pointer
 from boatbench.records import (COCO_ANNOTATION, COCO_BOX_NUMBERS, COCO_CATEGORY, COCO_DOCUMENT, COCO_IMAGE, COCO_VIDEO,
-                               Columns, check_envelope, load_schema, repeated_rows)
+                               Columns, check_envelope, decode_typed, load_schema, repeated_rows)
 
 PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
 #: Without info.gimbal_pitch_convention, a file whose pitches are all <= 0 and reach below -10 deg
@@ -52,12 +52,14 @@ def _check_top_level(doc, label: str) -> None:
     check_envelope(doc, COCO_DOCUMENT, label)
 
 
-@lru_cache(maxsize=1)
-def _typed_decoder():
-    """msgspec decoder of a whole document: the rows of images[] and annotations[] as the records'
-    structs (unknown row keys refused), the small arrays as plain JSON; unknown top-level keys skipped."""
+@lru_cache(maxsize=None)
+def _typed_decoder(structs: tuple):
+    """msgspec decoder of a whole document: the rows of images[] and annotations[] as ``structs``
+    (the records' structs; unknown row keys refused), the small arrays as plain JSON; unknown
+    top-level keys skipped."""
+    image, annotation = structs
     fields = [("info", object, msgspec.UNSET), ("videos", object, msgspec.UNSET),
-              ("images", list[COCO_IMAGE.struct]), ("annotations", list[COCO_ANNOTATION.struct]),
+              ("images", list[image]), ("annotations", list[annotation]),
               ("categories", object, msgspec.UNSET)]
     return msgspec.json.Decoder(msgspec.defstruct("_coco_video_document", fields, kw_only=True, gc=False))
 
@@ -66,9 +68,8 @@ def _decode_typed(data: bytes, label: str):
     """The typed path: (top level without the rows, image columns, annotation columns), or None where
     the typed decoder does not take the file exactly or a rule needs the rows as JSON objects (derived
     video ids or frame indices); the general path then reads it."""
-    try:
-        doc = _typed_decoder().decode(data)
-    except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
+    doc = decode_typed(data, _typed_decoder, ((COCO_IMAGE, b'"images"'), (COCO_ANNOTATION, b'"annotations"')))
+    if doc is None:
         return None
     im = COCO_IMAGE.struct_columns(doc.images)
     if im is None or not (im.present["video_id"].all() and im.present["frame_index"].all()):

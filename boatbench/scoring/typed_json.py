@@ -1,13 +1,17 @@
 """Typed decoding of a well-formed submission JSON straight into columns (msgspec).
 
 Turning half a million prediction objects into Python dicts and then into columns costs about a
-second. msgspec decodes the envelope and then the rows into the structs that
-:mod:`boatbench.records` builds from its records (checking JSON syntax, the key set and every
-value's type in C); the per-key values go through the records' one column checker, as on the
-general path. Anything the typed decoder does not take exactly (an unknown key, a missing required
-key, a ``null``, an integral float where an integer belongs, a byte-order mark, a number out of
-range, a syntax error...) makes :func:`decode` return None; the general path (orjson, the same
-records and checker, :mod:`boatbench.scoring.submission`) then reads the file and reports it.
+second. msgspec decodes the whole document in one pass: the envelope's keys as raw JSON (each then
+read by orjson) and the rows into the structs that :mod:`boatbench.records` builds from its
+records, for the keys the first rows carry (checking JSON syntax, the key set and every value's
+type in C); the per-key values go through the records' one column checker, as on the general path.
+The rows are decoded as the task the file is tried for first (a tracking row is refused by the yaw
+struct and the other way round at the first row, so a wrong try costs nothing); the envelope's
+``task`` must then name it. Anything the typed decoder does not take exactly (an unknown key, a
+missing required key, a ``null``, an integral float where an integer belongs, a byte-order mark, a
+number out of range, a syntax error...) makes :func:`decode` return None; the general path
+(orjson, the same records and checker, :mod:`boatbench.scoring.submission`) then reads the file
+and reports it.
 
 msgspec's JSON grammar is the same strict RFC 8259 as orjson's (NaN/Infinity, trailing commas,
 invalid UTF-8, lone surrogates and control characters are refused by both; for duplicate keys
@@ -16,27 +20,24 @@ the last one wins in both), and both parse numbers correctly rounded.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import msgspec
 import orjson
 
 from boatbench.errors import InputError
-from boatbench.records import ABSENT, PREDICTION, SUBMISSION, Columns, check_envelope
+from boatbench.records import ABSENT, PREDICTION, SUBMISSION, TASKS, Columns, check_envelope, decode_typed
+
+#: The envelope's keys other than predictions, each kept as raw JSON.
+_ENVELOPE_KEYS = tuple(k.name for k in SUBMISSION.keys if k.name != "predictions")
 
 
-class _Envelope(msgspec.Struct, forbid_unknown_fields=True, gc=False):
-    """The top-level keys, undecoded: each is read by orjson, the predictions by the row decoder."""
-
-    predictions: msgspec.Raw
-    dataset: msgspec.Raw | msgspec.UnsetType = ABSENT
-    split: msgspec.Raw | msgspec.UnsetType = ABSENT
-    task: msgspec.Raw | msgspec.UnsetType = ABSENT
-    method: msgspec.Raw | msgspec.UnsetType = ABSENT
-    yaw_bins: msgspec.Raw | msgspec.UnsetType = ABSENT
-
-
-_ENVELOPE_KEYS = tuple(k for k in _Envelope.__struct_fields__ if k != "predictions")
-_ENVELOPE = msgspec.json.Decoder(_Envelope)
-assert set(_Envelope.__struct_fields__) == set(SUBMISSION.by_name)
+@lru_cache(maxsize=None)
+def _decoder(structs: tuple):
+    """The document decoder whose predictions are rows of ``structs[0]``."""
+    fields = [("predictions", list[structs[0]])] + [(k, msgspec.Raw | msgspec.UnsetType, ABSENT) for k in _ENVELOPE_KEYS]
+    return msgspec.json.Decoder(msgspec.defstruct("_submission", fields, kw_only=True, forbid_unknown_fields=True,
+                                                  gc=False))
 
 
 def decode(data: bytes) -> tuple[dict, Columns] | None:
@@ -47,12 +48,19 @@ def decode(data: bytes) -> tuple[dict, Columns] | None:
     """
     if data[:3] == b"\xef\xbb\xbf":
         return None
-    try:
-        env = _ENVELOPE.decode(data)
-        envelope = {k: orjson.loads(bytes(getattr(env, k))) for k in _ENVELOPE_KEYS if getattr(env, k) is not ABSENT}
-        check_envelope(dict(envelope, predictions=[]), SUBMISSION, "")
-    except (msgspec.MsgspecError, orjson.JSONDecodeError, InputError, RecursionError, ValueError):
-        return None                     # e.g. nesting too deep for msgspec: the general path reports it
-    rows, env = env.predictions, None
-    cols = PREDICTION[envelope["task"]].decode_json(rows, context={"yaw_bins": envelope.get("yaw_bins")})
-    return None if cols is None else (envelope, cols)
+    order = sorted(TASKS, key=lambda t: b'"task":"%s"' % t.encode() not in data[:4096])   # the likely task first
+    for task in order:
+        record = PREDICTION[task]
+        doc = decode_typed(data, _decoder, ((record, b'"predictions"'),))
+        if doc is None:
+            continue
+        try:
+            envelope = {k: orjson.loads(bytes(getattr(doc, k))) for k in _ENVELOPE_KEYS if getattr(doc, k) is not ABSENT}
+            check_envelope(dict(envelope, predictions=[]), SUBMISSION, "")
+        except (orjson.JSONDecodeError, InputError, RecursionError, ValueError):
+            return None                 # e.g. nesting too deep for msgspec: the general path reports it
+        if envelope["task"] != task:
+            continue
+        cols = record.struct_columns(doc.predictions, context={"yaw_bins": envelope.get("yaw_bins")})
+        return None if cols is None else (envelope, cols)
+    return None
