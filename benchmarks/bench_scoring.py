@@ -183,7 +183,9 @@ def measure(kind: str, work: Path, workers: int) -> dict:
 
 
 def _cache_env(work: Path, cached: bool) -> dict:
-    """Environment of a measured process: its ground-truth cache folder (boatbench.scoring.gt_cache).
+    """Environment of a measured process: its ground-truth cache folder (boatbench.scoring.gt_cache)
+    and a bytecode cache in the work folder (``PYTHONPYCACHEPREFIX``), so that no measured run
+    compiles modules from source.
 
     ``cached``: the shared folder, filled by an earlier run; else a new empty one (a first run,
     which parses the ground truth and stores it).
@@ -192,7 +194,9 @@ def _cache_env(work: Path, cached: bool) -> dict:
         folder = work / "gt-cache-warm"
     else:
         folder = Path(tempfile.mkdtemp(prefix="gt-cache-cold-", dir=work))
-    return dict(os.environ, BOATBENCH_GT_CACHE=str(folder))
+    env = dict(os.environ, BOATBENCH_GT_CACHE=str(folder), PYTHONPYCACHEPREFIX=str(work / "pycache"))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)    # compiled once by the first run, as an installed package is
+    return env
 
 
 def _settle(path: Path) -> None:
@@ -238,15 +242,19 @@ def _max_diff(a: dict, b: dict) -> float:
     return max(abs(float(a[k]) - float(b[k])) for k in TRACKING_FIELDS)
 
 
-def _best(repeat: int, run) -> dict:
-    """The fastest of ``repeat`` runs (the machine may be shared); all runs' seconds kept."""
+def _median_of(repeat: int, run) -> dict:
+    """``repeat`` runs (the machine may be shared): median wall and CPU seconds (each its own median),
+    the largest peak memory; every run's figures kept."""
     runs = [run() for _ in range(max(1, repeat))]
     ok = [r for r in runs if "error" not in r]
     if not ok:
         return runs[0]
-    best = dict(min(ok, key=lambda r: r["seconds"]))
-    best["all_seconds"] = [r["seconds"] for r in ok]
-    return best
+    out = dict(ok[0])
+    for key in ("seconds", "cpu_seconds"):
+        out[key] = float(np.median([r[key] for r in ok]))
+        out["all_" + key] = [r[key] for r in ok]
+    out["peak_rss_mb"] = max(r["peak_rss_mb"] for r in ok)
+    return out
 
 
 def _size_args(args) -> list[str]:
@@ -286,7 +294,7 @@ def main(argv=None) -> int:
     ap.add_argument("--hostile-ids", type=int, default=200_000, help="distinct tracker ids of the hostile case (0: skip)")
     ap.add_argument("--workers", type=int, default=2, help="processes for the fast engine's pool run")
     ap.add_argument("--skip", nargs="*", default=[], choices=("cli", "evaluate", "reference", "file", "fast", "hostile"))
-    ap.add_argument("--repeat", type=int, default=1, help="run each measurement N times, keep the fastest")
+    ap.add_argument("--repeat", type=int, default=1, help="run each measurement N times, report the medians")
     ap.add_argument("--json", metavar="FILE", help="also write the figures there")
     ap.add_argument("--measure", help=argparse.SUPPRESS)
     ap.add_argument("--work", help=argparse.SUPPRESS)
@@ -322,12 +330,14 @@ def main(argv=None) -> int:
         if not {"evaluate", "cli"} <= set(args.skip):
             _settle(work / "large_gt.json")
             run_child("evaluate", work, args.workers, cached=True)      # fills the shared gt cache
+            if "cli" not in args.skip:
+                run_cli("large", work, cached=True)                      # and the CLI's bytecode
         for kind, label in plan:
             if skip_map.get(kind, kind) in args.skip:
                 continue
             print(f"  running {label} ...", file=sys.stderr)
             cached = kind.endswith("_cached")
-            r = _best(args.repeat, lambda: run_cli("large", work, cached) if kind.startswith("cli")
+            r = _median_of(args.repeat, lambda: run_cli("large", work, cached) if kind.startswith("cli")
                       else run_child(kind, work, args.workers, cached))
             r["label"] = label
             report["case"][kind] = r
@@ -346,7 +356,7 @@ def main(argv=None) -> int:
                     continue
                 print(f"  running hostile {label} ...", file=sys.stderr)
                 cached = kind.endswith("_cached")
-                r = _best(args.repeat, lambda: run_cli("hostile", work, cached) if base == "cli"
+                r = _median_of(args.repeat, lambda: run_cli("hostile", work, cached) if base == "cli"
                           else run_child(kind, work, args.workers, cached))
                 r["label"] = label
                 report["hostile"][kind] = r
@@ -359,7 +369,7 @@ def main(argv=None) -> int:
 def _print_report(report: dict) -> None:
     case = report["case"]
     size = case["size"]
-    print(f"Tracking scoring benchmark ({report['cpus']} CPUs visible, best of {report['repeat']}, "
+    print(f"Tracking scoring benchmark ({report['cpus']} CPUs visible, median of {report['repeat']}, "
           f"load average {report['load_average_start']:.1f} at start, {os.getloadavg()[0]:.1f} at end)")
     print(f"case: {size['videos']} videos x {size['frames']} frames, {size['gt_boxes']} gt boxes, "
           f"{size['tracker_boxes']} tracker boxes")

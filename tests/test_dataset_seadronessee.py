@@ -278,7 +278,7 @@ def test_evaluate_categories_all_scores_every_object_and_the_cache_keeps_them_ap
     got = {}
     for run, cats in enumerate(["boats", "all", "boats"]):      # the gt cache must not mix the two
         got[(run, cats)] = evaluate(str(tmp_path / "all.zip"), gt_file=str(gt_path), categories=cats)["metrics"]["tracking"]
-    assert len(list((tmp_path / "cache").glob("*.npz"))) == 2     # one entry per choice
+    assert len(list((tmp_path / "cache").glob(f"*{gt_cache.SUFFIX}"))) == 2     # one entry per choice
     assert got[(1, "all")]["FP"] == 0 and got[(1, "all")]["FN"] == 0
     r = bb("evaluate", tmp_path / "all.zip", "--gt", gt_path, "--categories", "all", "--format", "json")
     assert r.returncode == 0 and json.loads(r.stdout)["metrics"]["tracking"] == got[(1, "all")]

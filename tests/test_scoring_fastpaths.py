@@ -61,7 +61,7 @@ def test_gt_cache_round_trip_and_identical_results(gt_and_submission, tmp_path, 
     assert not folder.exists()
     monkeypatch.setenv("BOATBENCH_GT_CACHE", str(folder))
     first = results_json(evaluate(sub, gt_file=gt))           # parses and stores
-    entries = list(folder.glob("*.npz"))
+    entries = list(folder.glob(f"*{gt_cache.SUFFIX}"))
     assert len(entries) == 1
     second = results_json(evaluate(sub, gt_file=gt))          # from the cache
     assert first == want and second == want
@@ -71,7 +71,7 @@ def test_gt_cache_round_trip_and_identical_results(gt_and_submission, tmp_path, 
     _same(load_split("synth-uav", "val", gt_file=gt), fresh)
     assert digest == file_sha256(gt)
     # a damaged entry is ignored (and replaced)
-    entries[0].write_bytes(b"not an npz")
+    entries[0].write_bytes(b"not a cache entry")
     assert results_json(evaluate(sub, gt_file=gt)) == want
     assert gt_cache.load(entries[0]) is not None
     # another file content -> another entry
@@ -79,7 +79,7 @@ def test_gt_cache_round_trip_and_identical_results(gt_and_submission, tmp_path, 
     doc["annotations"][0]["yaw"] = 12.5
     gt.write_bytes(orjson.dumps(doc))
     evaluate(sub, gt_file=gt)
-    assert len(list(folder.glob("*.npz"))) == 2
+    assert len(list(folder.glob(f"*{gt_cache.SUFFIX}"))) == 2
 
 
 def test_gt_cache_skips_a_file_changed_just_now(gt_and_submission, tmp_path, monkeypatch):
@@ -87,15 +87,24 @@ def test_gt_cache_skips_a_file_changed_just_now(gt_and_submission, tmp_path, mon
     monkeypatch.setenv("BOATBENCH_GT_CACHE", str(tmp_path / "cache"))
     monkeypatch.setattr(gt_cache, "RACY_SECONDS", 3600.0)
     evaluate(sub, gt_file=gt)
-    assert not list((tmp_path / "cache").glob("*.npz"))
+    assert not list((tmp_path / "cache").glob(f"*{gt_cache.SUFFIX}"))
 
 
 def test_gt_cache_keeps_the_newest_entries(tmp_path, monkeypatch):
     monkeypatch.setattr(gt_cache, "MAX_ENTRIES", 2)
     ds = grid_dataset(num_videos=1, num_tracks=1, num_frames=2)
+    old_format, unrelated = tmp_path / ("ab" * 20 + ".npz"), tmp_path / "mine.npz"
+    old_format.write_bytes(b"PK")
+    unrelated.write_bytes(b"PK")
     for i in range(4):
-        assert gt_cache.save(tmp_path / f"e{i}.npz", ds)
-    assert len(list(tmp_path.glob("*.npz"))) == 2
+        assert gt_cache.save(tmp_path / f"e{i}{gt_cache.SUFFIX}", ds)
+    assert len(list(tmp_path.glob(f"*{gt_cache.SUFFIX}"))) == 2
+    assert not old_format.exists() and unrelated.exists()      # an entry of the earlier format is removed
+    # a truncated entry is no entry
+    entry = tmp_path / f"e3{gt_cache.SUFFIX}"
+    _same(gt_cache.load(entry)[0], ds)
+    entry.write_bytes(entry.read_bytes()[:-8])
+    assert gt_cache.load(entry) is None
 
 
 def _motion_loop(video, labelled):

@@ -3,7 +3,8 @@
 Parsing a large ground-truth JSON file (half a million annotations) and checking it takes one to
 two seconds, more than the metrics themselves; a challenge server scores many submissions
 against the same file. After the first load, the :class:`~boatbench.dataset.model.Dataset` is
-kept as an uncompressed ``.npz`` (arrays as they are, the rest as JSON; no pickle) under
+kept as one columns file (:data:`SUFFIX`: a JSON header, then every array's raw bytes; no
+pickle, no zip, so a load is one read and a view per array) under
 ``$XDG_CACHE_HOME/boatbench/gt-cache`` (default ``~/.cache/boatbench/gt-cache``), named by the
 sha256 of:
 
@@ -34,6 +35,7 @@ import dataclasses
 import hashlib
 import json
 import os
+import re
 import tempfile
 import time
 from functools import lru_cache
@@ -49,7 +51,15 @@ from boatbench.dataset.registry import DATASETS, coco_split_file, dataset_dir, l
 from boatbench.hashing import Hasher
 
 MAX_ENTRIES = 8
-FORMAT = 1
+FORMAT = 2
+#: An entry's file name ends so; its layout: :data:`MAGIC`, the header's length (8 bytes, little
+#: endian), the header (JSON: format, sha256, the dataset with ``{"$a": name}`` for an array, the
+#: arrays' dtype, shape and byte offset, their bytes in all), then the arrays, each at a multiple of
+#: :data:`_ALIGN`.
+SUFFIX = ".gtcache"
+MAGIC = b"boatbench gt cache\n"
+_ALIGN = 64
+_FORMAT_1_NAME = re.compile(r"[0-9a-f]{40}\.npz")
 #: A ground-truth file changed less than this many seconds ago is not cached.
 RACY_SECONDS = 2.0
 _CLASSES = {c.__name__: c for c in (Dataset, Video, VideoInfo, FrameTable, BoxTable, Intrinsics)}
@@ -100,7 +110,7 @@ def entry_path(folder: Path, source: Path, dataset, split, variant: str = "") ->
     state = [st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns]
     parts = [source.resolve(), *state, dataset, split, _code_fingerprint()] + ([variant] if variant else [])
     key = hashlib.sha256("\0".join(map(str, parts)).encode()).hexdigest()
-    return folder / f"{key[:40]}.npz"
+    return folder / f"{key[:40]}{SUFFIX}"
 
 
 # --- encoding: dataclasses and JSON values, arrays apart ------------------------------------------
@@ -148,16 +158,30 @@ def save(path: Path, ds: Dataset, digest: str | None = None) -> bool:
     """Write ``ds`` (and its source's sha256) to ``path`` (atomically); False if it cannot be cached."""
     arrays: dict = {}
     try:
-        header = json.dumps({"format": FORMAT, "sha256": digest, "dataset": _encode(ds, arrays)}, allow_nan=True)
+        tree = _encode(ds, arrays)
     except (TypeError, ValueError, OverflowError):
         return False
-    arrays["header"] = np.frombuffer(header.encode("utf-8"), dtype=np.uint8)
+    table, offset = {}, 0
+    blobs = [np.ascontiguousarray(a) for a in arrays.values()]
+    for name, a in zip(arrays, blobs):
+        table[name] = [a.dtype.str, list(a.shape), offset]
+        offset += -(-a.nbytes // _ALIGN) * _ALIGN
+    try:
+        header = json.dumps({"format": FORMAT, "sha256": digest, "dataset": tree, "arrays": table, "bytes": offset},
+                            allow_nan=True).encode("utf-8")
+    except (TypeError, ValueError, OverflowError):
+        return False
+    start = -(-(len(MAGIC) + 8 + len(header)) // _ALIGN) * _ALIGN
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".npz")
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=SUFFIX)
         try:
             with os.fdopen(fd, "wb") as f:
-                np.savez(f, **arrays)
+                f.write(MAGIC + len(header).to_bytes(8, "little") + header)
+                f.write(bytes(start - f.tell()))
+                for a in blobs:
+                    f.write(memoryview(a).cast("B") if a.nbytes else b"")
+                    f.write(bytes(-a.nbytes % _ALIGN))
             os.replace(tmp, path)
         finally:
             if os.path.exists(tmp):
@@ -169,13 +193,28 @@ def save(path: Path, ds: Dataset, digest: str | None = None) -> bool:
 
 
 def load(path: Path) -> tuple[Dataset, str | None] | None:
-    """The dataset stored at ``path`` and its source's sha256, or None (absent, damaged, other format)."""
+    """The dataset stored at ``path`` and its source's sha256, or None (absent, damaged, other format).
+    The arrays are views of one buffer read at once (writable, as a parsed dataset's)."""
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-        doc = json.loads(arrays.pop("header").tobytes().decode("utf-8"))
+        with open(path, "rb") as f:
+            buf = bytearray(os.fstat(f.fileno()).st_size)
+            if f.readinto(buf) != len(buf) or buf[:len(MAGIC)] != MAGIC:
+                return None
+        at = len(MAGIC) + 8
+        size = int.from_bytes(buf[len(MAGIC):at], "little")
+        doc = json.loads(bytes(buf[at:at + size]).decode("utf-8"))
         if doc.get("format") != FORMAT:
             return None
+        start = -(-(at + size) // _ALIGN) * _ALIGN
+        if len(buf) != start + doc["bytes"]:
+            return None                 # cut short (or grown): damaged
+        arrays = {}
+        for name, (dtype, shape, offset) in doc["arrays"].items():
+            dt = np.dtype(dtype)
+            if dt.hasobject:
+                return None
+            count = int(np.prod(shape, dtype=np.int64))
+            arrays[name] = np.frombuffer(buf, dt, count, start + offset).reshape(shape)
         ds = _decode(doc["dataset"], arrays)
         digest = doc.get("sha256")
         return (ds, digest) if isinstance(ds, Dataset) and (digest is None or isinstance(digest, str)) else None
@@ -184,9 +223,10 @@ def load(path: Path) -> tuple[Dataset, str | None] | None:
 
 
 def _prune(folder: Path) -> None:
-    entries = sorted((p for p in folder.glob("*.npz") if not p.name.startswith(".")),
+    entries = sorted((p for p in folder.glob(f"*{SUFFIX}") if not p.name.startswith(".")),
                      key=lambda p: p.stat().st_mtime, reverse=True)
-    stale = [p for p in folder.glob(".tmp-*.npz") if p.stat().st_mtime < time.time() - 600]
+    stale = [p for p in folder.glob(f".tmp-*{SUFFIX}") if p.stat().st_mtime < time.time() - 600]
+    stale += [p for p in folder.glob("*.npz") if _FORMAT_1_NAME.fullmatch(p.name)]    # entries of format 1
     for old in entries[MAX_ENTRIES:] + stale:
         try:
             old.unlink()
