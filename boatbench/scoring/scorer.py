@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from boatbench import __version__
 from boatbench.angles import wrap_deg, yaw_error_deg, yaw_to_heading
@@ -212,6 +211,8 @@ def _plain(v):
 
 def _progress(items, enabled: bool, desc: str):
     if enabled and sys.stderr.isatty():
+        from tqdm import tqdm      # lazy: 20 ms of start-up (importlib.metadata) for a bar only a terminal shows
+
         return tqdm(items, desc=desc, file=sys.stderr, leave=False)
     return items
 

@@ -23,7 +23,6 @@ Results are TrackEval-style dicts (``HOTA_TP`` ...), turned into fields by
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -404,6 +403,8 @@ def evaluate_sequences(seqs: list[TrackingSequence], workers: int | None = 1):
     if workers is None:
         workers = _default_workers(seqs)
     if workers > 1 and len(seqs) > 1:
+        from concurrent.futures import ProcessPoolExecutor   # lazy: 10 ms of start-up, for a pool only
+
         with ProcessPoolExecutor(max_workers=workers) as pool:
             results = list(pool.map(evaluate_sequence, seqs, chunksize=max(1, len(seqs) // (4 * workers))))
     else:
