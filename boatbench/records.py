@@ -26,6 +26,7 @@ import operator
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from importlib import resources
+from typing import Annotated
 
 import msgspec
 import numpy as np
@@ -35,6 +36,9 @@ from boatbench.errors import InputError, ProblemCollector, describe_value, json_
 #: The one "key absent from this row" marker of every decoder and checker.
 ABSENT = msgspec.UNSET
 _ABSENT_TYPE = type(ABSENT)
+#: The typed decoder's integers (within 64 bits, -2**63 excluded) and its mark of an absent one.
+_INT_ABSENT = -(1 << 63)
+_TYPED_INT = Annotated[int, msgspec.Meta(ge=_INT_ABSENT + 1, le=(1 << 63) - 1)]
 _NUMBER_TYPES = {int, float}
 
 
@@ -88,6 +92,18 @@ class Kind:
         return object
 
     def column(self, values: list, n: int, report: _Report, context: dict):
+        raise NotImplementedError
+
+    def typed_array(self, required: bool):
+        """How the typed decoder reads this kind straight into an array (no list of values per key):
+        ``(annotation, default, to_array, present_of)`` or None (the values stay a list). The struct
+        field gets ``annotation`` and, for an optional key, ``default`` (a value no JSON document
+        decodes to); ``to_array(values, n)`` turns the rows' values into the array and
+        ``present_of(array)`` tells the rows that carry the key. :meth:`array_column` checks it."""
+        return None
+
+    def array_column(self, arr, present, report: _Report, context: dict):
+        """The checks of :meth:`column` that follow the conversion, on an array from :meth:`typed_array`."""
         raise NotImplementedError
 
 
@@ -156,11 +172,23 @@ class Real(Kind):
             if bad:
                 report.rows(bad, lambda i: f"expected a finite number, got {describe_value(values[i])}")
                 return None
+        return self._checked(arr, report, values)
+
+    def _checked(self, arr, report, shown):
         if self.unknown is not None:
             arr[arr == self.unknown] = np.nan
         if self.min is None and self.max is None:
             return arr
-        return _check_range(arr, ~np.isnan(arr), self.min, self.max, report, values, self.min_exclusive)
+        return _check_range(arr, ~np.isnan(arr), self.min, self.max, report, shown, self.min_exclusive)
+
+    def typed_array(self, required):
+        if self.nullable:
+            return None          # null and absent differ (present): the values stay a list
+        # msgspec decodes no JSON number to NaN or infinity, so NaN marks the absent
+        return float, math.nan, lambda values, n: np.fromiter(values, np.float64, n), lambda arr: ~np.isnan(arr)
+
+    def array_column(self, arr, present, report, context):
+        return self._checked(arr, report, arr)
 
 
 @dataclass(frozen=True)
@@ -201,6 +229,19 @@ class Int(Kind):
             return arr
         present = np.fromiter(map(operator.is_not, values, itertools.repeat(ABSENT)), bool, count=n)
         return _check_range(arr, present, self.min, self.max, report, values)
+
+    def typed_array(self, required):
+        # the typed decoder takes -2**63 + 1 .. 2**63 - 1, so -2**63 marks the absent (a row that
+        # writes -2**63 or a value beyond 64 bits goes the general way, which reads or reports it)
+        return (_TYPED_INT, _INT_ABSENT, lambda values, n: np.fromiter(values, np.int64, n),
+                lambda arr: arr != _INT_ABSENT)
+
+    def array_column(self, arr, present, report, context):
+        if not present.all():
+            arr[~present] = -1
+        if self.min is None and self.max is None:
+            return arr
+        return _check_range(arr, present, self.min, self.max, report, arr)
 
 
 @dataclass(frozen=True)
@@ -341,6 +382,38 @@ class Vector(Kind):
     def annotation(self):
         return tuple[(float,) * self.length] if isinstance(self.length, int) else list[float]
 
+    def _items_fit(self, arr, idx, report, shown) -> bool:
+        """Whether every item is at least its position's minimum; else the first item too small in
+        each row is reported at its own pointer (``shown(k, j)``: the value as written)."""
+        low = np.zeros(arr.shape, bool)
+        for j, lo in enumerate(self.position_min):
+            if lo is not None:
+                low[:, j] = arr[:, j] < lo
+        if not low.any():
+            return True
+        pc = report.pc
+        rows = np.flatnonzero(low.any(axis=1))
+        for k in rows[:pc.limit].tolist():
+            j = int(np.argmax(low[k]))
+            lo = self.position_min[j]
+            what = "a non-negative number" if lo == 0 else f"a number >= {lo:g}"
+            pc.add(f"expected {what}, got {describe_value(shown(k, j))}", report.where(int(idx[k])) + f"/{j}")
+        pc.total += max(0, len(rows) - pc.limit)
+        return False
+
+    def typed_array(self, required):
+        if not (required and isinstance(self.length, int)):
+            return None          # an optional vector (absent rows) or one of a declared length: a list
+        length = self.length
+        return (self.annotation(), ABSENT,
+                lambda values, n: np.fromiter(itertools.chain.from_iterable(values), np.float64,
+                                              n * length).reshape(n, length),
+                lambda arr: np.ones(arr.shape[0], bool))
+
+    def array_column(self, arr, present, report, context):
+        # msgspec's floats are finite: only the items' minimums are left to check
+        return arr if self._items_fit(arr, np.arange(arr.shape[0]), report, lambda k, j: arr[k, j]) else None
+
     def expected(self, length) -> str:
         if isinstance(self.length, str):
             return f"an array of {self.length} = {length} numbers"
@@ -383,20 +456,7 @@ class Vector(Kind):
                 pc.add(f"expected a finite number, got {describe_value(sel[k][j])}", report.where(int(idx[k])) + f"/{j}")
             pc.total += max(0, len(rows) - pc.limit)
             return None
-        low = np.zeros(arr.shape, bool)
-        for j, lo in enumerate(self.position_min):
-            if lo is not None:
-                low[:, j] = arr[:, j] < lo
-        if low.any():                            # the first item too small in each row, at its own pointer
-            pc = report.pc
-            rows = np.flatnonzero(low.any(axis=1))
-            for k in rows[:pc.limit].tolist():
-                j = int(np.argmax(low[k]))
-                lo = self.position_min[j]
-                what = "a non-negative number" if lo == 0 else f"a number >= {lo:g}"
-                pc.add(f"expected {what}, got {describe_value(sel[k][j])}",
-                       report.where(int(idx[k])) + f"/{j}")
-            pc.total += max(0, len(rows) - pc.limit)
+        if not self._items_fit(arr, idx, report, lambda k, j: sel[k][j]):
             return None
         if idx.size == n:
             return arr
@@ -537,7 +597,13 @@ class Record:
                 if names is not None and not k.required and k.name not in names:
                     continue
                 t = k.kind.annotation()
-                fields.append((k.name, t) if k.required and not k.aliases else (k.name, t | msgspec.UnsetType, ABSENT))
+                typed = k.kind.typed_array(k.required and not k.aliases)
+                if k.required and not k.aliases:
+                    fields.append((k.name, t if typed is None else typed[0]))
+                elif typed is not None:
+                    fields.append((k.name, typed[0], typed[1]))
+                else:
+                    fields.append((k.name, t | msgspec.UnsetType, ABSENT))
                 for j, a in enumerate(k.aliases):
                     fields.append((f"{k.name}__alias{j}", t | msgspec.UnsetType, ABSENT))
                     rename[f"{k.name}__alias{j}"] = a.name
@@ -563,11 +629,21 @@ class Record:
         rows' struct lacks are absent from every row; required keys are in every row."""
         if any(k.aliases for k in self.keys):
             return None          # the general path reads aliases, with their warning
-        names = type(rows[0]).__struct_fields__ if rows else ()
-        values = {name: list(map(operator.attrgetter(name), rows)) for name in names}
-        absent = {name: 0 if self.by_name[name].required else operator.countOf(v, ABSENT) for name, v in values.items()}
+        n = len(rows)
+        values, absent, arrays = {}, {}, {}
+        for name in (type(rows[0]).__struct_fields__ if rows else ()):
+            k = self.by_name[name]
+            typed = k.kind.typed_array(k.required)
+            if typed is not None:        # one pass over the rows into an array
+                arr = typed[2](map(operator.attrgetter(name), rows), n)
+                present = typed[3](arr)
+                arrays[name] = (arr, present)
+                absent[name] = n - int(np.count_nonzero(present))
+            else:
+                v = values[name] = list(map(operator.attrgetter(name), rows))
+                absent[name] = 0 if k.required else operator.countOf(v, ABSENT)
         pc = ProblemCollector()
-        cols = self._columns(values, len(rows), pc, "rows", context or {}, seen=None, typed=True, absent=absent)
+        cols = self._columns(values, n, pc, "rows", context or {}, seen=None, typed=True, absent=absent, arrays=arrays)
         return None if pc.problems or pc.total else cols
 
     # -- the checker --
@@ -632,12 +708,20 @@ class Record:
         return self._columns(values, 1, pc, None, context or {}, seen=set(obj), base=pointer)
 
     def _columns(self, values, n, pc, pointer, context, *, seen, base: str = "", typed: bool = False,
-                 absent: dict | None = None) -> Columns:
+                 absent: dict | None = None, arrays: dict | None = None) -> Columns:
+        """The one checker: per-key ``values`` (lists, ABSENT where absent) or, from the typed decoder,
+        ``arrays`` (``name: (array, present)``, :meth:`Kind.typed_array`), with the rows lacking each key
+        counted in ``absent`` where known; returns the columns, the problems go to ``pc``."""
         def where_row(i, key=None):
             parts = ((pointer, i) if pointer is not None else ()) + ((key,) if key is not None else ())
             return base + json_pointer(*parts)
 
         present, absent_counts = {}, {}
+        arrays = arrays or {}
+        for name, (arr, mask) in arrays.items():
+            absent_counts[name] = absent[name]
+            if absent[name] < n:
+                present[name] = mask
         for name, v in values.items():
             count = absent_counts[name] = absent[name] if absent is not None else operator.countOf(v, ABSENT)
             if count == n:
@@ -678,9 +762,11 @@ class Record:
                 pc.add(f'missing "{length}": required when {self.noun or self.name}s carry {k.name}', f"/{length}")
                 pc.add(f"{k.name} given here", where_row(first, k.name))
                 continue
-            cols[k.name] = k.kind.column(values[k.name], n,
-                                         _Report(pc, lambda i, key=k.name: where_row(i, key), typed,
-                                                 absent_counts.get(k.name)), context)
+            report = _Report(pc, lambda i, key=k.name: where_row(i, key), typed, absent_counts.get(k.name))
+            if k.name in arrays:
+                cols[k.name] = k.kind.array_column(*arrays[k.name], report, context)
+            else:
+                cols[k.name] = k.kind.column(values[k.name], n, report, context)
         for k in self.keys:
             present.setdefault(k.name, nobody)
             col = cols.get(k.name)

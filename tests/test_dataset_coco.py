@@ -294,6 +294,25 @@ def test_typed_and_general_path_read_the_same_dataset(tmp_path):
     assert typed.categories == general.categories
 
 
+def test_a_box_key_only_a_late_row_carries_is_read_the_typed_way(tmp_path):
+    from boatbench.dataset.coco_video import _decode_typed
+    from boatbench.records import FIRST_ROWS_BYTES
+
+    doc = sds_mot_doc()
+    doc["annotations"][-1]["elevation"] = 12.5           # not among the first rows' keys
+    raw = orjson.dumps(doc)
+    at = raw.index(b'"annotations":[')
+    cut = raw.index(b"},{", at) + 2                      # whitespace between the first two rows
+    p = write(tmp_path, doc, raw=raw[:cut] + b" " * FIRST_ROWS_BYTES + raw[cut:])
+    assert _decode_typed(p.read_bytes(), p.name) is not None
+    typed = load_coco_video(p, categories="all")
+    general = load_coco_video(p, categories="all", carry=True)
+    a, b = _dataset_arrays(typed), _dataset_arrays(general)
+    assert a.keys() == b.keys() and any("elevation" in k for k in a)
+    for k in a:
+        assert repr(a[k]) == repr(b[k]), k
+
+
 @pytest.mark.parametrize("change", [
     lambda d: d["images"][0].__setitem__("source", {"video": "x"}),    # a key the records do not know
     lambda d: d["images"][0].pop("frame_index"),                      # a rule that needs the rows as objects

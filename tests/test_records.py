@@ -68,8 +68,15 @@ def test_typed_and_general_path_give_the_same_columns():
              **({"yaw_probs": [0.5, 0.5]} if i % 3 == 0 else {})} for i in range(200)]
     data = _doc(rows, yaw_bins=2)
     envelope, typed = typed_json.decode(data)
-    general = records.TRACKING_PREDICTION.check_rows(json.loads(data)["predictions"], file="s", pointer="predictions",
-                                                     context={"yaw_bins": 2})
+    _same_columns(typed, _general(data, yaw_bins=2))
+
+
+def _general(data: bytes, **context):
+    return records.TRACKING_PREDICTION.check_rows(json.loads(data)["predictions"], file="s", pointer="predictions",
+                                                  context=context)
+
+
+def _same_columns(typed, general):
     assert set(typed.columns) == set(general.columns)
     for k, v in typed.columns.items():
         g = general.columns[k]
@@ -78,6 +85,30 @@ def test_typed_and_general_path_give_the_same_columns():
         else:
             assert v == g, k
         assert typed.present[k].tolist() == general.present[k].tolist(), k
+
+
+def test_typed_decoder_reads_a_key_first_seen_late_and_the_64_bit_edges():
+    # the structs are built for the keys of the first rows; a key that only a later row has is read
+    # by a second decoding with every key
+    rows = [{"video": "v", "frame": i, "track_id": 1, "bbox": [0, 0, 4, 4]} for i in range(400)]
+    rows[-1]["score"] = 0.5
+    rows[-2]["track_id"] = 2 ** 63 - 1
+    rows[-3]["frame"] = -(2 ** 62)
+    data = _doc(rows)
+    assert len(data) > records.FIRST_ROWS_BYTES and b'"score"' not in data[:records.FIRST_ROWS_BYTES]
+    envelope, typed = typed_json.decode(data)
+    _same_columns(typed, _general(data))
+    assert np.isnan(typed.columns["score"][:-1]).all() and typed.columns["score"][-1] == 0.5
+    # -2**63 (the typed decoder's mark of an absent integer) and 2**63 go the general way, which reads or reports them
+    rows[-2]["track_id"] = -(2 ** 63)
+    data = _doc(rows)
+    assert typed_json.decode(data) is None
+    assert load_submission(data, name="s.json").track_id[-2] == -(2 ** 63)
+    rows[-2]["track_id"] = 2 ** 63
+    with pytest.raises(InputError) as exc:
+        load_submission(_doc(rows), name="s.json")
+    assert _lines(exc.value) == ["s.json: /predictions/398/track_id: expected an integer (within 64 bits), "
+                                 "got 9223372036854775808"]
 
 
 def test_one_checker_names_every_bad_row_and_key():
