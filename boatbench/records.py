@@ -24,6 +24,7 @@ import json
 import math
 import operator
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from functools import cached_property, lru_cache
 from importlib import resources
 from typing import Annotated
@@ -139,9 +140,12 @@ class Real(Kind):
     nullable: bool = False       # ``null`` allowed (read as NaN)
     unknown: float | None = None  # a value that means "unknown" (SeaDronesSee's speed -1): read as NaN
     finite: bool = False         # NaN / Infinity literals (Python's json.dump writes them) refused
+    text: bool = False           # a number written as a string ("12.5", as some metadata logs do) is read
 
     def schema(self) -> dict:
         out = {"type": ["number", "null"] if self.nullable else "number"}
+        if self.text:
+            out["type"] = [*out["type"], "string"] if isinstance(out["type"], list) else [out["type"], "string"]
         if self.min is not None:
             out["exclusiveMinimum" if self.min_exclusive else "minimum"] = self.min
         if self.max is not None:
@@ -156,6 +160,11 @@ class Real(Kind):
             types = {float} | ({_ABSENT_TYPE} if report.some_absent(values) else set()) \
                 | ({type(None)} if self.nullable and operator.countOf(values, None) else set())
         else:
+            types = set(map(type, values))
+        if self.text and str in types:
+            values = self._numbers_of_text(values, report)
+            if values is None:
+                return None
             types = set(map(type, values))
         ok = {int, float, _ABSENT_TYPE} | ({type(None)} if self.nullable else set())
         if not types <= ok:
@@ -173,6 +182,22 @@ class Real(Kind):
                 report.rows(bad, lambda i: f"expected a finite number, got {describe_value(values[i])}")
                 return None
         return self._checked(arr, report, values)
+
+    @staticmethod
+    def _numbers_of_text(values, report):
+        """``values`` with each string read as the number it writes; None after reporting those that write none."""
+        out, bad = list(values), []
+        for i, v in enumerate(values):
+            if type(v) is str:
+                try:
+                    out[i] = float(v)
+                except ValueError:
+                    bad.append(i)
+        if bad:
+            what = "a number or null"
+            report.rows(bad, lambda i: f"expected {what}, got {describe_value(values[i])}")
+            return None
+        return out
 
     def _checked(self, arr, report, shown):
         if self.unknown is not None:
@@ -305,6 +330,46 @@ class Label(Kind):
 
 
 @dataclass(frozen=True)
+class Time(Kind):
+    """A moment: a number of seconds as is, or an ISO-8601 string (``2020-08-27 13:58:30.5``; UTC
+    unless it names a zone) as epoch seconds, as float64; anything else (and absent) = NaN, unknown."""
+
+    def schema(self) -> dict:
+        return {"type": ["number", "string", "null"]}
+
+    def column(self, values, n, report, context):
+        return np.fromiter((math.nan if t is None else t for t in map(parse_time, values)), np.float64, count=n)
+
+
+def parse_time(value) -> float | None:
+    """Seconds: a number as is, an ISO-8601 string (``2020-08-27 13:58:30.5``) as UTC epoch seconds; else None."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, str):
+        text = value.strip().replace("Z", "+00:00")
+        for candidate in (text, text.replace(" ", "T", 1)):
+            try:
+                dt = datetime.fromisoformat(candidate)
+            except ValueError:
+                continue
+            if dt.tzinfo is None:
+                dt = dt.replace(tzinfo=timezone.utc)
+            return dt.timestamp()
+    return None
+
+
+@dataclass(frozen=True)
+class Value(Kind):
+    """Any JSON value, kept as written (a rule of the reader gives it its meaning); absent = None."""
+
+    def schema(self) -> dict:
+        return {}
+
+    def column(self, values, n, report, context):
+        return [None if v is ABSENT else v for v in values]
+
+
+@dataclass(frozen=True)
 class Enum(Kind):
     """One of a few JSON values."""
 
@@ -336,6 +401,8 @@ class Obj(Kind):
 
     record: "Record | None" = None
     nullable: bool = False       # ``null`` allowed (read as None)
+    #: the reader checks the objects' keys column-wise itself (images[].meta): here only that each is an object
+    apart: bool = False
 
     def schema(self) -> dict:
         out = self.record.json_schema(closed=False) if self.record else {"type": "object"}
@@ -346,7 +413,7 @@ class Obj(Kind):
                              f"an object{' or null' if self.nullable else ''}")
         if column is None:
             return None
-        if self.record is not None:
+        if self.record is not None and not self.apart:
             before = report.pc.total
             for i, v in enumerate(values):
                 if type(v) is dict:
@@ -475,10 +542,13 @@ def Probs(length: str = "yaw_bins") -> Vector:
 @dataclass(frozen=True)
 class Alias:
     """Another spelling of a key that a real format uses (``"name:"`` in SeaDronesSee's videos), read
-    as the key where the row lacks it, with a warning that names the rule."""
+    as the key where the row lacks it, with a warning that names the rule (``warn=False``: a key
+    family that is as valid as the key's own spelling, such as DJI flight-log names). Messages
+    about a value read so name the key as the row spells it."""
 
     name: str
     rule: str
+    warn: bool = True
 
 
 @dataclass(frozen=True)
@@ -509,7 +579,7 @@ class Columns:
 
 
 def _absent_column(kind: Kind, n: int):
-    if isinstance(kind, Real):
+    if isinstance(kind, (Real, Time)):
         return np.full(n, np.nan)
     if isinstance(kind, Int):
         return np.full(n, -1, np.int64)
@@ -648,9 +718,11 @@ class Record:
 
     # -- the checker --
 
-    def check_rows(self, rows: list, *, file: str, pointer: str, context: dict | None = None) -> Columns:
+    def check_rows(self, rows: list, *, file: str, pointer: str, context: dict | None = None,
+                   inner: tuple = ()) -> Columns:
         """Check a list of rows (dicts from a JSON parser) and turn it into columns; raises
-        :class:`~boatbench.errors.InputError` with every problem (the first 20 shown)."""
+        :class:`~boatbench.errors.InputError` with every problem (the first 20 shown). ``inner``:
+        where in each array item the row stands (``("meta",)``: ``/images/<i>/meta/<key>``)."""
         pc = ProblemCollector(file=file)
         n = len(rows)
         if set(map(type, rows)) - {dict}:
@@ -672,8 +744,9 @@ class Record:
             for k in self.keys:
                 if k.name in seen and k.name not in values:
                     values[k.name] = [r.get(k.name, ABSENT) for r in rows]
-        notes = self._merge_aliases(rows, values, seen, file)
-        cols = self._columns(values, n, pc, pointer, context or {}, seen=seen)
+        spelled: dict = {}
+        notes = self._merge_aliases(rows, values, seen, file, spelled)
+        cols = self._columns(values, n, pc, pointer, context or {}, seen=seen, inner=inner, spelled=spelled)
         pc.problems.sort(key=_row_order)
         pc.raise_if_any()
         cols.warnings.extend(notes)
@@ -686,8 +759,9 @@ class Record:
     def alias_names(self) -> set:
         return {a.name for k in self.keys for a in k.aliases}
 
-    def _merge_aliases(self, rows, values, seen, file) -> list[str]:
-        """Read each alias where a row lacks the key itself; one warning per alias used."""
+    def _merge_aliases(self, rows, values, seen, file, spelled: dict) -> list[str]:
+        """Read each alias where a row lacks the key itself; one warning per alias used (that warns).
+        ``spelled[key][row]``: the alias a row's value was read from."""
         notes = []
         for k in self.keys:
             for a in k.aliases:
@@ -695,11 +769,13 @@ class Record:
                     continue
                 cur = values.get(k.name) or [ABSENT] * len(rows)
                 alt = [r.get(a.name, ABSENT) for r in rows]
-                used = sum(1 for c, x in zip(cur, alt) if c is ABSENT and x is not ABSENT)
-                if used:
+                took = [i for i, (c, x) in enumerate(zip(cur, alt)) if c is ABSENT and x is not ABSENT]
+                if took:
                     values[k.name] = [x if c is ABSENT else c for c, x in zip(cur, alt)]
-                    notes.append(f'{file}: {used} {self.noun or self.name} rows spell "{k.name}" as "{a.name}" '
-                                 f'({a.rule}); read as "{k.name}"')
+                    spelled.setdefault(k.name, {}).update(dict.fromkeys(took, a.name))
+                    if a.warn:
+                        notes.append(f'{file}: {len(took)} {self.noun or self.name} rows spell "{k.name}" as '
+                                     f'"{a.name}" ({a.rule}); read as "{k.name}"')
         return notes
 
     def check_object(self, obj: dict, pc: ProblemCollector, pointer: str, context: dict | None = None) -> Columns:
@@ -708,12 +784,17 @@ class Record:
         return self._columns(values, 1, pc, None, context or {}, seen=set(obj), base=pointer)
 
     def _columns(self, values, n, pc, pointer, context, *, seen, base: str = "", typed: bool = False,
-                 absent: dict | None = None, arrays: dict | None = None) -> Columns:
+                 absent: dict | None = None, arrays: dict | None = None, inner: tuple = (),
+                 spelled: dict | None = None) -> Columns:
         """The one checker: per-key ``values`` (lists, ABSENT where absent) or, from the typed decoder,
         ``arrays`` (``name: (array, present)``, :meth:`Kind.typed_array`), with the rows lacking each key
         counted in ``absent`` where known; returns the columns, the problems go to ``pc``."""
+        spelled = spelled or {}
+
         def where_row(i, key=None):
-            parts = ((pointer, i) if pointer is not None else ()) + ((key,) if key is not None else ())
+            if key is not None:
+                key = spelled.get(key, {}).get(i, key)
+            parts = ((pointer, i, *inner) if pointer is not None else ()) + ((key,) if key is not None else ())
             return base + json_pointer(*parts)
 
         present, absent_counts = {}, {}
@@ -886,6 +967,41 @@ COCO_VIDEO = Record("video", (
     Key("camera", Obj(COCO_CAMERA, nullable=True)),
 ), noun="video", open=True)
 
+def _meta_number(unit: str, **kw) -> Real:
+    return Real(unit=unit, nullable=True, finite=True, text=True, **kw)
+
+
+def _spelt(*names: str) -> tuple:
+    """The other key families of images[].meta (SeaDronesSee detection v2 / DJI flight logs, plain names)."""
+    return tuple(Alias(n, "another metadata key family", warn=False) for n in names)
+
+
+#: images[].meta of COCO-video: per-frame camera metadata in either SeaDronesSee key family (the
+#: first spelling present wins; numbers, numbers written as strings, or null). The keys are the
+#: SeaDronesSee-MOT family's; ``boatbench.dataset.meta_keys`` maps them onto the frame columns.
+COCO_META = Record("frame metadata", (
+    Key("altitude", _meta_number("m"), aliases=_spelt("height_above_takeoff(meter)", "altitude(m)", "height"),
+        description="metres, camera height above the water plane"),
+    Key("gimbal_pitch", _meta_number("deg"), aliases=_spelt("gimbal_pitch(degrees)", "pitch"),
+        description="degrees, positive down (90 = nadir) unless info.gimbal_pitch_convention says otherwise"),
+    Key("gimbal_heading", _meta_number("deg"), aliases=_spelt("gimbal_heading(degrees)", "camera_heading"),
+        description="degrees, compass direction the camera looks in"),
+    Key("gimbal_roll", _meta_number("deg"), aliases=_spelt("gimbal_roll(degrees)", "roll"), description="degrees"),
+    Key("compass_heading", _meta_number("deg"), aliases=_spelt("compass_heading(degrees)", "heading"),
+        description="degrees, the platform's own heading"),
+    Key("gps_latitude", _meta_number("deg"), aliases=_spelt("latitude", "lat"), description="degrees"),
+    Key("gps_longitude", _meta_number("deg"), aliases=_spelt("longitude", "lon"), description="degrees"),
+    Key("speed", _meta_number("m/s", unknown=-1.0), aliases=_spelt("speed(m/s)"),
+        description="m/s of the platform; -1 = unknown"),
+    Key("timestamp", Time(), aliases=_spelt("time", "date_time", "datetime(utc)", "datetime"),
+        description="seconds, or an ISO-8601 string read as UTC epoch seconds"),
+    Key("gps_latitude_ref", Value(), aliases=_spelt("latitude_ref"),
+        description='"N" or "S" (S negates gps_latitude); a number where gps_latitude is absent is the value'),
+    Key("gps_longitude_ref", Value(), aliases=_spelt("longitude_ref"),
+        description='"E" or "W" (W negates gps_longitude); a number where gps_longitude is absent is the value'),
+), noun="meta", open=True)
+
+
 COCO_IMAGE = Record("image", (
     Key("id", Int(), required=True),
     Key("video_id", Int(), all_or_none=True,
@@ -896,8 +1012,8 @@ COCO_IMAGE = Record("image", (
     Key("file_name", Str(), required=True),
     Key("width", Int(min=0), description="pixels"),
     Key("height", Int(min=0), description="pixels"),
-    Key("meta", Obj(nullable=True), description="per-frame camera metadata in either SeaDronesSee key family; numbers or null; "
-                                   "speed -1 = unknown"),
+    Key("meta", Obj(COCO_META, nullable=True, apart=True),
+        description="per-frame camera metadata in either SeaDronesSee key family (the record frame metadata)"),
 ), noun="image", open=True)
 
 
@@ -1025,7 +1141,7 @@ def check_envelope(doc: dict, record: Record, file: str) -> Columns:
 
 
 __all__ = ["ABSENT", "Alias", "Array", "Bool", "COCO_ANNOTATION", "COCO_BOX_NUMBERS", "COCO_CATEGORY",
-           "COCO_DOCUMENT", "COCO_IMAGE", "COCO_ROWS", "COCO_VIDEO", "Columns", "Enum", "InputError", "Int",
+           "COCO_DOCUMENT", "COCO_IMAGE", "COCO_META", "COCO_ROWS", "COCO_VIDEO", "Columns", "Enum", "InputError", "Int",
            "Key", "Label", "Obj", "PREDICTION", "Probs", "Real", "Record", "SUBMISSION", "Str", "TASKS",
            "Vector", "annotations_schema", "check_envelope", "decode_typed", "load_schema", "repeated_rows", "schema_text",
            "submission_schema"]

@@ -185,6 +185,8 @@ BAD = [
      "instances_val.json: /images/1/frame_index: duplicate frame_index 0 in video 3"),
     (lambda d: d["images"][0]["meta"].__setitem__("altitude", "high"),
      'instances_val.json: /images/0/meta/altitude: expected a number or null, got "high"'),
+    (lambda d: d["images"][1].__setitem__("meta", {"height_above_takeoff(meter)": True}),   # named as the row spells it
+     "instances_val.json: /images/1/meta/height_above_takeoff(meter): expected a number or null, got true"),
     (lambda d: d["annotations"][3].__setitem__("visibility", 2),
      "instances_val.json: /annotations/3/visibility: expected a value <= 1, got 2"),
     (lambda d: d["annotations"][0].__setitem__("video_id", 4),
@@ -292,6 +294,18 @@ def test_typed_and_general_path_read_the_same_dataset(tmp_path):
         assert repr(a[k]) == repr(b[k]), k                          # NaN-safe, type-exact
     assert typed.warnings == general.warnings and typed.info == general.info
     assert typed.categories == general.categories
+
+
+def test_meta_spellings_first_present_wins_and_numbers_as_text(tmp_path):
+    doc = sds_mot_doc()
+    doc["images"][0]["meta"] = {"altitude": 10, "height": 20, "pitch": "-45.5", "time": 12}
+    doc["images"][1]["meta"] = {"altitude": None, "height": 20, "gps_longitude": 9.5, "longitude_ref": "W"}
+    ds = load_coco_video(write(tmp_path, doc), categories="all")
+    m = next(iter(ds)).frames.meta
+    assert m["altitude"][0] == 10 and np.isnan(m["altitude"][1])        # a key written null still wins
+    assert m["gimbal_pitch"][0] == 45.5                                  # "-45.5", all pitches <= -10: negative-down
+    assert m["timestamp"][0] == 12 and m["longitude"][1] == -9.5
+    assert ds.warnings == load_coco_video(write(tmp_path, sds_mot_doc()), categories="all").warnings
 
 
 def test_a_box_key_only_a_late_row_carries_is_read_the_typed_way(tmp_path):

@@ -1,7 +1,7 @@
 """COCO-video JSON (docs/formats.md): loader and writer.
 
 A superset of SeaDronesSee-MOT, so its files load unchanged: the misspelt ``videos[]`` key
-``"name:"``, ``images[].meta`` null or in either key family (:mod:`boatbench.dataset.meta_keys`),
+``"name:"``, ``images[].meta`` null or in either key family (``records.COCO_META``),
 ``speed = -1`` as unknown, images without ``video_id``/``frame_index`` (derived, see
 docs/formats.md), ``yaw: null`` = not labelled. The quirks of the released files (video ids
 missing from ``videos[]``, repeated track boxes, partial ``source.frame_no``, GPS values in the
@@ -27,11 +27,11 @@ import orjson
 
 from boatbench.camera import Intrinsics
 from boatbench.dataset.carried import TOP_KEYS, box_extra, image_extra
-from boatbench.dataset.meta_keys import META_KEYS, REF_KEYS, UNKNOWN_VALUES, WRITE_KEYS, parse_time
+from boatbench.dataset.meta_keys import HEMISPHERE, META_COLUMN, WRITE_KEYS
 from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.errors import InputError, Problem, ProblemCollector, describe_value, json_pointer
-from boatbench.records import (COCO_ANNOTATION, COCO_BOX_NUMBERS, COCO_CATEGORY, COCO_DOCUMENT, COCO_IMAGE, COCO_VIDEO,
-                               Columns, check_envelope, decode_typed, load_schema, repeated_rows)
+from boatbench.records import (COCO_ANNOTATION, COCO_BOX_NUMBERS, COCO_CATEGORY, COCO_DOCUMENT, COCO_IMAGE, COCO_META,
+                               COCO_VIDEO, Columns, check_envelope, decode_typed, load_schema, repeated_rows)
 
 PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
 #: Without info.gimbal_pitch_convention, a file whose pitches are all <= 0 and reach below -10 deg
@@ -195,8 +195,7 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
                json_pointer("images", int(i), "frame_index"))
     pc.raise_if_any()
 
-    meta = _meta_columns(im.columns["meta"], info, pc, warnings, label)
-    pc.raise_if_any()
+    meta = _meta_columns(im.columns["meta"], info, label, warnings)
 
     # ---- annotations ----
     an = an or COCO_ANNOTATION.check_rows(anns, file=label, pointer="annotations")
@@ -456,61 +455,41 @@ def _video_infos(vrows: Columns | None, videos_raw, img_video, width_col, height
     return out
 
 
-def _meta_columns(metas: list, info, pc, warnings: list[str] | None = None, label: str = "") -> dict[str, np.ndarray]:
-    """images[].meta in either key family -> FRAME_META_COLUMNS (float64, NaN = unknown).
+def _meta_columns(metas: list, info, label: str, warnings: list[str] | None = None) -> dict[str, np.ndarray]:
+    """images[].meta (the record ``COCO_META``, either key family) -> FRAME_META_COLUMNS (float64,
+    NaN = unknown); raises :class:`InputError` naming each bad value.
 
-    A ``gps_latitude_ref``/``gps_longitude_ref`` that holds a number where the value key is absent
-    (some released SeaDronesSee images) is read as the value.
+    A ``gps_latitude_ref``/``gps_longitude_ref`` that holds a number where the coordinate is absent
+    (some released SeaDronesSee images) is read as the value; ``S``/``W`` there negate it.
     """
     n = len(metas)
-    ref_values = 0
     cols = {k: np.full(n, np.nan) for k in FRAME_META_COLUMNS}
     if all(m is None for m in metas):
         return cols
-    for i, m in enumerate(metas):
-        if m is None:
-            continue
-        if type(m) is not dict:
-            pc.add(f"expected an object or null, got {describe_value(m)}", json_pointer("images", i, "meta"))
-            if pc.full:
-                return cols
-            continue
-        for col, keys in META_KEYS.items():
-            for k in keys:
-                if k in m:
-                    v = m[k]
-                    break
-            else:
-                ref = next((r for r in REF_KEYS.get(col, ()) if type(m.get(r)) in (int, float)), None)
-                if ref is None:
+    got = COCO_META.check_rows([m if type(m) is dict else {} for m in metas], file=label, pointer="images",
+                               inner=("meta",))
+    for key, col in META_COLUMN.items():
+        cols[col] = got.columns[key]
+    pc = ProblemCollector(file=label)
+    stand_ins = 0
+    for key, ref_key in HEMISPHERE.items():
+        value, ref, has = cols[META_COLUMN[key]], got.columns[ref_key], got.present[key]
+        for i, r in enumerate(ref):
+            if r is None:
+                continue
+            if not has[i] and type(r) in (int, float):
+                if not math.isfinite(r):
+                    pc.add(f"expected a finite number or null, got {describe_value(r)}",
+                           json_pointer("images", i, "meta", ref_key))
                     continue
-                k, v = ref, m[ref]
-                ref_values += 1
-            if v is None:
-                continue
-            if col == "timestamp":
-                t = parse_time(v)
-                cols[col][i] = np.nan if t is None else t
-                continue
-            if type(v) is str:
-                try:
-                    v = float(v)
-                except ValueError:
-                    pc.add(f"expected a number or null, got {describe_value(v)}", json_pointer("images", i, "meta", k))
-                    continue
-            if type(v) not in (int, float) or not math.isfinite(v):
-                pc.add(f"expected a finite number or null, got {describe_value(v)}", json_pointer("images", i, "meta", k))
-                continue
-            if col in REF_KEYS and k not in REF_KEYS[col]:
-                ref = next((m[r] for r in REF_KEYS[col] if r in m), None)
-                if isinstance(ref, str) and ref.strip().upper() in ("S", "W"):
-                    v = -abs(v)
-            cols[col][i] = v
-    if ref_values and warnings is not None:
-        warnings.append(f"{label}: {ref_values} latitude/longitude values stand in gps_latitude_ref/"
+                value[i] = r
+                stand_ins += 1
+            elif has[i] and isinstance(r, str) and r.strip().upper() in ("S", "W"):
+                value[i] = -abs(value[i])
+    pc.raise_if_any()
+    if stand_ins and warnings is not None:
+        warnings.append(f"{label}: {stand_ins} latitude/longitude values stand in gps_latitude_ref/"
                         f"gps_longitude_ref (no value key): read as the values")
-    for col, unknown in UNKNOWN_VALUES.items():
-        cols[col][cols[col] == unknown] = np.nan
     # DJI logs write gimbal pitch negative-down (-90 = nadir); boatbench is positive-down.
     conv = info.get(PITCH_CONVENTION_KEY)
     p = cols["gimbal_pitch"]
