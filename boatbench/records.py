@@ -1,20 +1,24 @@
 """One declarative description of each input record, and everything derived from it.
 
 A :class:`Record` lists its :class:`Key` entries: each key's kind (:class:`Int`, :class:`Real`,
-:class:`Str`, :class:`Enum`, :class:`Vector`, :class:`Probs`, :class:`Obj`, :class:`Array`),
-whether it is required, its range and unit. From that one description come
+:class:`Str`, :class:`Enum`, :class:`Vector`, :class:`Probs`, :class:`Obj`, :class:`Array`,
+:class:`Time`, :class:`Value`), whether it is required, its range, unit and other spellings
+(:class:`Alias`). From that one description come
 
 * the JSON Schemas shipped in ``schemas/`` (:meth:`Record.json_schema`, :func:`submission_schema`),
-* the typed decoder (:meth:`Record.decode_json`: msgspec structs built from the keys),
-* the one column-wise checker (:meth:`Record.columns`) that turns rows into columns and produces
+* the typed decoder (:func:`decode_typed` with :meth:`Record.struct_of`: msgspec structs built
+  from the keys the first rows carry),
+* the one column-wise checker (:meth:`Record.check_rows`) that turns rows into columns and produces
   every message about a row's form (``expected a number, got "abc"``, ``missing required key``).
 
-Rows decoded either way (typed structs, or dicts from a general JSON parser) become per-key value
-lists with :data:`ABSENT` where a row lacks the key; :meth:`Record.columns` takes those lists, so
-the fast and the general path are one path after decoding. Absent values become the kind's
-default in the columns: NaN for numbers, -1 for integers, ``None`` for strings, NaN rows for vectors.
-Values of ``Int`` keys may be written as integral floats (``3.0``), as JSON Schema's ``integer``
-allows; the typed decoder refuses them, and the general path reads such a file.
+Rows from a general JSON parser (dicts) become per-key value lists with :data:`ABSENT` where a row
+lacks the key; rows from the typed decoder become the same lists or, for numbers and boxes, arrays
+read straight off the structs (:meth:`Kind.typed_array`); the checker takes either, and each kind
+runs the same checks after the conversion, so the fast and the general path are one path after
+decoding. Absent values become the kind's default in the columns: NaN for numbers, -1 for
+integers, ``None`` for strings, NaN rows for vectors. Values of ``Int`` keys may be written as
+integral floats (``3.0``), as JSON Schema's ``integer`` allows; the typed decoder refuses them, and
+the general path reads such a file.
 """
 
 from __future__ import annotations
@@ -650,7 +654,8 @@ class Record:
 
     @cached_property
     def struct(self):
-        """A msgspec Struct of these keys (unknown keys refused; optional keys default to ABSENT)."""
+        """A msgspec Struct of these keys (unknown keys refused; an optional key's default marks it
+        absent: ABSENT, or NaN / -2**63 for numbers, :meth:`Kind.typed_array`)."""
         return self.struct_of(None)
 
     def struct_of(self, names: frozenset | None):
@@ -685,13 +690,6 @@ class Record:
         """The names of this record's keys that occur quoted in ``first_rows`` (the first bytes of an
         array of these rows): the optional keys :meth:`struct_of` is built for."""
         return frozenset(k.name for k in self.keys if b'"%s"' % k.name.encode() in first_rows)
-
-    def decode_json(self, data, *, context: dict | None = None) -> Columns | None:
-        """Typed decoding of a JSON array of these rows straight into columns, or None where the
-        typed decoder does not take the bytes exactly or the checker finds a problem (the general
-        path then reads them and reports, through the same checker)."""
-        rows = decode_typed(data, lambda structs: _list_decoder(structs[0]), ((self, b"["),))
-        return None if rows is None else self.struct_columns(rows, context=context)
 
     def struct_columns(self, rows: list, *, context: dict | None = None) -> Columns | None:
         """Columns of rows that the typed decoder made (instances of :meth:`struct_of`), or None where
@@ -858,11 +856,6 @@ class Record:
 
 #: How many bytes of an array's start name the keys its rows are decoded for (:func:`decode_typed`).
 FIRST_ROWS_BYTES = 8192
-
-
-@lru_cache(maxsize=None)
-def _list_decoder(struct):
-    return msgspec.json.Decoder(list[struct])
 
 
 def decode_typed(data: bytes, decoder_of, arrays):

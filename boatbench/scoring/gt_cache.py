@@ -12,8 +12,8 @@ sha256 of:
   inode, size, modification and change times in nanoseconds: any write to the file changes its
   change time, which no program can set back),
 * the dataset id and split it is loaded as,
-* the boatbench version and the source code of the dataset loaders (a changed loader never
-  reads an old entry).
+* the boatbench version and the source code of the dataset loaders and of the records they
+  check rows by (``boatbench/records.py``; a changed loader never reads an old entry).
 
 The entry also keeps the sha256 of the file's bytes (the results' ``gt_sha256``), computed while
 the file was first parsed, so a cached load reads nothing of the file itself. File times are
@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 import boatbench.dataset
-from boatbench import __version__
+from boatbench import __version__, records
 from boatbench.camera import Intrinsics
 from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.dataset.registry import DATASETS, coco_split_file, dataset_dir, load_path, load_split
@@ -92,9 +92,9 @@ def gt_source_file(dataset: str, split: str, data_root=None, gt_file=None) -> Pa
 
 @lru_cache(maxsize=1)
 def _code_fingerprint() -> str:
-    """sha256 over the dataset loaders' source files (and this module's)."""
+    """sha256 over the dataset loaders' source files, the records they check rows by, and this module's."""
     h = hashlib.sha256(f"{__version__}\0{FORMAT}\0".encode())
-    files = sorted(Path(boatbench.dataset.__file__).parent.glob("*.py")) + [Path(__file__)]
+    files = sorted(Path(boatbench.dataset.__file__).parent.glob("*.py")) + [Path(records.__file__), Path(__file__)]
     for f in files:
         try:
             h.update(f.name.encode() + b"\0" + f.read_bytes())
