@@ -35,7 +35,8 @@ def wrap_deg_signed(a):
 
 def yaw_error_deg(a, b):
     """Absolute angular difference in degrees, in [0, 180]. NaN if either is NaN."""
-    d = np.mod(np.abs(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)), FULL_TURN)
+    # the difference is >= 0, where C's fmod and the floored modulo agree bit for bit (fmod: half the time)
+    d = np.fmod(np.abs(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)), FULL_TURN)
     out = np.minimum(d, FULL_TURN - d)
     return out if np.ndim(out) else float(out)
 
