@@ -223,3 +223,4 @@ def test_unknown_sentinel_is_data_in_the_key():
     rec = Record("meta", (Key("speed", Real(unit="m/s", unknown=-1, nullable=True)),))
     cols = rec.check_rows([{"speed": -1}, {"speed": 2.5}, {"speed": None}, {}], file="m", pointer="meta")
     assert np.isnan(cols.columns["speed"][[0, 2, 3]]).all() and cols.columns["speed"][1] == 2.5
+

@@ -12,12 +12,12 @@ from boatbench.camera import Intrinsics
 from boatbench.dataset.coco_video import save_coco_video
 from boatbench.dataset.model import FrameTable
 from boatbench.hashing import file_sha256
+from boatbench.records import stable_order
 from boatbench.scoring import evaluate, gt_cache
 from boatbench.scoring.gcpause import paused_gc
 from boatbench.scoring.report import results_json
 from boatbench.scoring.scorer import MOVING_DIAGONALS_PER_S, MOVING_SPEED_MPS, ground_positions, track_motion
 from boatbench.scoring.submission import columns_from_rows
-from boatbench.scoring.validation import _lexsort3
 from scoring_helpers import dumps, grid_dataset, make_video, tracking_submission
 
 
@@ -157,13 +157,16 @@ def test_track_motion_equals_the_loop(world):
         assert track_motion(v, lab).tolist() == _motion_loop(v, lab).tolist()
 
 
-def test_lexsort3_equals_numpy():
+def test_stable_order_equals_numpys_lexsort():
     rng = np.random.default_rng(0)
-    for hi in (3, 1000, 1 << 40):
+    for hi in (3, 1000, 1 << 40):                        # (1 << 40) ** 3: numpy's lexsort itself
         a, b, c = (rng.integers(-hi, hi, 5000) for _ in range(3))
-        assert np.array_equal(_lexsort3(a, b, c), np.lexsort((c, b, a)))
+        assert np.array_equal(stable_order(a, b, c), np.lexsort((c, b, a)))
+        assert np.array_equal(stable_order(a, b), np.lexsort((b, a))) and np.array_equal(stable_order(a), np.argsort(a, kind="stable"))
     z = np.zeros(0, np.int64)
-    assert _lexsort3(z, z, z).size == 0
+    assert stable_order(z, z, z).size == 0
+    floats = rng.uniform(0, 1, 50)                        # not integers: numpy's lexsort
+    assert np.array_equal(stable_order(floats, np.zeros(50, np.int64)), np.lexsort((np.zeros(50), floats)))
 
 
 def test_columns_partial_and_unknown_keys():

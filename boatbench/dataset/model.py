@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from boatbench.camera import Intrinsics
+from boatbench.records import stable_order
 
 #: Per-frame metadata columns (float64, NaN = unknown). Loaders map their key families onto these.
 FRAME_META_COLUMNS = (
@@ -118,7 +119,7 @@ class BoxTable:
             extra={k: np.asarray(v, dtype=np.float64).reshape(n) for k, v in (extra or {}).items()},
         )
         if sort and n:
-            order = np.lexsort((t.track_id, t.frame))
+            order = stable_order(t.frame, t.track_id)
             if not np.array_equal(order, np.arange(n)):
                 t = t.take(order)
         return t

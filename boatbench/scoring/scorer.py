@@ -20,6 +20,7 @@ from boatbench.camera import gps_to_offset, pixel_to_ground
 from boatbench.dataset.model import Dataset, Video
 from boatbench.errors import InputError, Problem
 from boatbench.hashing import Hasher, file_sha256
+from boatbench.records import stable_order
 from boatbench.rotations import geodesic_distance_deg, viewpoint_to_rotation
 from boatbench.scoring import gt_cache
 from boatbench.scoring import yaw_metrics as ym
@@ -109,8 +110,8 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
     sizes = np.diff(np.r_[starts, rows.size])
     group = np.repeat(np.arange(starts.size), sizes)
     # first = earliest frame, last = latest frame (the first such row when frames repeat)
-    by_first = np.lexsort((np.arange(rows.size), frame[order], group))
-    by_last = np.lexsort((np.arange(rows.size), -frame[order], group))
+    by_first = stable_order(group, frame[order])          # ties: input order (stable)
+    by_last = stable_order(group, -frame[order])
     first, last = rows[by_first[starts]], rows[by_last[starts]]
     dt = (b.frame[last] - b.frame[first]) / fps
     valid = (sizes >= 2) & (dt > 0)

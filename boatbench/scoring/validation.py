@@ -16,6 +16,7 @@ import numpy as np
 
 from boatbench.dataset.model import Dataset
 from boatbench.errors import ProblemCollector, describe_value
+from boatbench.records import stable_order
 from boatbench.scoring.submission import Submission
 
 PROBS_SUM_TOLERANCE = 1e-3
@@ -201,7 +202,7 @@ def resolve(sub: Submission, ds: Dataset, gt: GtIndex | None = None) -> tuple[Re
         _frame_rows(sub, ds, gt, codes, codes >= 0, pc)
         # duplicates: one box per track id per frame
         if n:
-            order = _lexsort3(codes, sub.frame, sub.track_id)
+            order = stable_order(codes, sub.frame, sub.track_id)
             c, f_, t = codes[order], sub.frame[order], sub.track_id[order]
             dup = np.flatnonzero((c[1:] == c[:-1]) & (f_[1:] == f_[:-1]) & (t[1:] == t[:-1]))
             for k in dup[:max(0, pc.limit - len(pc.problems))]:
@@ -254,16 +255,3 @@ def _key_search(g_row, g_track, q_row, q_track, num_frames: int) -> np.ndarray:
     pos = np.searchsorted(sk, q_key).clip(0, sk.size - 1)
     hit = known & (sk[pos] == q_key)
     return np.where(hit, order[pos], -1)
-
-
-def _lexsort3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
-    """``np.lexsort((c, b, a))`` (stable; by a, then b, then c), as one argsort of a packed key when
-    the value ranges fit in 63 bits."""
-    spans = []
-    for x in (a, b, c):
-        lo, hi = (int(x.min()), int(x.max())) if x.size else (0, 0)
-        spans.append((lo, hi - lo + 1))
-    if spans[0][1] * spans[1][1] * spans[2][1] < (1 << 62):
-        key = (a - spans[0][0]) * (spans[1][1] * spans[2][1]) + (b - spans[1][0]) * spans[2][1] + (c - spans[2][0])
-        return np.argsort(key, kind="stable")
-    return np.lexsort((c, b, a))

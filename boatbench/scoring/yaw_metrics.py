@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from boatbench.angles import yaw_error_deg, yaw_to_bin
+from boatbench.records import stable_order
 from boatbench.scoring.registry import (FLIP_TURN_DEG, STEADY_TURN_DEG, PooledYaw, compute_yaw)
 
 #: Probability floor for ``loglik`` (per bin): log(1e-9 * 72 / 2pi) = -18.28 for 72 bins.
@@ -72,7 +73,7 @@ def consecutive_pairs(group, track_id, frame) -> tuple[np.ndarray, np.ndarray]:
     frame = np.asarray(frame, dtype=np.int64)
     if group.size < 2:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    order = np.lexsort((frame, track_id, group))
+    order = stable_order(group, track_id, frame)
     same = (group[order][1:] == group[order][:-1]) & (track_id[order][1:] == track_id[order][:-1])
     return order[:-1][same], order[1:][same]
 
