@@ -31,8 +31,11 @@ def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Re
         host(request)
         phases = [(ch, ph) for ch in board.challenges() for ph in board.phases(ch.id)]
         failed = [s for s in board.submissions(limit=500) if s.status == "failed"][:20]
-        return render(request, "admin.html", phases=phases, teams=board.teams(), counts=board.counts(),
-                      audit=board.audit_log(100), failed=failed, actions=ACTIONS)
+        teams = board.teams()
+        return render(request, "admin.html", phases=phases, teams=teams, counts=board.counts(),
+                      audit=board.audit_log(100), failed=failed, actions=ACTIONS,
+                      members={t.id: board.members(t.id) for t in teams},
+                      storage={t.id: board.team_storage(t.id) for t in teams})
 
     @router.post("/admin/teams/{team_id}/approve")
     def approve(request: Request, team_id: id_type):

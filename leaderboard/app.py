@@ -25,6 +25,7 @@ from boatbench.leaderboard.routes.context import Id, Settings, Site, require_sam
 from boatbench.leaderboard.routes.errors import error_handlers
 from boatbench.leaderboard.routes.files import files_router
 from boatbench.leaderboard.routes.pages import pages_router
+from boatbench.leaderboard.routes.team import team_router
 from boatbench.leaderboard.service import Board
 
 __all__ = ["Settings", "create_app"]
@@ -47,6 +48,6 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
         app.add_exception_handler(exc_class, handler)
     app.include_router(admin_router(board, render=site.render, page_principal=site.page_principal,
                                     require_same_origin=require_same_origin, id_type=Id))
-    for router in (pages_router, files_router, auth_router, api_router):
+    for router in (pages_router, files_router, auth_router, team_router, api_router):
         app.include_router(router(site))
     return app

@@ -14,6 +14,9 @@ ORDER = ("per_video", "error_histogram", "accuracy_curve", "tracks")
 # Plots that draw the ground truth itself (the true yaw along the tracks): never drawn or shown
 # for a phase whose ground truth is hidden.
 GROUND_TRUTH_PLOTS = frozenset({"tracks"})
+# Plots of per-video scores: withheld from teams where the per-video tables are
+# (Board.shows_per_video: hidden ground truth, until the hosts show or reveal them).
+PER_VIDEO_PLOTS = frozenset({"per_video"})
 
 
 def result_plots(results: dict, stats=None, count_missing: bool | None = None) -> dict[str, bytes]:

@@ -24,7 +24,7 @@ from boatbench.leaderboard.security import (UploadRejected, check_json_start, ch
                                             hash_token, new_token, sniff_kind, token_matches)
 from boatbench.leaderboard.storage import BlobStore
 from boatbench.leaderboard.uncertainty import SeparationCache, interval_of
-from boatbench.leaderboard.tables import audit, challenges, phases, recoveries, submissions, teams, tokens
+from boatbench.leaderboard.tables import audit, challenges, members, phases, recoveries, submissions, teams, tokens
 from boatbench.records import TASKS
 
 RULES = ("best", "latest")
@@ -35,7 +35,8 @@ DEFAULT_MAX_FAILED_PER_DAY = 5
 # Phase settings `edit_phase` may change.
 REVEALS = ("results", "board")
 EDITABLE = ("title", "description", "public", "final", "reveal", "gt_public", "rule", "max_per_day", "max_total", "max_attempts",
-            "max_failed_per_day", "max_bytes", "opens_at", "closes_at", "frozen_at")
+            "max_failed_per_day", "max_bytes", "opens_at", "closes_at", "frozen_at", "show_per_video")
+_EMAIL = re.compile(r"^[^@\s]{1,100}@[^@\s]{1,100}$")
 _SLUG = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
 
@@ -67,10 +68,29 @@ class Principal:
     team_id: int | None
     team_name: str | None
     pending: bool = False       # the team registered itself and awaits the hosts' approval
+    member_id: int | None = None     # the team member the token belongs to (None: admin)
+    member_name: str | None = None
+    owner: bool = False              # the member is the team's owner (invites and removes members)
 
 
 def _now() -> float:
     return time.time()
+
+
+def storage_refusal(used: int, quota: int, size: int | None = None) -> str:
+    """The line that refuses an upload over the team's storage quota (sizes in bytes, shown in MiB)."""
+    mib = 1 << 20
+    what = f"this upload ({size / mib:.1f} MiB)" if size is not None else "this upload"
+    return (f"storage quota: your team stores {used / mib:.1f} MiB of its {quota / mib:.1f} MiB; {what} would "
+            "go over it (failed submissions' files count until the service deletes them after its retention "
+            "period; ask the hosts to remove old files)")
+
+
+def _check_email(email: str, what: str = "e-mail") -> str:
+    email = (email or "").strip()
+    if not _EMAIL.match(email):
+        raise ServiceError(f"{what}: expected an e-mail address (name@host)")
+    return email
 
 
 def utc_day_start(t: float) -> float:
@@ -144,7 +164,8 @@ class Board:
                   data_root: str | None = None, gt_file: str | None = None,
                   opens_at: float | None = None, closes_at: float | None = None,
                   gt_public: bool = False, check_gt: bool = False,
-                  private_videos: list[str] | None = None, reveal: str = "results") -> int:
+                  private_videos: list[str] | None = None, reveal: str = "results",
+                  show_per_video: bool = False) -> int:
         """Add a phase. ``gt_public``: its ground truth is published (then plots drawn from it, the
         yaw along the tracks, are shown); ``check_gt`` loads the ground truth first."""
         _check_slug(slug, "phase")
@@ -176,6 +197,7 @@ class Board:
                 rule=rule, public=public, max_per_day=max_per_day, max_total=max_total,
                 max_attempts=max_attempts, max_bytes=max_bytes, opens_at=opens_at,
                 max_failed_per_day=max_failed_per_day, gt_public=gt_public, reveal=reveal,
+                show_per_video=show_per_video,
                 private_videos=json.dumps(sorted(private_videos)) if private_videos else None,
                 closes_at=closes_at, score_version=1, created_at=_now())).inserted_primary_key[0]
 
@@ -264,39 +286,118 @@ class Board:
     def register_team(self, name: str, contact: str) -> tuple[int, str]:
         """Self-registration: a team awaiting the hosts' approval and its token (shown once; it
         works once the team is approved)."""
-        contact = (contact or "").strip()
-        if not re.match(r"^[^@\s]{1,100}@[^@\s]{1,100}$", contact):
-            raise ServiceError("contact: expected an e-mail address (name@host)")
+        contact = _check_email(contact, "contact")
         tid = self.add_team(name, approved=False, contact=contact)
         return tid, self.issue_token(tid, label="registration")
 
     RECOVERY_S = 3600.0
+    INVITE_S = 7 * 86400.0
 
-    def start_recovery(self, team_name: str) -> tuple[str, str] | None:
-        """A one-time code (valid :attr:`RECOVERY_S` seconds) to replace a team's lost token:
-        ``(contact e-mail, code)``, or None when the team is unknown or has no contact."""
+    def _new_code(self, c, team_id: int, member_id: int, valid_s: float) -> str:
+        code = secrets.token_urlsafe(32)
+        c.execute(insert(recoveries).values(team_id=team_id, member_id=member_id, code_hash=hash_token(code),
+                                            expires_at=_now() + valid_s))
+        return code
+
+    def start_recovery(self, team_name: str, email: str | None = None) -> tuple[str, str] | None:
+        """A one-time code (valid :attr:`RECOVERY_S` seconds) to replace one member's lost token:
+        ``(the member's e-mail, code)``; the member is the one with ``email``, or the team's owner
+        when none is given. None when the team or member is unknown or has no e-mail."""
         name = (team_name or "").strip().casefold()
         row = next((t for t in self.teams() if t.name.casefold() == name), None)
-        if row is None or not row.contact or not row.approved:
+        if row is None or not row.approved:
             return None
-        code = secrets.token_urlsafe(32)
+        email = (email or "").strip().casefold()
+        m = next((m for m in self.members(row.id) if (m.email.casefold() == email if email else m.owner)), None)
+        if m is None or not m.email:
+            return None
         with db.write(self.engine) as c:
-            c.execute(insert(recoveries).values(team_id=row.id, code_hash=hash_token(code),
-                                                expires_at=_now() + self.RECOVERY_S))
-        return row.contact, code
+            code = self._new_code(c, row.id, m.id, self.RECOVERY_S)
+        return m.email, code
 
-    def finish_recovery(self, code: str) -> tuple[str, str]:
-        """Use a recovery code once: the team's tokens are revoked and a new one issued;
-        ``(team name, new token)``."""
+    def finish_recovery(self, code: str) -> tuple[str, str, str]:
+        """Use a recovery or invitation code once: the member's tokens are revoked and a new one
+        issued; ``(team name, member name, new token)``."""
         r = recoveries.c
         with db.write(self.engine) as c:
             row = c.execute(select(recoveries).where(r.code_hash == hash_token(code or ""))).first()
             if row is None or row.used_at is not None or row.expires_at < _now():
-                raise NotFound("this recovery link is unknown, used or expired; ask for a new one")
+                raise NotFound("this link is unknown, used or expired; ask for a new one")
+            mid = row.member_id if row.member_id is not None else self._owner_id(c, row.team_id)
+            m = c.execute(select(members).where(members.c.id == mid)).first()
+            if m is None or m.removed_at is not None:
+                raise NotFound("this link is unknown, used or expired; ask for a new one")
             c.execute(update(recoveries).where(r.id == row.id).values(used_at=_now()))
-            c.execute(update(tokens).where(tokens.c.team_id == row.team_id, tokens.c.revoked_at.is_(None))
+            c.execute(update(tokens).where(tokens.c.member_id == mid, tokens.c.revoked_at.is_(None))
                       .values(revoked_at=_now()))
-        return self.team(row.team_id).name, self.issue_token(row.team_id, label="recovery")
+        return self.team(row.team_id).name, m.name, self.issue_token(row.team_id, member=mid, label="link")
+
+    # ---- members ---------------------------------------------------------------------------
+    @staticmethod
+    def _owner_id(c, team_id: int) -> int:
+        mid = c.execute(select(members.c.id).where(members.c.team_id == team_id, members.c.owner.is_(True),
+                                                   members.c.removed_at.is_(None))).scalar()
+        if mid is None:
+            raise NotFound(f"team {team_id} has no owner")
+        return mid
+
+    def members(self, team_id: int, removed: bool = False) -> list:
+        """The team's members, the owner first (``removed``: those removed too)."""
+        q = select(members).where(members.c.team_id == team_id)
+        if not removed:
+            q = q.where(members.c.removed_at.is_(None))
+        with db.read(self.engine) as c:
+            return list(c.execute(q.order_by(members.c.owner.desc(), members.c.id)))
+
+    def _add_member(self, team_id: int, name: str, email: str) -> int:
+        name = (name or "").strip()
+        if not name or len(name) > 100:
+            raise ServiceError("member name: expected 1 to 100 characters")
+        email = _check_email(email)
+        with db.write(self.engine) as c:
+            c.execute(select(teams.c.id).where(teams.c.id == team_id).with_for_update()).first()
+            for (other,) in c.execute(select(members.c.email).where(members.c.team_id == team_id,
+                                                                  members.c.removed_at.is_(None))):
+                if other.casefold() == email.casefold():
+                    raise ServiceError(f"{email} is a member of this team already")
+            return c.execute(insert(members).values(team_id=team_id, name=name, email=email, owner=False,
+                                                    created_at=_now())).inserted_primary_key[0]
+
+    def add_member(self, team: str | int, name: str, email: str) -> tuple[int, str]:
+        """A new member of ``team`` with their own token (returned once): ``(member id, token)``."""
+        tid = self.team(team).id
+        mid = self._add_member(tid, name, email)
+        return mid, self.issue_token(tid, member=mid, label="member")
+
+    def invite_member(self, team_id: int, name: str, email: str) -> tuple[int, str]:
+        """The owner's invitation: a new member without a token yet and a one-time code (valid
+        :attr:`INVITE_S` seconds) that gives them one: ``(member id, code)``."""
+        mid = self._add_member(team_id, name, email)
+        with db.write(self.engine) as c:
+            return mid, self._new_code(c, team_id, mid, self.INVITE_S)
+
+    def find_member(self, team: str | int, ref: str | int) -> object:
+        """A current member of ``team`` by id or e-mail (ignoring case)."""
+        tid = self.team(team).id
+        for m in self.members(tid):
+            if (isinstance(ref, int) and m.id == ref) or (isinstance(ref, str) and m.email.casefold() == ref.strip().casefold()):
+                return m
+        raise NotFound(f"no member {ref!r} in this team")
+
+    def remove_member(self, team: str | int, ref: str | int) -> object:
+        """Remove a member (not the owner): their tokens and pending links stop working at once;
+        their submissions stay the team's. Returns the member's row."""
+        m = self.find_member(team, ref)
+        if m.owner:
+            raise ServiceError(f"{m.name} is the team's owner and cannot be removed")
+        now = _now()
+        with db.write(self.engine) as c:
+            c.execute(update(members).where(members.c.id == m.id).values(removed_at=now))
+            c.execute(update(tokens).where(tokens.c.member_id == m.id, tokens.c.revoked_at.is_(None))
+                      .values(revoked_at=now))
+            c.execute(update(recoveries).where(recoveries.c.member_id == m.id, recoveries.c.used_at.is_(None))
+                      .values(used_at=now))
+        return m
 
     def approve_team(self, team: str | int) -> None:
         tid = self.team(team).id
@@ -304,18 +405,25 @@ class Board:
             c.execute(update(teams).where(teams.c.id == tid).values(approved=True))
 
     def add_team(self, name: str, baseline: bool = False, *, approved: bool = True,
-                 contact: str | None = None) -> int:
+                 contact: str | None = None, owner: str | None = None) -> int:
+        """A team and its owner (``owner``: the owner's name, default the team's; their e-mail is
+        ``contact``)."""
         name = (name or "").strip()
         if not name or len(name) > 100:
             raise ServiceError("team name: expected 1 to 100 characters")
+        if contact:
+            contact = _check_email(contact, "contact")
         with db.write(self.engine) as c:
             c.execute(select(teams.c.id).with_for_update()).all()      # PostgreSQL: one insert at a time
             for (other,) in c.execute(select(teams.c.name)):
                 if other.casefold() == name.casefold():
                     raise ServiceError(f"team {name!r} exists already (as {other!r}; names are compared "
                                        "ignoring case)")
-            return c.execute(insert(teams).values(name=name, baseline=baseline, created_at=_now(), approved=approved,
-                                                  contact=contact)).inserted_primary_key[0]
+            tid = c.execute(insert(teams).values(name=name, baseline=baseline, created_at=_now(), approved=approved,
+                                                 contact=contact)).inserted_primary_key[0]
+            c.execute(insert(members).values(team_id=tid, name=((owner or "").strip() or name)[:100],
+                                             email=contact or "", owner=True, created_at=_now()))
+            return tid
 
     def team(self, ref) -> object:
         col = teams.c.id if isinstance(ref, int) else teams.c.name
@@ -329,14 +437,22 @@ class Board:
         with db.read(self.engine) as c:
             return list(c.execute(select(teams).order_by(teams.c.id)))
 
-    def issue_token(self, team: str | int | None = None, *, admin: bool = False, label: str = "") -> str:
-        """A new token (returned once, stored hashed) for a team, or an admin token."""
+    def issue_token(self, team: str | int | None = None, *, admin: bool = False, label: str = "",
+                    member: int | None = None) -> str:
+        """A new token (returned once, stored hashed) for a team member (``member``, default the
+        team's owner), or an admin token."""
         if admin == (team is not None):
             raise ServiceError("a token is either for one team or an admin token")
         team_id = self.team(team).id if team is not None else None
         token = new_token()
         with db.write(self.engine) as c:
-            c.execute(insert(tokens).values(team_id=team_id, role="admin" if admin else "team",
+            if team_id is not None:
+                if member is None:
+                    member = self._owner_id(c, team_id)
+                elif c.execute(select(members.c.id).where(members.c.id == member, members.c.team_id == team_id,
+                                                          members.c.removed_at.is_(None))).first() is None:
+                    raise NotFound(f"no member {member} in this team")
+            c.execute(insert(tokens).values(team_id=team_id, member_id=member, role="admin" if admin else "team",
                                             token_hash=hash_token(token), label=label[:100],
                                             created_at=_now()))
         return token
@@ -364,8 +480,10 @@ class Board:
     def token_list(self) -> list:
         with db.read(self.engine) as c:
             return list(c.execute(select(tokens.c.id, tokens.c.role, tokens.c.label, tokens.c.created_at,
-                                         tokens.c.revoked_at, teams.c.name.label("team"))
-                                  .select_from(tokens.outerjoin(teams, teams.c.id == tokens.c.team_id))
+                                         tokens.c.revoked_at, teams.c.name.label("team"),
+                                         members.c.name.label("member"), members.c.email)
+                                  .select_from(tokens.outerjoin(teams, teams.c.id == tokens.c.team_id)
+                                               .outerjoin(members, members.c.id == tokens.c.member_id))
                                   .order_by(tokens.c.id)))
 
     # ---- audit log -------------------------------------------------------------------------
@@ -385,23 +503,29 @@ class Board:
         digest = hash_token(token)
         with db.read(self.engine) as c:
             row = c.execute(select(tokens.c.id, tokens.c.role, tokens.c.team_id, tokens.c.token_hash,
-                                   tokens.c.revoked_at, teams.c.name, teams.c.approved)
-                            .select_from(tokens.outerjoin(teams, teams.c.id == tokens.c.team_id))
+                                   tokens.c.revoked_at, teams.c.name, teams.c.approved, tokens.c.member_id,
+                                   members.c.name.label("member_name"), members.c.owner, members.c.removed_at)
+                            .select_from(tokens.outerjoin(teams, teams.c.id == tokens.c.team_id)
+                                         .outerjoin(members, members.c.id == tokens.c.member_id))
                             .where(tokens.c.token_hash == digest)).first()
         if row is None or row.revoked_at is not None or not token_matches(token, row.token_hash):
             return None
+        if row.member_id is not None and row.removed_at is not None:
+            return None
         return Principal(row.id, row.role == "admin", row.team_id, row.name,
-                         pending=row.team_id is not None and not row.approved)
+                         pending=row.team_id is not None and not row.approved, member_id=row.member_id,
+                         member_name=row.member_name, owner=bool(row.owner))
 
     # ---- submissions -----------------------------------------------------------------------
     def submit(self, phase_id: int, team_id: int, filename: str | None, data: bytes | BinaryIO, *,
-               by_host: bool = False) -> int:
+               by_host: bool = False, member_id: int | None = None, storage_quota: int | None = None) -> int:
         """Check an upload, store it and queue it; raises :class:`ServiceError` when refused.
 
         ``data`` is the bytes or a seekable file (read in chunks: a large upload is never whole in
         memory). Everything that can be refused without scoring is refused before the file is
-        stored. ``by_host`` ('admin submit'): outside the team's limits and the phase's window,
-        and not counted against them later."""
+        stored. ``by_host`` ('admin submit'): outside the team's limits, window and storage quota,
+        and not counted against them later. ``member_id``: the team member who uploads;
+        ``storage_quota``: the most bytes the team may have stored (:meth:`team_storage`)."""
         ph = self.phase(phase_id)
         src = io.BytesIO(data) if isinstance(data, (bytes, bytearray)) else data
         src.seek(0, io.SEEK_END)
@@ -419,6 +543,7 @@ class Board:
             self._check_window(ph, now)
             with db.read(self.engine) as c:     # refuse early, before storing anything
                 self._check_limits(c, ph, team_id, now)
+                self._check_storage(c, team_id, storage_quota, size)
         try:
             if kind == "zip":
                 check_zip(src, max_uncompressed=max(ph.max_bytes * 20, 1 << 26))
@@ -434,20 +559,56 @@ class Board:
                 c.execute(select(teams.c.id).where(teams.c.id == team_id).with_for_update()).first()
                 if not by_host:
                     self._check_limits(c, ph, team_id, now)
+                    self._check_storage(c, team_id, storage_quota, size, exclude=sha)
                 return c.execute(insert(submissions).values(
-                    phase_id=phase_id, team_id=team_id, created_at=now, filename=display_filename(filename),
+                    phase_id=phase_id, team_id=team_id, member_id=member_id, created_at=now,
+                    filename=display_filename(filename),
                     sha256=sha, size=stored, kind=kind, method="", status="queued", attempts=0,
                     scored_count=0, score_version=ph.score_version, by_host=by_host)).inserted_primary_key[0]
         except ServiceError:
             self._drop_unreferenced(sha)
             raise
 
-    def check_can_submit(self, ph, team_id: int) -> None:
-        """Refuse now what :meth:`submit` would refuse for the phase's window and the team's limits."""
+    def check_can_submit(self, ph, team_id: int, storage_quota: int | None = None) -> int | None:
+        """Refuse now what :meth:`submit` would refuse for the phase's window, the team's limits and
+        a full storage quota; returns the bytes left in the quota (None: no quota)."""
         now = _now()
         self._check_window(ph, now)
         with db.read(self.engine) as c:
             self._check_limits(c, ph, team_id, now)
+            if storage_quota is None:
+                return None
+            used = self._team_storage(c, team_id)
+        if used >= storage_quota:
+            raise ServiceError(storage_refusal(used, storage_quota), 413)
+        return storage_quota - used
+
+    @staticmethod
+    def _team_storage(c, team_id: int, exclude: str | None = None) -> int:
+        s = submissions.c
+        q = (select(s.sha256, s.size).where(s.team_id == team_id, s.by_host.is_(False), s.file_deleted_at.is_(None))
+             .distinct())
+        if exclude is not None:
+            q = q.where(s.sha256 != exclude)
+        return int(c.execute(select(func.coalesce(func.sum(q.subquery().c.size), 0))).scalar_one())
+
+    def team_storage(self, team_id: int) -> int:
+        """Bytes of the files a team has stored (each file once, however often uploaded; its failed
+        submissions' files until they are deleted; not the hosts' submissions for it)."""
+        with db.read(self.engine) as c:
+            return self._team_storage(c, team_id)
+
+    def _check_storage(self, c, team_id: int, quota: int | None, size: int, exclude: str | None = None) -> None:
+        if quota is None:
+            return
+        s = submissions.c
+        if exclude is not None and c.execute(select(s.id).where(
+                s.team_id == team_id, s.sha256 == exclude, s.by_host.is_(False),
+                s.file_deleted_at.is_(None)).limit(1)).first():
+            return                       # the team stores this very file already: no new bytes
+        used = self._team_storage(c, team_id, exclude)
+        if used + size > quota:
+            raise ServiceError(storage_refusal(used, quota, size), 413)
 
     def _drop_unreferenced(self, sha: str) -> None:
         with db.read(self.engine) as c:
@@ -540,8 +701,10 @@ class Board:
 
     def submission(self, sub_id: int) -> object:
         with db.read(self.engine) as c:
-            row = c.execute(select(submissions, teams.c.name.label("team_name"), teams.c.baseline)
+            row = c.execute(select(submissions, teams.c.name.label("team_name"), teams.c.baseline,
+                                   members.c.name.label("member_name"))
                             .join(teams, teams.c.id == submissions.c.team_id)
+                            .outerjoin(members, members.c.id == submissions.c.member_id)
                             .where(submissions.c.id == sub_id)).first()
         if row is None:
             raise NotFound(f"no submission {sub_id}")
@@ -551,8 +714,11 @@ class Board:
         q = (select(submissions.c.id, submissions.c.phase_id, submissions.c.team_id, submissions.c.created_at,
                     submissions.c.filename, submissions.c.status, submissions.c.method, submissions.c.metrics,
                     submissions.c.attempts, submissions.c.scored_count, submissions.c.error,
-                    teams.c.name.label("team_name"))
-             .join(teams, teams.c.id == submissions.c.team_id).order_by(submissions.c.id.desc()).limit(limit))
+                    submissions.c.size, submissions.c.file_deleted_at,
+                    teams.c.name.label("team_name"), members.c.name.label("member_name"))
+             .join(teams, teams.c.id == submissions.c.team_id)
+             .outerjoin(members, members.c.id == submissions.c.member_id)
+             .order_by(submissions.c.id.desc()).limit(limit))
         if phase_id is not None:
             q = q.where(submissions.c.phase_id == phase_id)
         if team_id is not None:
@@ -589,6 +755,19 @@ class Board:
         """May ``who`` see what is drawn from the phase's ground truth (the tracks plot)? Only the
         hosts, unless the phase's ground truth is public."""
         return bool(ph.gt_public) or (who is not None and who.admin)
+
+    @staticmethod
+    def shows_per_video(who: Principal | None, ph) -> bool:
+        """May ``who`` see a submission's per-video scores (table, ``per_video`` of the results, the
+        per-video plot)? Per-video scores of hidden ground truth help probe it one video at a time,
+        so teams see only the aggregates unless the ground truth is public, the hosts chose to show
+        them (``show_per_video``), or the phase was revealed with its result pages (reveal rule
+        ``results``; for a split test set, the final reveal). The hosts always see them."""
+        if who is not None and who.admin:
+            return True
+        if ph.gt_public or ph.show_per_video:
+            return True
+        return bool(ph.public) and ph.reveal == "results" and (not ph.private_videos or bool(ph.final))
 
     # ---- leaderboard -----------------------------------------------------------------------
     def _add_uncertainty(self, rows: list, key: str, private: bool) -> None:

@@ -8,7 +8,7 @@ exactly these tables; a test checks that the two agree.
 from __future__ import annotations
 
 from sqlalchemy import (Boolean, Column, Float, ForeignKey, Index, Integer, MetaData, String,
-                        Table, Text, UniqueConstraint)
+                        Table, Text, UniqueConstraint, false)
 
 metadata = MetaData()
 
@@ -52,6 +52,8 @@ phases = Table(
     # False: the ground truth is hidden; nothing drawn from it (the tracks plot) is shown to teams.
     Column("gt_public", Boolean, nullable=False, default=False),
     Column("frozen_at", Float, nullable=True),    # leaderboard shows submissions before this time only
+    # True: teams see per-video scores even while the ground truth is hidden (the host's choice)
+    Column("show_per_video", Boolean, nullable=False, server_default=false()),
     UniqueConstraint("challenge_id", "slug", name="uq_phase_slug"),
 )
 
@@ -65,10 +67,25 @@ teams = Table(
     Column("contact", String(200), nullable=True),               # the e-mail a registering team gave
 )
 
+# The people of a team: each has their own tokens; one is the team's owner (its contact), who
+# invites and removes the others. A removed member keeps its row (submissions name it).
+members = Table(
+    "members", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=False),
+    Column("name", String(100), nullable=False),
+    Column("email", String(200), nullable=False),        # "" when the hosts gave none
+    Column("owner", Boolean, nullable=False),
+    Column("created_at", Float, nullable=False),
+    Column("removed_at", Float, nullable=True),
+    Index("ix_members_team", "team_id"),
+)
+
 tokens = Table(
     "tokens", metadata,
     Column("id", Integer, primary_key=True),
     Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=True),
+    Column("member_id", Integer, ForeignKey("members.id", ondelete="CASCADE"), nullable=True),  # None: admin
     Column("role", String(16), nullable=False),          # team | admin
     Column("token_hash", String(64), nullable=False, unique=True),  # sha256 hex of the token
     Column("label", String(100), nullable=False, default=""),
@@ -110,6 +127,7 @@ submissions = Table(
     # boatbench.scoring.intervals.to_json), for intervals and paired comparisons; None before 0003
     Column("scores_file", String(64), nullable=True),
     Column("private_scores_file", String(64), nullable=True),
+    Column("member_id", Integer, ForeignKey("members.id", ondelete="SET NULL"), nullable=True),  # who uploaded
     Index("ix_submissions_queue", "status", "lease_expires"),
     Index("ix_submissions_phase_team", "phase_id", "team_id"),
 )
@@ -118,6 +136,8 @@ recoveries = Table(
     "recoveries", metadata,
     Column("id", Integer, primary_key=True),
     Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=False),
+    # the member whose token the code replaces (recovery) or first gives (an owner's invitation)
+    Column("member_id", Integer, ForeignKey("members.id", ondelete="CASCADE"), nullable=True),
     Column("code_hash", String(64), nullable=False, unique=True),   # sha256 of the e-mailed code
     Column("expires_at", Float, nullable=False),
     Column("used_at", Float, nullable=True),

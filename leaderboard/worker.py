@@ -228,19 +228,22 @@ def method_name(results: dict) -> str:
     return str(name)[:200] if isinstance(name, (str, int, float)) and not isinstance(name, bool) else ""
 
 
+DEFAULT_MAX_PENDING_PLOTS = 8
+
+
 class Worker:
     """Claims and scores jobs. Plots are drawn after the result is written, while the queue is
-    empty (or when more than ``MAX_PENDING_PLOTS`` wait), so they never hold up scoring.
+    empty, or when more than ``max_pending_plots`` results wait for theirs (0: right after each
+    result), so they hold up scoring as little as the hosts choose.
 
     Database faults never end the worker: claiming and writing results are retried with
     exponential back-off (up to :data:`DB_RETRY_MAX_S` between tries); a job that cannot be
     scored (its stored file gone, the scorer crashing) is marked failed with an internal error
     for the hosts, and the worker goes on with the next one."""
 
-    MAX_PENDING_PLOTS = 8
-
     def __init__(self, board: Board, *, name: str | None = None, lease_s: float = jobs.DEFAULT_LEASE_S,
                  poll_s: float = 0.5, hold_s: float = 0.0, make_plots: bool = True,
+                 max_pending_plots: int = DEFAULT_MAX_PENDING_PLOTS,
                  job_timeout_s: float | None = DEFAULT_JOB_TIMEOUT_S,
                  job_memory_mb: int | None = DEFAULT_JOB_MEMORY_MB,
                  retention_days: float | None = DEFAULT_RETENTION_DAYS):
@@ -250,6 +253,9 @@ class Worker:
         self.poll_s = poll_s
         self.hold_s = hold_s        # test hook: the scorer waits this long first, as a slow one would
         self.make_plots = make_plots
+        if max_pending_plots < 0:
+            raise ValueError(f"max_pending_plots: expected >= 0, got {max_pending_plots}")
+        self.max_pending_plots = max_pending_plots
         self.job_timeout_s = job_timeout_s
         self.job_memory_mb = job_memory_mb
         self.retention_days = retention_days
@@ -287,7 +293,7 @@ class Worker:
             except Exception:   # noqa: BLE001 - a bad job never ends the worker
                 log.exception("submission %s: unexpected fault", job.submission_id)
             done += 1
-            while len(self.pending) > self.MAX_PENDING_PLOTS:
+            while len(self.pending) > self.max_pending_plots:
                 self.draw_one()
             if max_jobs is not None and done >= max_jobs:
                 break
@@ -414,11 +420,13 @@ class Worker:
 
 def run_worker(url: str, storage: str, *, name: str | None = None, lease_s: float = jobs.DEFAULT_LEASE_S,
                poll_s: float = 0.5, hold_s: float = 0.0, max_jobs: int | None = None,
-               exit_when_idle: bool = False, make_plots: bool = True, **limits) -> int:
+               exit_when_idle: bool = False, make_plots: bool = True,
+               max_pending_plots: int = DEFAULT_MAX_PENDING_PLOTS, **limits) -> int:
     """The ``worker`` command: runs until SIGTERM/SIGINT (the current job is finished first).
     ``limits``: ``job_timeout_s``, ``job_memory_mb``, ``retention_days`` of :class:`Worker`."""
     board = Board(url, storage)
-    w = Worker(board, name=name, lease_s=lease_s, poll_s=poll_s, hold_s=hold_s, make_plots=make_plots, **limits)
+    w = Worker(board, name=name, lease_s=lease_s, poll_s=poll_s, hold_s=hold_s, make_plots=make_plots,
+               max_pending_plots=max_pending_plots, **limits)
 
     def _stop(*_):
         w.stop.set()

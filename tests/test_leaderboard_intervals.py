@@ -255,7 +255,7 @@ def test_results_scored_before_0003_rank_without_intervals_after_the_upgrade(bac
         engine.dispose()
         board = Board(d.url, tmp_path / "files")
         try:
-            assert db.current_revision(board.engine) == db.head_revision() == "0003"
+            assert db.current_revision(board.engine) == db.head_revision()
             rows = board.leaderboard(1)["rows"]
             assert [(r["team"], r["interval"], r["vs_above"]) for r in rows] == [("alpha", None, None),
                                                                                 ("bravo", None, None)]

@@ -98,8 +98,31 @@ def _positive(text: str) -> float:
     return v
 
 
+def _mib_or_none(text: str) -> float | None:
+    """``--team-storage-mb``: a positive size in MiB, or ``none`` for no quota."""
+    if text.strip().lower() in ("none", "unlimited"):
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a size in MiB or 'none', got {text!r}") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive size in MiB or 'none', got {text}")
+    return v
+
+
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected >= 0, got {v}")
+    return v
+
+
 def _limits(p: argparse.ArgumentParser) -> None:
-    """Per-job limits and file retention of scoring workers."""
+    """Per-job limits, plot backlog and file retention of scoring workers."""
     from_worker = "(default %(default)s)"
     p.add_argument("--job-timeout", type=_positive, default=600.0, metavar="S",
                    help=f"longest scoring of one submission, seconds; longer ones fail with a message {from_worker}")
@@ -108,11 +131,15 @@ def _limits(p: argparse.ArgumentParser) -> None:
                         f"{from_worker}")
     p.add_argument("--retention-days", type=_positive, default=7.0, metavar="D",
                    help=f"stored files of failed submissions are deleted this long after they failed {from_worker}")
+    p.add_argument("--max-pending-plots", type=_count, default=8, metavar="N",
+                   help="a worker draws result plots when its queue is empty or when more than N results "
+                        "wait for theirs; larger N empties a long queue sooner, smaller N shows plots sooner "
+                        f"(0: after each result) {from_worker}")
 
 
 def _limit_kwargs(args) -> dict:
     return {"job_timeout_s": args.job_timeout, "job_memory_mb": int(args.job_memory_mb),
-            "retention_days": args.retention_days}
+            "retention_days": args.retention_days, "max_pending_plots": args.max_pending_plots}
 
 
 def register(subparsers) -> None:
@@ -143,6 +170,9 @@ def register(subparsers) -> None:
     s.add_argument("--public-url", default=None, help="the site's address as teams reach it (links in e-mails)")
     s.add_argument("--registration", action="store_true",
                    help="teams may register themselves at /register; the hosts approve them ('admin approve')")
+    s.add_argument("--team-storage-mb", type=_mib_or_none, default=1024.0, metavar="MB",
+                   help="most MiB of files one team may have stored, over all phases (failed submissions' "
+                        "files count until deleted; 'none': no quota; default %(default)s)")
     _limits(s)
     s.set_defaults(func=_serve)
 
@@ -200,6 +230,9 @@ def register(subparsers) -> None:
                    help="what 'admin reveal' makes public: result pages too (results), or the ranking only (board)")
     p.add_argument("--closes", type=_utc_time, default=None, metavar="TIME",
                    help="uploads refused from this ISO 8601 time on")
+    p.add_argument("--show-per-video", action="store_true",
+                   help="teams see per-video scores even while the ground truth is hidden (default: aggregates "
+                        "only until the results are revealed)")
     p.set_defaults(func=_add_phase)
 
     p = asub.add_parser("edit-phase", help="change a phase's texts, limits, window, visibility or freeze")
@@ -223,14 +256,40 @@ def register(subparsers) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--public-gt", dest="gt_public", action="store_true", default=None)
     g.add_argument("--hidden-gt", dest="gt_public", action="store_false")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--show-per-video", dest="show_per_video", action="store_true", default=None,
+                   help="teams see per-video scores of hidden ground truth")
+    g.add_argument("--hide-per-video", dest="show_per_video", action="store_false",
+                   help="teams see aggregates only until the results are revealed (the default)")
     p.set_defaults(func=_edit_phase)
 
     p = asub.add_parser("add-team", help="add a team")
     _common(p)
     p.add_argument("name")
     p.add_argument("--baseline", action="store_true", help="its entries are marked as baselines")
-    p.add_argument("--contact", default=None, help="the team's e-mail address (for token recovery)")
+    p.add_argument("--contact", default=None, help="the owner's e-mail address (for token recovery)")
+    p.add_argument("--owner", default=None, help="the owner's name (default: the team's name)")
     p.set_defaults(func=_add_team)
+
+    p = asub.add_parser("add-member", help="add a member to a team (prints the member's own token once)")
+    _common(p)
+    p.add_argument("--team", required=True)
+    p.add_argument("--name", required=True)
+    p.add_argument("--email", required=True)
+    p.set_defaults(func=_add_member)
+
+    p = asub.add_parser("remove-member", help="remove a team member (their tokens stop working at once)")
+    _common(p)
+    p.add_argument("--team", required=True)
+    g = p.add_mutually_exclusive_group(required=True)
+    g.add_argument("--email", help="the member's e-mail")
+    g.add_argument("--member-id", type=int, help="the id 'admin members' shows")
+    p.set_defaults(func=_remove_member)
+
+    p = asub.add_parser("members", help="list a team's members")
+    _common(p)
+    p.add_argument("--team", required=True)
+    p.set_defaults(func=_members)
 
     p = asub.add_parser("approve", help="approve a team that registered itself")
     _common(p)
@@ -354,6 +413,7 @@ def _add_phase(args) -> int:
                       max_failed_per_day=args.max_failed_per_day, max_bytes=int(args.max_mb * (1 << 20)),
                       data_root=args.data_root, gt_file=args.gt_file, opens_at=args.opens, closes_at=args.closes,
                       gt_public=args.public_gt, check_gt=True, reveal=args.reveal,
+                      show_per_video=args.show_per_video,
                       private_videos=[v for v in (args.private_videos or "").split(",") if v.strip()] or None)
     b.record("cli", "add-phase", phase=pid, challenge=args.challenge, slug=args.slug)
     print(f"phase {args.challenge}/{args.slug} (id {pid})")
@@ -382,6 +442,8 @@ def _edit_phase(args) -> int:
         changes["frozen_at"] = None
     if args.gt_public is not None:
         changes["gt_public"] = args.gt_public
+    if args.show_per_video is not None:
+        changes["show_per_video"] = args.show_per_video
     if not changes:
         raise InputError("nothing to change (give at least one option; see --help)")
     new = b.edit_phase(ph.id, **changes)
@@ -393,9 +455,37 @@ def _edit_phase(args) -> int:
 @_guard
 def _add_team(args) -> int:
     b = _board(args)
-    tid = b.add_team(args.name, baseline=args.baseline, contact=args.contact)
+    tid = b.add_team(args.name, baseline=args.baseline, contact=args.contact, owner=args.owner)
     b.record("cli", "add-team", team=args.name, baseline=args.baseline)
     print(f"team {args.name} (id {tid})")
+    return 0
+
+
+@_guard
+def _add_member(args) -> int:
+    b = _board(args)
+    mid, tok = b.add_member(args.team, args.name, args.email)
+    b.record("cli", "add-member", team=args.team, member=args.name, email=args.email, member_id=mid)
+    print(f"member {args.name} of {args.team} (id {mid}); their token, shown once:")
+    print(tok)
+    return 0
+
+
+@_guard
+def _remove_member(args) -> int:
+    b = _board(args)
+    m = b.remove_member(args.team, args.member_id if args.member_id is not None else args.email)
+    b.record("cli", "remove-member", team=args.team, member=m.name, email=m.email, member_id=m.id)
+    print(f"member {m.name} ({m.email}) removed from {args.team}; their tokens are revoked")
+    return 0
+
+
+@_guard
+def _members(args) -> int:
+    b = _board(args)
+    for m in b.members(b.team(args.team).id, removed=True):
+        state = "removed" if m.removed_at is not None else ("owner" if m.owner else "member")
+        print(f"member {m.id} {m.name} <{m.email}>: {state}")
     return 0
 
 
@@ -440,7 +530,7 @@ def _tokens(args) -> int:
 
     for t in _board(args).token_list():
         state = "revoked " + time.strftime("%Y-%m-%d", time.gmtime(t.revoked_at)) if t.revoked_at else "active"
-        print(f"token {t.id} {t.role}{' ' + t.team if t.team else ''}"
+        print(f"token {t.id} {t.role}{' ' + t.team if t.team else ''}{' (' + t.member + ')' if t.member else ''}"
               f"{' label ' + repr(t.label) if t.label else ''}: {state}")
     return 0
 
@@ -574,12 +664,15 @@ def _serve(args) -> int:
             raise InputError("--smtp-host needs --public-url (the address the mailed links point to)",
                              pointer="--public-url")
         smtp = SmtpSettings(args.smtp_host, args.smtp_port, args.smtp_from, args.smtp_starttls)
+    quota = None if args.team_storage_mb is None else int(args.team_storage_mb * (1 << 20))
     settings = Settings(url=url, storage=storage, upload_rate=args.upload_rate, secure_cookies=args.secure_cookies,
-                        registration=args.registration, smtp=smtp, public_url=args.public_url)
+                        registration=args.registration, smtp=smtp, public_url=args.public_url,
+                        team_storage_bytes=quota)
     try:
         serve(settings, host=args.host, port=args.port, workers=workers,
               worker_args=["--lease", str(args.lease), "--job-timeout", str(args.job_timeout),
-                           "--job-memory-mb", str(args.job_memory_mb), "--retention-days", str(args.retention_days)]
+                           "--job-memory-mb", str(args.job_memory_mb), "--retention-days", str(args.retention_days),
+                           "--max-pending-plots", str(args.max_pending_plots)]
                           + (["--no-plots"] if args.no_plots else []), board=board,
               announce=lambda m: print(m, flush=True))
     except OSError as exc:

@@ -53,9 +53,9 @@ def auth_router(site: Site) -> APIRouter:
         return render(request, "recover.html")
 
     @router.post("/recover", response_class=HTMLResponse)
-    def recover(request: Request, name: str = Form(...)):
-        """Mail a one-time link to the team's contact address. The answer is the same whether the
-        team exists or not (no probing for team names)."""
+    def recover(request: Request, name: str = Form(...), email: str = Form("")):
+        """Mail a one-time link to the member's address (``email``: a member's; none: the team's
+        owner). The answer is the same whether the team or member exists or not (no probing)."""
         from boatbench.leaderboard.mail import send_mail
 
         recovery_on()
@@ -65,14 +65,15 @@ def auth_router(site: Site) -> APIRouter:
                 raise ServiceError("too many recovery requests from your address; try again later", 429)
         except ServiceError as exc:
             return render(request, "recover.html", status=exc.status, form_error=str(exc))
-        found = board.start_recovery(name)
+        found = board.start_recovery(name, email)
         if found is not None:
             contact, code = found
             link = settings.public_url.rstrip("/") + f"/recover/{code}"
             try:
                 send_mail(settings.smtp, contact, "Your boatbench challenge token",
-                          f"Someone asked for a new token for team {name.strip()!r}.\n\n"
-                          f"To get it (your old token then stops working), open within one hour:\n{link}\n\n"
+                          f"Someone asked for a new token for {contact} in team {name.strip()!r}.\n\n"
+                          f"To get it (your old token then stops working; your team's other members'\n"
+                          f"tokens keep working), open within one hour:\n{link}\n\n"
                           "If it was not you, ignore this message.\n")
             except Exception:   # noqa: BLE001 - the hosts' mail server; logged, the team sees the same page
                 log.exception("recovery mail to team %r failed", name)
@@ -88,9 +89,9 @@ def auth_router(site: Site) -> APIRouter:
     def recover_finish(request: Request, code: str):
         recovery_on()
         require_same_origin(request)
-        team, token = board.finish_recovery(code)
-        board.record(f"recovery from {client(request)}", "recovered", team=team)
-        return render(request, "recover.html", token=token, team_name=team)
+        team, member, token = board.finish_recovery(code)
+        board.record(f"recovery from {client(request)}", "recovered", team=team, member=member)
+        return render(request, "recover.html", token=token, team_name=team, member_name=member)
 
     @router.get("/login", response_class=HTMLResponse)
     def login_page(request: Request, next: str = "/"):

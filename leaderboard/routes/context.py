@@ -21,10 +21,10 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from boatbench import __version__
 from boatbench.leaderboard import ranking
 from boatbench.leaderboard.middleware import BodyTooLarge
-from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS
+from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS, PER_VIDEO_PLOTS
 from boatbench.leaderboard.plots import ORDER as PLOT_ORDER
 from boatbench.leaderboard.security import DbRateLimiter, RateLimiter
-from boatbench.leaderboard.service import HARD_MAX_BYTES, Board, Principal, ServiceError
+from boatbench.leaderboard.service import HARD_MAX_BYTES, Board, Principal, ServiceError, storage_refusal
 
 # Ids are 32-bit database integers; larger ones name nothing (404, never a database error).
 MAX_ID = 2**31 - 1
@@ -50,6 +50,7 @@ class Settings:
     smtp: object = None            # mail.SmtpSettings: token recovery by e-mail (needs public_url)
     public_url: str | None = None  # the site's address as teams reach it (for links in e-mails)
     shared_limits: bool = True     # rate limits in the database (several web processes), else in memory
+    team_storage_bytes: int | None = None   # most bytes of files one team may have stored (None: no quota)
 
 
 def fmt_time(t: float | None) -> str:
@@ -96,7 +97,7 @@ def phase_json(ph) -> dict:
             "opens_at": fmt_time(ph.opens_at) or None, "closes_at": fmt_time(ph.closes_at) or None,
             "frozen_at": fmt_time(ph.frozen_at) or None, "ground_truth_public": bool(ph.gt_public),
             "max_failed_per_day": ph.max_failed_per_day, "split_test_set": bool(ph.private_videos),
-            "final": bool(ph.final), "reveal": ph.reveal}
+            "final": bool(ph.final), "reveal": ph.reveal, "show_per_video": bool(ph.show_per_video)}
 
 
 def client(request: Request) -> str:
@@ -128,10 +129,13 @@ def require_same_origin(request: Request) -> None:
         raise ServiceError("cross-site form posts are refused (post from this site's own pages)", 403)
 
 
-def visible_plots(sub, ph) -> dict:
-    """The submission's plots that may be shown: none drawn from hidden ground truth."""
+def visible_plots(sub, ph, who) -> dict:
+    """The submission's plots that may be shown: none drawn from hidden ground truth, and the
+    per-video one only where ``who`` may see per-video scores."""
     have = json.loads(sub.plots) if sub.plots else {}
-    return {k: v for k, v in have.items() if ph.gt_public or k not in GROUND_TRUTH_PLOTS}
+    per_video = Board.shows_per_video(who, ph)
+    return {k: v for k, v in have.items() if (ph.gt_public or k not in GROUND_TRUTH_PLOTS)
+            and (per_video or k not in PER_VIDEO_PLOTS)}
 
 
 def visible_board(ph, who) -> bool:
@@ -238,7 +242,7 @@ class Site:
                "metrics": json.loads(sub.metrics) if sub.metrics else None}
         if sub.status == "finished" and sub.results:
             out["results"] = json.loads(sub.results)
-        have = visible_plots(sub, ph)
+        have = visible_plots(sub, ph, who)
         out["plots"] = [k for k in PLOT_ORDER if k in have] + sorted(k for k in have if k not in PLOT_ORDER)
         if not ph.gt_public and out.get("results"):
             out["results"] = {k: v for k, v in out["results"].items() if k != "gt_sha256"}
@@ -246,6 +250,13 @@ class Site:
         if ph.private_videos and self.board.shows_private_part(who, ph) and sub.private_metrics:
             out["private_metrics"] = json.loads(sub.private_metrics)
             out["private_results"] = json.loads(sub.private_results)
+        out["per_video_withheld"] = not self.board.shows_per_video(who, ph)
+        if out["per_video_withheld"]:     # aggregates only: per-video scores would help probe hidden labels
+            for key in ("results", "private_results"):
+                if out.get(key):
+                    out[key] = {k: v for k, v in out[key].items() if k != "gt_sha256"} | {"per_video": {}}
+        if who is not None and (who.admin or who.team_id == sub.team_id):
+            out["member"] = sub.member_name       # who of the team uploaded it: the team and the hosts only
         if who is not None and who.admin:
             out["internal_error"] = sub.internal_error
             out["worker"] = sub.worker
@@ -266,8 +277,11 @@ class Site:
                          for r in lb["rows"]]}
 
     # ---- uploads -------------------------------------------------------------------------------
-    def may_upload(self, phase_id: int, who: Principal) -> object:
-        """Everything about an upload that is checked before its body is read; the phase."""
+    def may_upload(self, phase_id: int, who: Principal, request: Request | None = None) -> object:
+        """Everything about an upload that is checked before its body is read; the phase. The
+        team's storage quota is checked here too: full, or less room left than the request's
+        ``Content-Length`` surely needs, is refused now; the room left bounds the body as it is
+        read (``request.scope["bb_quota_left"]``)."""
         if who.admin and who.team_id is None:
             raise ServiceError("admin tokens cannot submit; use a team token "
                                "(or 'boatbench leaderboard admin submit')", 403)
@@ -275,19 +289,30 @@ class Site:
         if wait:
             raise ServiceError(f"upload rate limit: try again in {wait:.0f} s", 429)
         ph = self.board.phase(phase_id)
-        self.board.check_can_submit(ph, who.team_id)
+        quota = self.settings.team_storage_bytes
+        left = self.board.check_can_submit(ph, who.team_id, quota)
+        if left is not None and request is not None:
+            length = request.headers.get("content-length", "")
+            if length.isdigit() and int(length) - MULTIPART_SLACK > left:
+                raise ServiceError(storage_refusal(quota - left, quota, int(length) - MULTIPART_SLACK), 413)
+            request.scope["bb_quota_left"] = (left, quota)
         return ph
 
     async def read_upload(self, request: Request, ph) -> tuple[UploadFile, object]:
-        """Parse the multipart body (spooled to disk past 1 MiB) under the phase's size limit."""
-        request.scope["bb_body_limit"] = ph.max_bytes + MULTIPART_SLACK
+        """Parse the multipart body (spooled to disk past 1 MiB) under the phase's size limit and
+        the room left in the team's storage quota."""
+        left, quota = request.scope.get("bb_quota_left") or (None, None)
+        by_quota = left is not None and left < ph.max_bytes
+        request.scope["bb_body_limit"] = (left if by_quota else ph.max_bytes) + MULTIPART_SLACK
+        too_large = (storage_refusal(quota - left, quota) if by_quota
+                     else f"file is larger than this phase's limit of {ph.max_bytes} bytes")
         try:
             form = await request.form(max_files=1, max_fields=10)
         except BodyTooLarge:
-            raise ServiceError(f"file is larger than this phase's limit of {ph.max_bytes} bytes", 413) from None
+            raise ServiceError(too_large, 413) from None
         except StarletteHTTPException as exc:
             if request.scope.get("bb_too_large"):
-                raise ServiceError(f"file is larger than this phase's limit of {ph.max_bytes} bytes", 413) from None
+                raise ServiceError(too_large, 413) from None
             raise ServiceError(f"cannot read the upload: {exc.detail}", exc.status_code) from None
         upload = form.get("file")
         if not isinstance(upload, UploadFile):
@@ -295,10 +320,15 @@ class Site:
             raise ServiceError("expected the file in a multipart field named 'file'", 400)
         return upload, form
 
+    def submit(self, phase_id: int, who: Principal, upload: UploadFile) -> int:
+        """Store a read upload as ``who``'s (their team's, under the storage quota)."""
+        return self.board.submit(phase_id, who.team_id, upload.filename, upload.file, member_id=who.member_id,
+                                 storage_quota=self.settings.team_storage_bytes)
+
     async def store_upload(self, request: Request, phase_id: int, who: Principal) -> int:
-        ph = await run_in_threadpool(self.may_upload, phase_id, who)
+        ph = await run_in_threadpool(self.may_upload, phase_id, who, request)
         upload, form = await self.read_upload(request, ph)
         try:
-            return await run_in_threadpool(self.board.submit, phase_id, who.team_id, upload.filename, upload.file)
+            return await run_in_threadpool(self.submit, phase_id, who, upload)
         finally:
             await form.close()

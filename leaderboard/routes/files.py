@@ -29,7 +29,7 @@ def files_router(site: Site) -> APIRouter:
         who = site.viewer(request)
         sub = board.submission(sub_id)
         ph = board.phase(sub.phase_id)
-        plots = visible_plots(sub, ph)
+        plots = visible_plots(sub, ph, who)
         if not board.can_view(who, sub, ph) or name not in plots:
             raise NotFound("no such plot")
         return Response(board.files.get(plots[name]), media_type="image/png")

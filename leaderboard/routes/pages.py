@@ -48,7 +48,7 @@ def pages_router(site: Site) -> APIRouter:
             require_same_origin(request)
             cookie_who = await run_in_threadpool(site.page_principal, request)
             if cookie_who is not None:       # signed in: checked before the body is read
-                ph = await run_in_threadpool(site.may_upload, phase_id, cookie_who)
+                ph = await run_in_threadpool(site.may_upload, phase_id, cookie_who, request)
             else:
                 ph = await run_in_threadpool(board.phase, phase_id)
             upload, form = await site.read_upload(request, ph)
@@ -58,10 +58,10 @@ def pages_router(site: Site) -> APIRouter:
                 if token:
                     who = await run_in_threadpool(site.principal_from, request, token, api=False)
                     if cookie_who is None or who.token_id != cookie_who.token_id:
-                        await run_in_threadpool(site.may_upload, phase_id, who)
+                        await run_in_threadpool(site.may_upload, phase_id, who, request)
                 if who is None:
                     raise ServiceError("enter your team's token", 401)
-                sub_id = await run_in_threadpool(board.submit, phase_id, who.team_id, upload.filename, upload.file)
+                sub_id = await run_in_threadpool(site.submit, phase_id, who, upload)
             finally:
                 await form.close()
         except ServiceError as exc:
