@@ -180,3 +180,41 @@ def setup_challenge(url: str, storage: Path, data_root: Path, **phase_kw) -> dic
            "admin": b.issue_token(admin=True)}
     b.close()
     return out
+
+
+def raw_request(base: str, head: bytes, body_chunks=(), timeout: float = 15.0) -> bytes:
+    """Send a request head to the server at ``base``, then body chunks from a thread (stopping when
+    the server hangs up); the answer's head and body as far as it came."""
+    import socket
+
+    host, port = base.split("//")[1].split(":")
+    s = socket.create_connection((host, int(port)))
+    s.settimeout(timeout)
+    s.sendall(head)
+
+    def pump():
+        try:
+            for chunk in body_chunks:
+                s.sendall(chunk)
+        except OSError:
+            pass
+
+    threading.Thread(target=pump, daemon=True).start()
+    got = b""
+    try:
+        while b"\r\n\r\n" not in got:
+            block = s.recv(4096)
+            if not block:
+                return got
+            got += block
+        top, _, rest = got.partition(b"\r\n\r\n")
+        length = next((int(line.split(b":")[1]) for line in top.split(b"\r\n")
+                       if line.lower().startswith(b"content-length:")), 0)
+        while len(rest) < length:
+            block = s.recv(4096)
+            if not block:
+                break
+            rest += block
+        return top + b"\r\n\r\n" + rest
+    finally:
+        s.close()

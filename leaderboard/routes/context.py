@@ -294,7 +294,7 @@ class Site:
         if left is not None and request is not None:
             length = request.headers.get("content-length", "")
             if length.isdigit() and int(length) - MULTIPART_SLACK > left:
-                raise ServiceError(storage_refusal(quota - left, quota, int(length) - MULTIPART_SLACK), 413)
+                raise ServiceError(storage_refusal(quota - left, quota, int(length)), 413)
             request.scope["bb_quota_left"] = (left, quota)
         return ph
 

@@ -29,17 +29,14 @@ def upgrade() -> None:
         sa.Column("removed_at", sa.Float, nullable=True),
     )
     op.create_index("ix_members_team", "members", ["team_id"])
-    with op.batch_alter_table("tokens") as b:
-        b.add_column(sa.Column("member_id", sa.Integer, sa.ForeignKey("members.id", ondelete="CASCADE",
-                                                                      name="fk_tokens_member"), nullable=True))
-    with op.batch_alter_table("submissions") as b:
-        b.add_column(sa.Column("member_id", sa.Integer, sa.ForeignKey("members.id", ondelete="SET NULL",
-                                                                      name="fk_submissions_member"), nullable=True))
-    with op.batch_alter_table("recoveries") as b:
-        b.add_column(sa.Column("member_id", sa.Integer, sa.ForeignKey("members.id", ondelete="CASCADE",
-                                                                      name="fk_recoveries_member"), nullable=True))
-    with op.batch_alter_table("phases") as b:
-        b.add_column(sa.Column("show_per_video", sa.Boolean, nullable=False, server_default=sa.false()))
+    # Plain ADD COLUMN, no batch: on SQLite a batch rebuild drops the old table, and dropping
+    # ``phases`` would cascade-delete every submission. SQLite cannot add a foreign key to an
+    # existing table without that rebuild, so the constraints are added on PostgreSQL only.
+    for table, ondelete in (("tokens", "CASCADE"), ("submissions", "SET NULL"), ("recoveries", "CASCADE")):
+        op.add_column(table, sa.Column("member_id", sa.Integer, nullable=True))
+        if op.get_bind().dialect.name != "sqlite":
+            op.create_foreign_key(f"fk_{table}_member", table, "members", ["member_id"], ["id"], ondelete=ondelete)
+    op.add_column("phases", sa.Column("show_per_video", sa.Boolean, nullable=False, server_default=sa.false()))
 
     conn = op.get_bind()
     teams = sa.table("teams", sa.column("id", sa.Integer), sa.column("name", sa.String),
@@ -58,10 +55,10 @@ def upgrade() -> None:
 def downgrade() -> None:
     with op.batch_alter_table("phases") as b:
         b.drop_column("show_per_video")
-    for table, fk in (("recoveries", "fk_recoveries_member"), ("submissions", "fk_submissions_member"),
-                      ("tokens", "fk_tokens_member")):
+    for table in ("recoveries", "submissions", "tokens"):
+        if op.get_bind().dialect.name != "sqlite":
+            op.drop_constraint(f"fk_{table}_member", table, type_="foreignkey")
         with op.batch_alter_table(table) as b:
-            b.drop_constraint(fk, type_="foreignkey")
             b.drop_column("member_id")
     op.drop_index("ix_members_team", table_name="members")
     op.drop_table("members")
