@@ -191,10 +191,11 @@ class Procs:
         self.tmp = tmp
         self.by_role: dict[str, list[subprocess.Popen]] = {r: [] for r in ROLES}
 
-    def start_worker(self, url: str, storage: Path, i: int, plots: bool) -> None:
+    def start_worker(self, url: str, storage: Path, i: int, plots: bool, max_pending_plots: int = 8) -> None:
         log = open(self.tmp / f"worker{i}.log", "wb")
         cmd = [sys.executable, "-m", "boatbench", "leaderboard", "worker", "--db", url, "--storage", str(storage),
-               "--name", f"load-worker{i}", "--poll", "0.2"] + ([] if plots else ["--no-plots"])
+               "--name", f"load-worker{i}", "--poll", "0.2", "--max-pending-plots", str(max_pending_plots)] \
+            + ([] if plots else ["--no-plots"])
         self.by_role["worker"].append(subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log,
                                                        stderr=subprocess.STDOUT))
         log.close()
@@ -312,6 +313,21 @@ class MemorySampler:
 # ---------------------------------------------------------------- the run
 
 
+def newly_plotted(engine, seen: dict[int, float]) -> None:
+    """Note the time (Unix seconds) at which each finished submission is first seen with its plots."""
+    from sqlalchemy import select
+
+    from boatbench.leaderboard.tables import submissions as s
+
+    now = time.time()
+    with engine.connect() as c:
+        rows = c.execute(select(s.c.id, s.c.finished_at).where(
+            s.c.status == "finished", s.c.plots.is_not(None), s.c.plots != "{}")).all()
+    for sid, finished_at in rows:
+        if sid not in seen:
+            seen[sid] = now - finished_at
+
+
 def queue_left(engine) -> int:
     from sqlalchemy import func, select
 
@@ -375,7 +391,7 @@ def run(args, tmp: Path, procs: Procs, deadline: float, notice) -> dict:
         teams = sorted(tokens)
         notice(f"starting {args.workers} workers and {args.web} web processes ({database.backend}) ...")
         for i in range(args.workers):
-            procs.start_worker(database.url, storage, i, args.plots)
+            procs.start_worker(database.url, storage, i, args.plots, args.max_pending_plots)
         bases = [procs.start_web(database.url, storage, i, max(30, args.uploads), deadline) for i in range(args.web)]
         memory = MemorySampler(procs)
         memory.start()
@@ -393,6 +409,8 @@ def run(args, tmp: Path, procs: Procs, deadline: float, notice) -> dict:
         page_ms_uploading: list[float] = []
         uploading = threading.Event()
         page_errors: list[str] = []
+        plot_wait: dict[int, float] = {}     # submission id -> seconds from its result to its plots
+        plots_done_after = None
         stop_pages = threading.Event()
         lock = threading.Lock()
 
@@ -462,12 +480,24 @@ def run(args, tmp: Path, procs: Procs, deadline: float, notice) -> dict:
             with tqdm(total=len(sent), desc="scored", unit="sub", file=sys.stderr, leave=False) as bar:
                 while (left := queue_left(engine)) > 0:
                     bar.update(len(sent) - left - bar.n)
+                    if args.plots:
+                        newly_plotted(engine, plot_wait)
                     if time.monotonic() > deadline:
                         raise TimeoutError(f"the queue was not empty within --timeout {args.timeout:g} s "
                                            f"({left} left)")
                     time.sleep(0.2)
             empty_after = time.monotonic() - t_start
             stop_pages.set()
+            if args.plots:      # the result pages wait for their plots after the queue is empty, too
+                while True:
+                    newly_plotted(engine, plot_wait)
+                    if len(plot_wait) >= len(sent):
+                        plots_done_after = time.monotonic() - t_start
+                        break
+                    if time.monotonic() > deadline:
+                        raise TimeoutError(f"not every result had its plots within --timeout {args.timeout:g} s "
+                                           f"({len(sent) - len(plot_wait)} left)")
+                    time.sleep(0.2)
             page_thread.join(30)
         memory.stop()
         check = exactly_once(engine, phase, sent)
@@ -485,13 +515,17 @@ def run(args, tmp: Path, procs: Procs, deadline: float, notice) -> dict:
     return {
         "config": {"uploads": args.uploads, "teams": args.teams, "web_processes": args.web,
                    "workers": args.workers, "database": database.backend, "plots": args.plots,
+                   "max_pending_plots": args.max_pending_plots,
                    "upload_sizes_kib": sizes_kib, "labelled_boxes": len(anns)},
         "machine": {"cpus": os.cpu_count(), "load_average_1min": r1(os.getloadavg()[0])},
         "uploads": {"accepted": len(upload_ms), "refused": len(refused), "p50_ms": r1(percentile(upload_ms, 50)),
                     "p95_ms": r1(percentile(upload_ms, 95)), "max_ms": r1(max(upload_ms, default=None)),
                     "all_sent_s": r1(upload_wall)},
         "queue": {"empty_after_s": r1(empty_after),
-                  "submissions_per_s": r1(len(sent) / empty_after if empty_after > 0 else None)},
+                  "submissions_per_s": r1(len(sent) / empty_after if empty_after > 0 else None),
+                  "all_plots_after_s": r1(plots_done_after),
+                  "plots_after_result_p50_s": r1(percentile(list(plot_wait.values()), 50)),
+                  "plots_after_result_p95_s": r1(percentile(list(plot_wait.values()), 95))},
         "pages": {"requests": len(page_ms), "errors": len(page_errors), "p50_ms": r1(percentile(page_ms, 50)),
                   "p95_ms": r1(percentile(page_ms, 95)), "during_uploads_requests": len(page_ms_uploading),
                   "during_uploads_p95_ms": r1(percentile(page_ms_uploading, 95)),
@@ -511,6 +545,9 @@ def markdown(rep: dict) -> str:
         ("upload p50 / p95", f"{u['p50_ms']} ms / {u['p95_ms']} ms ({u['accepted']} accepted, {u['refused']} refused)"),
         ("all uploads answered after", f"{u['all_sent_s']} s"),
         ("time to empty queue", f"{q['empty_after_s']} s ({q['submissions_per_s']} submissions/s)"),
+        ("every result with its plots after", f"{q['all_plots_after_s']} s (a result's plots came "
+                                              f"{q['plots_after_result_p50_s']} s / {q['plots_after_result_p95_s']} s "
+                                              f"after it, p50 / p95; --max-pending-plots {c['max_pending_plots']})"),
         ("page p50 / p95 under load", f"{p['p50_ms']} ms / {p['p95_ms']} ms ({p['requests']} requests, "
                                       f"{p['errors']} errors)"),
         ("page p95 while the uploads arrive", f"{p['during_uploads_p95_ms']} ms "
@@ -538,6 +575,8 @@ def parse_args(argv=None):
     ap.add_argument("--data-root", default=None, help="a data root holding synth-uav (default: write the small preset)")
     ap.add_argument("--plots", action=argparse.BooleanOptionalAction, default=True,
                     help="workers draw result plots (after the queue is empty; default on)")
+    ap.add_argument("--max-pending-plots", type=int, default=8, metavar="N",
+                    help="the workers' plot backlog: they draw plots once more than N results wait (default 8)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds for the whole run (default 900)")
     ap.add_argument("--json", action="store_true", help="print the report as JSON")
     args = ap.parse_args(argv)
@@ -545,10 +584,11 @@ def parse_args(argv=None):
         raise UsageError(f"--db: no database given (pass --db URL or 'sqlite', or set {PG_ENV})")
     if args.db != "sqlite":
         check_db_url(args.db)
-    for name, lo, hi in (("uploads", 1, 1000), ("teams", 1, 100), ("web", 1, 8), ("workers", 1, 16)):
+    for name, lo, hi in (("uploads", 1, 1000), ("teams", 1, 100), ("web", 1, 8), ("workers", 1, 16),
+                         ("max_pending_plots", 0, 10000)):
         v = getattr(args, name)
         if not lo <= v <= hi:
-            raise UsageError(f"--{name}: {v} is out of range {lo}..{hi}")
+            raise UsageError(f"--{name.replace('_', '-')}: {v} is out of range {lo}..{hi}")
     if not 1 <= args.timeout <= 7200:
         raise UsageError(f"--timeout: {args.timeout:g} s is out of range 1..7200")
     if args.data_root and not (Path(args.data_root) / "synth-uav" / "annotations" / "instances_val.json").is_file():

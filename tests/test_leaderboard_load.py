@@ -46,6 +46,9 @@ def test_tiny_load_run_scores_each_upload_exactly_once(backend, data_root):
     assert (u["accepted"], u["refused"]) == (10, 0)
     assert 0 < u["p50_ms"] <= u["p95_ms"] <= u["max_ms"]
     assert rep["queue"]["empty_after_s"] >= u["all_sent_s"] > 0
+    q = rep["queue"]                       # plots on: every result gets them, after the queue empties at the latest
+    assert q["all_plots_after_s"] >= q["empty_after_s"] and 0 <= q["plots_after_result_p50_s"] <= q["plots_after_result_p95_s"]
+    assert rep["config"]["max_pending_plots"] == 8
     pg = rep["pages"]
     assert pg["requests"] > 0 and pg["errors"] == 0, pg["error_examples"]
     assert 0 < pg["p50_ms"] <= pg["p95_ms"]
@@ -57,6 +60,7 @@ def test_tiny_load_run_scores_each_upload_exactly_once(backend, data_root):
 @pytest.mark.parametrize("args, where", [
     (["--uploads", "0"], "--uploads"),
     (["--workers", "100"], "--workers"),
+    (["--max-pending-plots", "-1"], "--max-pending-plots"),
     (["--timeout", "-5"], "--timeout"),
     (["--db", "postgresql+psycopg://u:p@db.example.org/x"], "--db"),      # loopback only
     (["--db", "mysql://u:p@127.0.0.1/x"], "--db"),

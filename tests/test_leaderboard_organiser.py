@@ -156,8 +156,10 @@ def test_a_split_test_set_ranks_the_public_part_until_the_final_reveal(site, dat
     mine = wait_status(c, sid, headers=_auth(site["tokens"]["alpha"]))
     assert mine["status"] == "finished", mine
     assert (mine["metrics"]["yaw.acc30"], mine["metrics"]["yaw.median_error"]) == (100.0, 0.0)
-    assert "private_metrics" not in mine and set(mine["results"]["per_video"]) == {"uav-test-000"}
+    # hidden ground truth: the team sees the aggregates only, the hosts the public part's videos
+    assert "private_metrics" not in mine and mine["results"]["per_video"] == {} and mine["per_video_withheld"]
     host = c.get(f"/api/submissions/{sid}", headers=_auth(site["admin"])).json()
+    assert set(host["results"]["per_video"]) == {"uav-test-000"}
     assert host["private_metrics"]["yaw.acc30"] == 0.0
     assert host["private_metrics"]["yaw.median_error"] == pytest.approx(40.0)
     assert main(["leaderboard", "admin", "reveal", str(pid), *db]) == 0
