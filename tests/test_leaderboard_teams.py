@@ -147,6 +147,30 @@ def test_the_owner_cannot_be_removed_and_an_e_mail_joins_a_team_once(site, capsy
     assert rc == 2 and "is a member of this team already" in err
 
 
+def test_the_team_page_refuses_hostile_input(site):
+    c = site["client"]
+    owner = _cookie(site["tokens"]["bravo"])
+    r = c.post("/team/invite", data={"name": "x", "email": "not an address"}, headers=owner)
+    assert r.status_code == 400 and "expected an e-mail address" in r.text
+    r = c.post("/team/invite", data={"name": "<script>alert(1)</script>", "email": "s@bravo.example"}, headers=owner)
+    assert r.status_code == 200 and "<script>alert" not in r.text and "&lt;script&gt;alert(1)" in r.text
+    r = c.post("/team/invite", data={"name": "n" * 101, "email": "long@bravo.example"}, headers=owner)
+    assert r.status_code == 400 and "1 to 100 characters" in r.text
+    # another team's member, the owner, unknown and out-of-range ids: nothing is removed
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        other = b.members(b.team("alpha").id)[0].id
+        me = b.members(b.team("bravo").id)[0]
+        for mid, status in ((other, 404), (me.id, 400), (999999, 404), (2**40, 404), ("abc", 404)):
+            assert c.post(f"/team/members/{mid}/remove", headers=owner).status_code == status
+        assert b.members(b.team("alpha").id)[0].id == other and b.find_member("bravo", me.id).owner
+    finally:
+        b.close()
+    assert c.post("/team/invite", data={"name": "x", "email": "x@y.example"}).status_code == 401   # signed out
+    assert c.get("/invite/nosuchcode").status_code == 200                 # a page with a button ...
+    assert c.post("/invite/nosuchcode").status_code == 404                # ... that gives nothing
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_a_database_of_the_old_schema_keeps_its_tokens_as_the_owners(backend, tmp_path):
     """A database at 0003 (teams with single tokens): after the upgrade each team has one member,
