@@ -166,6 +166,16 @@ def test_the_team_page_refuses_hostile_input(site):
         assert b.members(b.team("alpha").id)[0].id == other and b.find_member("bravo", me.id).owner
     finally:
         b.close()
+    # a member leaves (as EvalAI's participants can); the owner cannot: a team always has its contact
+    b = Board(site["url"], site["storage"], migrate=False)
+    _, leaver = b.add_member("bravo", "Lee", "lee@bravo.example")
+    b.close()
+    assert 'id="leave"' in c.get("/team", headers=_cookie(leaver)).text
+    assert c.post("/team/leave", headers=_cookie(leaver) | {"Origin": "http://evil.example"}).status_code == 403
+    r = c.post("/team/leave", headers=_cookie(leaver))
+    assert r.status_code == 303 and 'bb_token=""' in r.headers["set-cookie"]
+    assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(leaver)).status_code == 401
+    assert c.post("/team/leave", headers=owner).status_code == 400
     assert c.post("/team/invite", data={"name": "x", "email": "x@y.example"}).status_code == 401   # signed out
     assert c.get("/invite/nosuchcode").status_code == 200                 # a page with a button ...
     assert c.post("/invite/nosuchcode").status_code == 404                # ... that gives nothing

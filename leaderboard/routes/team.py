@@ -1,6 +1,7 @@
 """A team's own page (``/team``): its members, its submissions in every phase with who uploaded
 each, its stored bytes against the storage quota; the team's owner invites members (a one-time
-link, mailed where the site has a mail server) and removes them (their tokens stop at once).
+link, mailed where the site has a mail server) and removes them (their tokens stop at once); a
+member may leave.
 Every form post must come from the site's own pages; owners' actions go to the audit log."""
 
 import logging
@@ -8,7 +9,7 @@ import logging
 from fastapi import APIRouter, Form, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 
-from boatbench.leaderboard.routes.context import Id, Site, require_same_origin
+from boatbench.leaderboard.routes.context import COOKIE, Id, Site, require_same_origin
 from boatbench.leaderboard.service import Principal, ServiceError
 
 log = logging.getLogger("boatbench.leaderboard.app")
@@ -78,6 +79,18 @@ def team_router(site: Site) -> APIRouter:
         board.record(f"team {who.team_name} owner {who.member_name}", "remove-member", team=who.team_name,
                      member=m.name, email=m.email, member_id=m.id)
         return RedirectResponse("/team", status_code=303)
+
+    @router.post("/team/leave")
+    def leave(request: Request):
+        """A member (not the owner) leaves the team: their tokens stop, they are signed out."""
+        require_same_origin(request)
+        who = member(request)
+        m = board.remove_member(who.team_id, who.member_id)
+        board.record(f"member {m.name} of {who.team_name}", "leave-team", team=who.team_name, member=m.name,
+                     email=m.email, member_id=m.id)
+        resp = RedirectResponse("/", status_code=303)
+        resp.delete_cookie(COOKIE, path="/")
+        return resp
 
     @router.get("/invite/{code}", response_class=HTMLResponse)
     def invite_page(request: Request, code: str):
