@@ -1,20 +1,24 @@
 """One declarative description of each input record, and everything derived from it.
 
 A :class:`Record` lists its :class:`Key` entries: each key's kind (:class:`Int`, :class:`Real`,
-:class:`Str`, :class:`Enum`, :class:`Vector`, :class:`Probs`, :class:`Obj`, :class:`Array`),
-whether it is required, its range and unit. From that one description come
+:class:`Str`, :class:`Enum`, :class:`Vector`, :class:`Probs`, :class:`Obj`, :class:`Array`,
+:class:`Time`, :class:`Value`), whether it is required, its range, unit and other spellings
+(:class:`Alias`). From that one description come
 
 * the JSON Schemas shipped in ``schemas/`` (:meth:`Record.json_schema`, :func:`submission_schema`),
-* the typed decoder (:meth:`Record.decode_json`: msgspec structs built from the keys),
-* the one column-wise checker (:meth:`Record.columns`) that turns rows into columns and produces
+* the typed decoder (:func:`decode_typed` with :meth:`Record.struct_of`: msgspec structs built
+  from the keys the first rows carry),
+* the one column-wise checker (:meth:`Record.check_rows`) that turns rows into columns and produces
   every message about a row's form (``expected a number, got "abc"``, ``missing required key``).
 
-Rows decoded either way (typed structs, or dicts from a general JSON parser) become per-key value
-lists with :data:`ABSENT` where a row lacks the key; :meth:`Record.columns` takes those lists, so
-the fast and the general path are one path after decoding. Absent values become the kind's
-default in the columns: NaN for numbers, -1 for integers, ``None`` for strings, NaN rows for vectors.
-Values of ``Int`` keys may be written as integral floats (``3.0``), as JSON Schema's ``integer``
-allows; the typed decoder refuses them, and the general path reads such a file.
+Rows from a general JSON parser (dicts) become per-key value lists with :data:`ABSENT` where a row
+lacks the key; rows from the typed decoder become the same lists or, for numbers and boxes, arrays
+read straight off the structs (:meth:`Kind.typed_array`); the checker takes either, and each kind
+runs the same checks after the conversion, so the fast and the general path are one path after
+decoding. Absent values become the kind's default in the columns: NaN for numbers, -1 for
+integers, ``None`` for strings, NaN rows for vectors. Values of ``Int`` keys may be written as
+integral floats (``3.0``), as JSON Schema's ``integer`` allows; the typed decoder refuses them, and
+the general path reads such a file.
 """
 
 from __future__ import annotations
@@ -24,8 +28,10 @@ import json
 import math
 import operator
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from functools import cached_property, lru_cache
 from importlib import resources
+from typing import Annotated
 
 import msgspec
 import numpy as np
@@ -35,6 +41,9 @@ from boatbench.errors import InputError, ProblemCollector, describe_value, json_
 #: The one "key absent from this row" marker of every decoder and checker.
 ABSENT = msgspec.UNSET
 _ABSENT_TYPE = type(ABSENT)
+#: The typed decoder's integers (within 64 bits, -2**63 excluded) and its mark of an absent one.
+_INT_ABSENT = -(1 << 63)
+_TYPED_INT = Annotated[int, msgspec.Meta(ge=_INT_ABSENT + 1, le=(1 << 63) - 1)]
 _NUMBER_TYPES = {int, float}
 
 
@@ -90,6 +99,18 @@ class Kind:
     def column(self, values: list, n: int, report: _Report, context: dict):
         raise NotImplementedError
 
+    def typed_array(self, required: bool):
+        """How the typed decoder reads this kind straight into an array (no list of values per key):
+        ``(annotation, default, to_array, present_of)`` or None (the values stay a list). The struct
+        field gets ``annotation`` and, for an optional key, ``default`` (a value no JSON document
+        decodes to); ``to_array(values, n)`` turns the rows' values into the array and
+        ``present_of(array)`` tells the rows that carry the key. :meth:`array_column` checks it."""
+        return None
+
+    def array_column(self, arr, present, report: _Report, context: dict):
+        """The checks of :meth:`column` that follow the conversion, on an array from :meth:`typed_array`."""
+        raise NotImplementedError
+
 
 def _as_written(values, report: _Report, fits, expected: str):
     """The column as written (absent = None) when every present value ``fits``; else report the
@@ -123,9 +144,12 @@ class Real(Kind):
     nullable: bool = False       # ``null`` allowed (read as NaN)
     unknown: float | None = None  # a value that means "unknown" (SeaDronesSee's speed -1): read as NaN
     finite: bool = False         # NaN / Infinity literals (Python's json.dump writes them) refused
+    text: bool = False           # a number written as a string ("12.5", as some metadata logs do) is read
 
     def schema(self) -> dict:
         out = {"type": ["number", "null"] if self.nullable else "number"}
+        if self.text:
+            out["type"] = [*out["type"], "string"] if isinstance(out["type"], list) else [out["type"], "string"]
         if self.min is not None:
             out["exclusiveMinimum" if self.min_exclusive else "minimum"] = self.min
         if self.max is not None:
@@ -140,6 +164,11 @@ class Real(Kind):
             types = {float} | ({_ABSENT_TYPE} if report.some_absent(values) else set()) \
                 | ({type(None)} if self.nullable and operator.countOf(values, None) else set())
         else:
+            types = set(map(type, values))
+        if self.text and str in types:
+            values = self._numbers_of_text(values, report)
+            if values is None:
+                return None
             types = set(map(type, values))
         ok = {int, float, _ABSENT_TYPE} | ({type(None)} if self.nullable else set())
         if not types <= ok:
@@ -156,11 +185,39 @@ class Real(Kind):
             if bad:
                 report.rows(bad, lambda i: f"expected a finite number, got {describe_value(values[i])}")
                 return None
+        return self._checked(arr, report, values)
+
+    @staticmethod
+    def _numbers_of_text(values, report):
+        """``values`` with each string read as the number it writes; None after reporting those that write none."""
+        out, bad = list(values), []
+        for i, v in enumerate(values):
+            if type(v) is str:
+                try:
+                    out[i] = float(v)
+                except ValueError:
+                    bad.append(i)
+        if bad:
+            what = "a number or null"
+            report.rows(bad, lambda i: f"expected {what}, got {describe_value(values[i])}")
+            return None
+        return out
+
+    def _checked(self, arr, report, shown):
         if self.unknown is not None:
             arr[arr == self.unknown] = np.nan
         if self.min is None and self.max is None:
             return arr
-        return _check_range(arr, ~np.isnan(arr), self.min, self.max, report, values, self.min_exclusive)
+        return _check_range(arr, ~np.isnan(arr), self.min, self.max, report, shown, self.min_exclusive)
+
+    def typed_array(self, required):
+        if self.nullable:
+            return None          # null and absent differ (present): the values stay a list
+        # msgspec decodes no JSON number to NaN or infinity, so NaN marks the absent
+        return float, math.nan, lambda values, n: np.fromiter(values, np.float64, n), lambda arr: ~np.isnan(arr)
+
+    def array_column(self, arr, present, report, context):
+        return self._checked(arr, report, arr)
 
 
 @dataclass(frozen=True)
@@ -201,6 +258,19 @@ class Int(Kind):
             return arr
         present = np.fromiter(map(operator.is_not, values, itertools.repeat(ABSENT)), bool, count=n)
         return _check_range(arr, present, self.min, self.max, report, values)
+
+    def typed_array(self, required):
+        # the typed decoder takes -2**63 + 1 .. 2**63 - 1, so -2**63 marks the absent (a row that
+        # writes -2**63 or a value beyond 64 bits goes the general way, which reads or reports it)
+        return (_TYPED_INT, _INT_ABSENT, lambda values, n: np.fromiter(values, np.int64, n),
+                lambda arr: arr != _INT_ABSENT)
+
+    def array_column(self, arr, present, report, context):
+        if not present.all():
+            arr[~present] = -1
+        if self.min is None and self.max is None:
+            return arr
+        return _check_range(arr, present, self.min, self.max, report, arr)
 
 
 @dataclass(frozen=True)
@@ -264,6 +334,46 @@ class Label(Kind):
 
 
 @dataclass(frozen=True)
+class Time(Kind):
+    """A moment: a number of seconds as is, or an ISO-8601 string (``2020-08-27 13:58:30.5``; UTC
+    unless it names a zone) as epoch seconds, as float64; anything else (and absent) = NaN, unknown."""
+
+    def schema(self) -> dict:
+        return {"type": ["number", "string", "null"]}
+
+    def column(self, values, n, report, context):
+        return np.fromiter((math.nan if t is None else t for t in map(parse_time, values)), np.float64, count=n)
+
+
+def parse_time(value) -> float | None:
+    """Seconds: a number as is, an ISO-8601 string (``2020-08-27 13:58:30.5``) as UTC epoch seconds; else None."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    if isinstance(value, str):
+        text = value.strip().replace("Z", "+00:00")
+        for candidate in (text, text.replace(" ", "T", 1)):
+            try:
+                dt = datetime.fromisoformat(candidate)
+            except ValueError:
+                continue
+            if dt.tzinfo is None:
+                dt = dt.replace(tzinfo=timezone.utc)
+            return dt.timestamp()
+    return None
+
+
+@dataclass(frozen=True)
+class Value(Kind):
+    """Any JSON value, kept as written (a rule of the reader gives it its meaning); absent = None."""
+
+    def schema(self) -> dict:
+        return {}
+
+    def column(self, values, n, report, context):
+        return [None if v is ABSENT else v for v in values]
+
+
+@dataclass(frozen=True)
 class Enum(Kind):
     """One of a few JSON values."""
 
@@ -295,6 +405,8 @@ class Obj(Kind):
 
     record: "Record | None" = None
     nullable: bool = False       # ``null`` allowed (read as None)
+    #: the reader checks the objects' keys column-wise itself (images[].meta): here only that each is an object
+    apart: bool = False
 
     def schema(self) -> dict:
         out = self.record.json_schema(closed=False) if self.record else {"type": "object"}
@@ -305,7 +417,7 @@ class Obj(Kind):
                              f"an object{' or null' if self.nullable else ''}")
         if column is None:
             return None
-        if self.record is not None:
+        if self.record is not None and not self.apart:
             before = report.pc.total
             for i, v in enumerate(values):
                 if type(v) is dict:
@@ -340,6 +452,38 @@ class Vector(Kind):
 
     def annotation(self):
         return tuple[(float,) * self.length] if isinstance(self.length, int) else list[float]
+
+    def _items_fit(self, arr, idx, report, shown) -> bool:
+        """Whether every item is at least its position's minimum; else the first item too small in
+        each row is reported at its own pointer (``shown(k, j)``: the value as written)."""
+        low = np.zeros(arr.shape, bool)
+        for j, lo in enumerate(self.position_min):
+            if lo is not None:
+                low[:, j] = arr[:, j] < lo
+        if not low.any():
+            return True
+        pc = report.pc
+        rows = np.flatnonzero(low.any(axis=1))
+        for k in rows[:pc.limit].tolist():
+            j = int(np.argmax(low[k]))
+            lo = self.position_min[j]
+            what = "a non-negative number" if lo == 0 else f"a number >= {lo:g}"
+            pc.add(f"expected {what}, got {describe_value(shown(k, j))}", report.where(int(idx[k])) + f"/{j}")
+        pc.total += max(0, len(rows) - pc.limit)
+        return False
+
+    def typed_array(self, required):
+        if not (required and isinstance(self.length, int)):
+            return None          # an optional vector (absent rows) or one of a declared length: a list
+        length = self.length
+        return (self.annotation(), ABSENT,
+                lambda values, n: np.fromiter(itertools.chain.from_iterable(values), np.float64,
+                                              n * length).reshape(n, length),
+                lambda arr: np.ones(arr.shape[0], bool))
+
+    def array_column(self, arr, present, report, context):
+        # msgspec's floats are finite: only the items' minimums are left to check
+        return arr if self._items_fit(arr, np.arange(arr.shape[0]), report, lambda k, j: arr[k, j]) else None
 
     def expected(self, length) -> str:
         if isinstance(self.length, str):
@@ -383,20 +527,7 @@ class Vector(Kind):
                 pc.add(f"expected a finite number, got {describe_value(sel[k][j])}", report.where(int(idx[k])) + f"/{j}")
             pc.total += max(0, len(rows) - pc.limit)
             return None
-        low = np.zeros(arr.shape, bool)
-        for j, lo in enumerate(self.position_min):
-            if lo is not None:
-                low[:, j] = arr[:, j] < lo
-        if low.any():                            # the first item too small in each row, at its own pointer
-            pc = report.pc
-            rows = np.flatnonzero(low.any(axis=1))
-            for k in rows[:pc.limit].tolist():
-                j = int(np.argmax(low[k]))
-                lo = self.position_min[j]
-                what = "a non-negative number" if lo == 0 else f"a number >= {lo:g}"
-                pc.add(f"expected {what}, got {describe_value(sel[k][j])}",
-                       report.where(int(idx[k])) + f"/{j}")
-            pc.total += max(0, len(rows) - pc.limit)
+        if not self._items_fit(arr, idx, report, lambda k, j: sel[k][j]):
             return None
         if idx.size == n:
             return arr
@@ -415,10 +546,13 @@ def Probs(length: str = "yaw_bins") -> Vector:
 @dataclass(frozen=True)
 class Alias:
     """Another spelling of a key that a real format uses (``"name:"`` in SeaDronesSee's videos), read
-    as the key where the row lacks it, with a warning that names the rule."""
+    as the key where the row lacks it, with a warning that names the rule (``warn=False``: a key
+    family that is as valid as the key's own spelling, such as DJI flight-log names). Messages
+    about a value read so name the key as the row spells it."""
 
     name: str
     rule: str
+    warn: bool = True
 
 
 @dataclass(frozen=True)
@@ -449,7 +583,7 @@ class Columns:
 
 
 def _absent_column(kind: Kind, n: int):
-    if isinstance(kind, Real):
+    if isinstance(kind, (Real, Time)):
         return np.full(n, np.nan)
     if isinstance(kind, Int):
         return np.full(n, -1, np.int64)
@@ -520,46 +654,73 @@ class Record:
 
     @cached_property
     def struct(self):
-        """A msgspec Struct of these keys (unknown keys refused; optional keys default to ABSENT)."""
-        fields, rename = [], {}
-        for k in self.keys:
-            t = k.kind.annotation()
-            fields.append((k.name, t) if k.required and not k.aliases else (k.name, t | msgspec.UnsetType, ABSENT))
-            for j, a in enumerate(k.aliases):
-                fields.append((f"{k.name}__alias{j}", t | msgspec.UnsetType, ABSENT))
-                rename[f"{k.name}__alias{j}"] = a.name
-        return msgspec.defstruct(f"_{self.name.replace(' ', '_')}", fields, kw_only=True, rename=rename or None,
-                                 forbid_unknown_fields=True, gc=False)
+        """A msgspec Struct of these keys (unknown keys refused; an optional key's default marks it
+        absent: ABSENT, or NaN / -2**63 for numbers, :meth:`Kind.typed_array`)."""
+        return self.struct_of(None)
 
-    @cached_property
-    def _rows_decoder(self):
-        return msgspec.json.Decoder(list[self.struct])
+    def struct_of(self, names: frozenset | None):
+        """The Struct of the required keys and the optional ones in ``names`` (None: every key), so
+        that reading rows that carry few of the optional keys costs no pass over the others. A row
+        with another key of the record is refused as an unknown key, as by :attr:`struct` a key of
+        no record; :func:`decode_typed` then decodes again with the full struct."""
+        if names is not None and (any(k.aliases for k in self.keys) or names >= set(self.by_name)):
+            names = None
+        cache = self.__dict__.setdefault("_structs", {})
+        if names not in cache:
+            fields, rename = [], {}
+            for k in self.keys:
+                if names is not None and not k.required and k.name not in names:
+                    continue
+                t = k.kind.annotation()
+                typed = k.kind.typed_array(k.required and not k.aliases)
+                if k.required and not k.aliases:
+                    fields.append((k.name, t if typed is None else typed[0]))
+                elif typed is not None:
+                    fields.append((k.name, typed[0], typed[1]))
+                else:
+                    fields.append((k.name, t | msgspec.UnsetType, ABSENT))
+                for j, a in enumerate(k.aliases):
+                    fields.append((f"{k.name}__alias{j}", t | msgspec.UnsetType, ABSENT))
+                    rename[f"{k.name}__alias{j}"] = a.name
+            cache[names] = msgspec.defstruct(f"_{self.name.replace(' ', '_')}", fields, kw_only=True,
+                                             rename=rename or None, forbid_unknown_fields=True, gc=False)
+        return cache[names]
 
-    def decode_json(self, data, *, context: dict | None = None) -> Columns | None:
-        """Typed decoding of a JSON array of these rows straight into columns, or None where the
-        typed decoder does not take the bytes exactly or the checker finds a problem (the general
-        path then reads them and reports, through the same checker)."""
-        try:
-            rows = self._rows_decoder.decode(data)
-        except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
-            return None
-        return self.struct_columns(rows, context=context)
+    def keys_in(self, first_rows: bytes) -> frozenset:
+        """The names of this record's keys that occur quoted in ``first_rows`` (the first bytes of an
+        array of these rows): the optional keys :meth:`struct_of` is built for."""
+        return frozenset(k.name for k in self.keys if b'"%s"' % k.name.encode() in first_rows)
 
     def struct_columns(self, rows: list, *, context: dict | None = None) -> Columns | None:
-        """Columns of rows that the typed decoder made (instances of :attr:`struct`), or None where
-        the checker finds a problem (the general path then reports it with the pointers)."""
+        """Columns of rows that the typed decoder made (instances of :meth:`struct_of`), or None where
+        the checker finds a problem (the general path then reports it with the pointers). Keys the
+        rows' struct lacks are absent from every row; required keys are in every row."""
         if any(k.aliases for k in self.keys):
             return None          # the general path reads aliases, with their warning
-        values = {k.name: list(map(operator.attrgetter(k.name), rows)) for k in self.keys}
+        n = len(rows)
+        values, absent, arrays = {}, {}, {}
+        for name in (type(rows[0]).__struct_fields__ if rows else ()):
+            k = self.by_name[name]
+            typed = k.kind.typed_array(k.required)
+            if typed is not None:        # one pass over the rows into an array
+                arr = typed[2](map(operator.attrgetter(name), rows), n)
+                present = typed[3](arr)
+                arrays[name] = (arr, present)
+                absent[name] = n - int(np.count_nonzero(present))
+            else:
+                v = values[name] = list(map(operator.attrgetter(name), rows))
+                absent[name] = 0 if k.required else operator.countOf(v, ABSENT)
         pc = ProblemCollector()
-        cols = self._columns(values, len(rows), pc, "rows", context or {}, seen=None, typed=True)
+        cols = self._columns(values, n, pc, "rows", context or {}, seen=None, typed=True, absent=absent, arrays=arrays)
         return None if pc.problems or pc.total else cols
 
     # -- the checker --
 
-    def check_rows(self, rows: list, *, file: str, pointer: str, context: dict | None = None) -> Columns:
+    def check_rows(self, rows: list, *, file: str, pointer: str, context: dict | None = None,
+                   inner: tuple = ()) -> Columns:
         """Check a list of rows (dicts from a JSON parser) and turn it into columns; raises
-        :class:`~boatbench.errors.InputError` with every problem (the first 20 shown)."""
+        :class:`~boatbench.errors.InputError` with every problem (the first 20 shown). ``inner``:
+        where in each array item the row stands (``("meta",)``: ``/images/<i>/meta/<key>``)."""
         pc = ProblemCollector(file=file)
         n = len(rows)
         if set(map(type, rows)) - {dict}:
@@ -581,8 +742,9 @@ class Record:
             for k in self.keys:
                 if k.name in seen and k.name not in values:
                     values[k.name] = [r.get(k.name, ABSENT) for r in rows]
-        notes = self._merge_aliases(rows, values, seen, file)
-        cols = self._columns(values, n, pc, pointer, context or {}, seen=seen)
+        spelled: dict = {}
+        notes = self._merge_aliases(rows, values, seen, file, spelled)
+        cols = self._columns(values, n, pc, pointer, context or {}, seen=seen, inner=inner, spelled=spelled)
         pc.problems.sort(key=_row_order)
         pc.raise_if_any()
         cols.warnings.extend(notes)
@@ -595,8 +757,9 @@ class Record:
     def alias_names(self) -> set:
         return {a.name for k in self.keys for a in k.aliases}
 
-    def _merge_aliases(self, rows, values, seen, file) -> list[str]:
-        """Read each alias where a row lacks the key itself; one warning per alias used."""
+    def _merge_aliases(self, rows, values, seen, file, spelled: dict) -> list[str]:
+        """Read each alias where a row lacks the key itself; one warning per alias used (that warns).
+        ``spelled[key][row]``: the alias a row's value was read from."""
         notes = []
         for k in self.keys:
             for a in k.aliases:
@@ -604,11 +767,13 @@ class Record:
                     continue
                 cur = values.get(k.name) or [ABSENT] * len(rows)
                 alt = [r.get(a.name, ABSENT) for r in rows]
-                used = sum(1 for c, x in zip(cur, alt) if c is ABSENT and x is not ABSENT)
-                if used:
+                took = [i for i, (c, x) in enumerate(zip(cur, alt)) if c is ABSENT and x is not ABSENT]
+                if took:
                     values[k.name] = [x if c is ABSENT else c for c, x in zip(cur, alt)]
-                    notes.append(f'{file}: {used} {self.noun or self.name} rows spell "{k.name}" as "{a.name}" '
-                                 f'({a.rule}); read as "{k.name}"')
+                    spelled.setdefault(k.name, {}).update(dict.fromkeys(took, a.name))
+                    if a.warn:
+                        notes.append(f'{file}: {len(took)} {self.noun or self.name} rows spell "{k.name}" as '
+                                     f'"{a.name}" ({a.rule}); read as "{k.name}"')
         return notes
 
     def check_object(self, obj: dict, pc: ProblemCollector, pointer: str, context: dict | None = None) -> Columns:
@@ -616,17 +781,31 @@ class Record:
         values = {k.name: [obj.get(k.name, ABSENT)] for k in self.keys if k.name in obj}
         return self._columns(values, 1, pc, None, context or {}, seen=set(obj), base=pointer)
 
-    def _columns(self, values, n, pc, pointer, context, *, seen, base: str = "", typed: bool = False) -> Columns:
+    def _columns(self, values, n, pc, pointer, context, *, seen, base: str = "", typed: bool = False,
+                 absent: dict | None = None, arrays: dict | None = None, inner: tuple = (),
+                 spelled: dict | None = None) -> Columns:
+        """The one checker: per-key ``values`` (lists, ABSENT where absent) or, from the typed decoder,
+        ``arrays`` (``name: (array, present)``, :meth:`Kind.typed_array`), with the rows lacking each key
+        counted in ``absent`` where known; returns the columns, the problems go to ``pc``."""
+        spelled = spelled or {}
+
         def where_row(i, key=None):
-            parts = ((pointer, i) if pointer is not None else ()) + ((key,) if key is not None else ())
+            if key is not None:
+                key = spelled.get(key, {}).get(i, key)
+            parts = ((pointer, i, *inner) if pointer is not None else ()) + ((key,) if key is not None else ())
             return base + json_pointer(*parts)
 
         present, absent_counts = {}, {}
+        arrays = arrays or {}
+        for name, (arr, mask) in arrays.items():
+            absent_counts[name] = absent[name]
+            if absent[name] < n:
+                present[name] = mask
         for name, v in values.items():
-            absent = absent_counts[name] = operator.countOf(v, ABSENT)
-            if absent == n:
+            count = absent_counts[name] = absent[name] if absent is not None else operator.countOf(v, ABSENT)
+            if count == n:
                 continue
-            present[name] = (np.ones(n, bool) if not absent
+            present[name] = (np.ones(n, bool) if not count
                              else np.fromiter(map(operator.is_not, v, itertools.repeat(ABSENT)), bool, count=n))
         nobody = np.zeros(n, bool)
         for k in self.keys:
@@ -662,15 +841,42 @@ class Record:
                 pc.add(f'missing "{length}": required when {self.noun or self.name}s carry {k.name}', f"/{length}")
                 pc.add(f"{k.name} given here", where_row(first, k.name))
                 continue
-            cols[k.name] = k.kind.column(values[k.name], n,
-                                         _Report(pc, lambda i, key=k.name: where_row(i, key), typed,
-                                                 absent_counts.get(k.name)), context)
+            report = _Report(pc, lambda i, key=k.name: where_row(i, key), typed, absent_counts.get(k.name))
+            if k.name in arrays:
+                cols[k.name] = k.kind.array_column(*arrays[k.name], report, context)
+            else:
+                cols[k.name] = k.kind.column(values[k.name], n, report, context)
         for k in self.keys:
             present.setdefault(k.name, nobody)
             col = cols.get(k.name)
             if k.default is not None and isinstance(col, np.ndarray) and not present[k.name].all():
                 col[~present[k.name]] = k.default
         return Columns(cols, present, n)
+
+
+#: How many bytes of an array's start name the keys its rows are decoded for (:func:`decode_typed`).
+FIRST_ROWS_BYTES = 8192
+
+
+def decode_typed(data: bytes, decoder_of, arrays):
+    """Decode ``data`` with ``decoder_of(structs)`` (a msgspec decoder, cached by the caller), one
+    struct per ``(record, anchor)`` of ``arrays``: the record's :meth:`Record.struct_of` for the keys
+    quoted in the :data:`FIRST_ROWS_BYTES` after the first ``anchor`` (``b'"annotations"'``), so
+    that no pass runs over keys no row has; where msgspec refuses that (a later row carries another
+    key of the record), once more with the full structs. None where msgspec refuses the bytes."""
+    guessed = []
+    for rec, anchor in arrays:
+        at = data.find(anchor)
+        guessed.append(rec.struct if at < 0 else rec.struct_of(rec.keys_in(data[at:at + FIRST_ROWS_BYTES])))
+    tries = dict.fromkeys((tuple(guessed), tuple(rec.struct for rec, _ in arrays)))
+    for structs in tries:
+        try:
+            return decoder_of(structs).decode(data)
+        except msgspec.ValidationError:
+            continue                    # a type or key the structs do not take: perhaps the full ones do
+        except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
+            return None                 # not JSON (or nested too deep for msgspec): the general path says why
+    return None
 
 
 # --- the records of a submission ----------------------------------------------------------------------
@@ -754,6 +960,41 @@ COCO_VIDEO = Record("video", (
     Key("camera", Obj(COCO_CAMERA, nullable=True)),
 ), noun="video", open=True)
 
+def _meta_number(unit: str, **kw) -> Real:
+    return Real(unit=unit, nullable=True, finite=True, text=True, **kw)
+
+
+def _spelt(*names: str) -> tuple:
+    """The other key families of images[].meta (SeaDronesSee detection v2 / DJI flight logs, plain names)."""
+    return tuple(Alias(n, "another metadata key family", warn=False) for n in names)
+
+
+#: images[].meta of COCO-video: per-frame camera metadata in either SeaDronesSee key family (the
+#: first spelling present wins; numbers, numbers written as strings, or null). The keys are the
+#: SeaDronesSee-MOT family's; ``boatbench.dataset.meta_keys`` maps them onto the frame columns.
+COCO_META = Record("frame metadata", (
+    Key("altitude", _meta_number("m"), aliases=_spelt("height_above_takeoff(meter)", "altitude(m)", "height"),
+        description="metres, camera height above the water plane"),
+    Key("gimbal_pitch", _meta_number("deg"), aliases=_spelt("gimbal_pitch(degrees)", "pitch"),
+        description="degrees, positive down (90 = nadir) unless info.gimbal_pitch_convention says otherwise"),
+    Key("gimbal_heading", _meta_number("deg"), aliases=_spelt("gimbal_heading(degrees)", "camera_heading"),
+        description="degrees, compass direction the camera looks in"),
+    Key("gimbal_roll", _meta_number("deg"), aliases=_spelt("gimbal_roll(degrees)", "roll"), description="degrees"),
+    Key("compass_heading", _meta_number("deg"), aliases=_spelt("compass_heading(degrees)", "heading"),
+        description="degrees, the platform's own heading"),
+    Key("gps_latitude", _meta_number("deg"), aliases=_spelt("latitude", "lat"), description="degrees"),
+    Key("gps_longitude", _meta_number("deg"), aliases=_spelt("longitude", "lon"), description="degrees"),
+    Key("speed", _meta_number("m/s", unknown=-1.0), aliases=_spelt("speed(m/s)"),
+        description="m/s of the platform; -1 = unknown"),
+    Key("timestamp", Time(), aliases=_spelt("time", "date_time", "datetime(utc)", "datetime"),
+        description="seconds, or an ISO-8601 string read as UTC epoch seconds"),
+    Key("gps_latitude_ref", Value(), aliases=_spelt("latitude_ref"),
+        description='"N" or "S" (S negates gps_latitude); a number where gps_latitude is absent is the value'),
+    Key("gps_longitude_ref", Value(), aliases=_spelt("longitude_ref"),
+        description='"E" or "W" (W negates gps_longitude); a number where gps_longitude is absent is the value'),
+), noun="meta", open=True)
+
+
 COCO_IMAGE = Record("image", (
     Key("id", Int(), required=True),
     Key("video_id", Int(), all_or_none=True,
@@ -764,8 +1005,8 @@ COCO_IMAGE = Record("image", (
     Key("file_name", Str(), required=True),
     Key("width", Int(min=0), description="pixels"),
     Key("height", Int(min=0), description="pixels"),
-    Key("meta", Obj(nullable=True), description="per-frame camera metadata in either SeaDronesSee key family; numbers or null; "
-                                   "speed -1 = unknown"),
+    Key("meta", Obj(COCO_META, nullable=True, apart=True),
+        description="per-frame camera metadata in either SeaDronesSee key family (the record frame metadata)"),
 ), noun="image", open=True)
 
 
@@ -870,12 +1111,28 @@ def load_schema(name: str) -> dict:
     return json.loads(text)
 
 
+def stable_order(*keys: np.ndarray) -> np.ndarray:
+    """The rows in the order of the first key, then the next, ... (stable: ``np.lexsort(keys[::-1])``,
+    the same permutation), as one argsort of a packed key where every key is a signed integer
+    array and the product of their value ranges is below 2**62; else by ``np.lexsort``."""
+    keys = [np.asarray(k) for k in keys]
+    if keys[0].size and all(k.dtype.kind == "i" for k in keys):
+        spans = [(int(k.min()), int(k.max()) - int(k.min()) + 1) for k in keys]
+        if math.prod(w for _, w in spans) < (1 << 62):
+            packed = np.zeros(keys[0].shape, np.int64)
+            for k, (lo, w) in zip(keys, spans):
+                packed *= w
+                packed += k.astype(np.int64, copy=False) - lo
+            return np.argsort(packed, kind="stable")
+    return np.lexsort(keys[::-1])
+
+
 def repeated_rows(*keys: np.ndarray) -> np.ndarray:
     """Row numbers whose key tuple (one array per key part) already occurred in an earlier row."""
     n = len(keys[0])
     if n < 2:
         return np.zeros(0, np.int64)
-    order = np.lexsort(keys[::-1])          # stable: the first occurrence comes first
+    order = stable_order(*keys)             # stable: the first occurrence comes first
     same = np.ones(n - 1, bool)
     for k in keys:
         s = k[order]
@@ -893,7 +1150,8 @@ def check_envelope(doc: dict, record: Record, file: str) -> Columns:
 
 
 __all__ = ["ABSENT", "Alias", "Array", "Bool", "COCO_ANNOTATION", "COCO_BOX_NUMBERS", "COCO_CATEGORY",
-           "COCO_DOCUMENT", "COCO_IMAGE", "COCO_ROWS", "COCO_VIDEO", "Columns", "Enum", "InputError", "Int",
+           "COCO_DOCUMENT", "COCO_IMAGE", "COCO_META", "COCO_ROWS", "COCO_VIDEO", "Columns", "Enum", "InputError", "Int",
            "Key", "Label", "Obj", "PREDICTION", "Probs", "Real", "Record", "SUBMISSION", "Str", "TASKS",
-           "Vector", "annotations_schema", "check_envelope", "load_schema", "repeated_rows", "schema_text",
+           "Vector", "annotations_schema", "check_envelope", "decode_typed", "load_schema", "repeated_rows", "schema_text",
+           "stable_order",
            "submission_schema"]

@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from boatbench import __version__
 from boatbench.angles import wrap_deg, yaw_error_deg, yaw_to_heading
@@ -21,6 +20,7 @@ from boatbench.camera import gps_to_offset, pixel_to_ground
 from boatbench.dataset.model import Dataset, Video
 from boatbench.errors import InputError, Problem
 from boatbench.hashing import Hasher, file_sha256
+from boatbench.records import stable_order
 from boatbench.rotations import geodesic_distance_deg, viewpoint_to_rotation
 from boatbench.scoring import gt_cache
 from boatbench.scoring import yaw_metrics as ym
@@ -110,8 +110,8 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
     sizes = np.diff(np.r_[starts, rows.size])
     group = np.repeat(np.arange(starts.size), sizes)
     # first = earliest frame, last = latest frame (the first such row when frames repeat)
-    by_first = np.lexsort((np.arange(rows.size), frame[order], group))
-    by_last = np.lexsort((np.arange(rows.size), -frame[order], group))
+    by_first = stable_order(group, frame[order])          # ties: input order (stable)
+    by_last = stable_order(group, -frame[order])
     first, last = rows[by_first[starts]], rows[by_last[starts]]
     dt = (b.frame[last] - b.frame[first]) / fps
     valid = (sizes >= 2) & (dt > 0)
@@ -212,6 +212,8 @@ def _plain(v):
 
 def _progress(items, enabled: bool, desc: str):
     if enabled and sys.stderr.isatty():
+        from tqdm import tqdm      # lazy: 20 ms of start-up (importlib.metadata) for a bar only a terminal shows
+
         return tqdm(items, desc=desc, file=sys.stderr, leave=False)
     return items
 
