@@ -72,10 +72,15 @@ def submission_path(runs: Path, ds: str, split: str, task_name: str, method: str
     return run_folder(runs, ds, split, task_name, seed) / task / f"{method}.json"
 
 
-def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES):
+def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES,
+            only=None, score: bool = True):
     """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
     :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, infos,
-    seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run."""
+    seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run.
+
+    ``reuse``: keep the submissions already in ``runs`` and run only the missing methods;
+    ``only``: run just these methods (a stage of a long regeneration); ``score=False``: run, do
+    not score."""
     from boatbench.baselines.run import run_methods
     from boatbench.scoring.intervals import evaluate_with_intervals
 
@@ -92,17 +97,25 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
                 continue
             seeds_run.add(seed)
         out = run_folder(runs, ds, split, name, seed)
-        paths = [out / task / f"{m}.json" for m in methods]
-        if reuse and all(p.exists() for p in paths) and (out / "run_info.json").exists():
-            info = json.loads((out / "run_info.json").read_text())
-        else:
-            info = {}
-            paths = run_methods(methods, ds, split, task, out, data_root=data_root, progress=progress,
-                                info=info, boxes=boxes, checkpoints=ckpts)
+        info_path = out / "run_info.json"
+        info = json.loads(info_path.read_text()) if reuse and info_path.exists() else {}
+        todo = [m for m in methods if not (reuse and (out / task / f"{m}.json").exists())]
+        if only is not None:
+            todo = [m for m in todo if m in only]
+        if todo:
+            new: dict = {}
+            run_methods(todo, ds, split, task, out, data_root=data_root, progress=progress, info=new,
+                        boxes=boxes, checkpoints=ckpts)
+            new["methods"] = {**info.get("methods", {}), **new["methods"]}
+            new["total_seconds"] = round(info.get("total_seconds", 0) + new["total_seconds"], 2)
+            info = new
+            info_path.write_text(json.dumps(info, indent=2))
         infos[(ds, split, name, seed)] = info
-        for p in paths:
-            results[(ds, split, name, p.stem, seed)] = evaluate_with_intervals(p, data_root=data_root,
-                                                                               resamples=resamples)
+        if not score:
+            continue
+        for m in methods:
+            p = out / task / f"{m}.json"
+            results[(ds, split, name, m, seed)] = evaluate_with_intervals(p, data_root=data_root, resamples=resamples)
     return results, infos, sorted(seeds_run)
 
 
@@ -413,11 +426,18 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default=str(REPO / "runs" / "results"))
     ap.add_argument("--out", default=str(REPO / "docs" / "results.md"))
     ap.add_argument("--progress", action="store_true")
-    ap.add_argument("--reuse", action="store_true", help="score existing submissions in --runs instead of rerunning")
+    ap.add_argument("--reuse", action="store_true",
+                    help="keep the submissions already in --runs, run only the missing ones")
     ap.add_argument("--resamples", type=int, default=RESAMPLES, help="bootstrap resamples over videos")
+    ap.add_argument("--stage", nargs="+", metavar="METHOD",
+                    help="only run these methods into --runs (missing ones; no scoring, no docs): a stage of a "
+                         "long regeneration, finished later with --reuse")
     args = ap.parse_args(argv)
     runs = Path(args.runs)
     t0 = time.time()
+    if args.stage:
+        run_all(args.data_root, args.splits, runs, args.progress, reuse=True, only=set(args.stage), score=False)
+        return 0
     all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse, args.resamples)
     all_comps = comparisons(runs, args.data_root, args.splits, seeds, args.resamples)
     results = {k[:4]: v for k, v in all_results.items() if k[4] == 0}      # the shipped checkpoints
@@ -458,8 +478,8 @@ def main(argv=None) -> int:
         "(docs/metrics.md, \"Intervals and paired tests\").",
         "",
         "Three tasks: **yaw** on the ground-truth boxes (the paper's Table 1 regime), **yaw on detector "
-        "boxes** (each labelled box replaced by the public detection matched to it, IoU ≥ 0.5; unmatched "
-        "boxes are not scored; the paper's detected-box regime), and **tracking** (ByteTrack on the "
+        "boxes** (each labelled box crops the public detection matched to it, IoU ≥ 0.5; a box without "
+        "one gets no prediction and counts as a 180° error; the paper's detected-box regime), and **tracking** (ByteTrack on the "
         "public detections, yaw scored on the tracked boxes matched to ground truth; Table 3). The "
         "shipped models were trained with one jittered copy of every training box "
         "(`data.box_jitter_copies`, noise measured on the train split's public detections), so they "
