@@ -97,7 +97,7 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
                 continue
             seeds_run.add(seed)
         out = run_folder(runs, ds, split, name, seed)
-        info_path = out / "run_info.json"
+        info_path = out / f"run_info_{task}.json"          # the yaw and tracking tasks share a folder
         info = json.loads(info_path.read_text()) if reuse and info_path.exists() else {}
         todo = [m for m in methods if not (reuse and (out / task / f"{m}.json").exists())]
         if only is not None:
@@ -520,8 +520,9 @@ def main(argv=None) -> int:
     md += ["## Cost", "", "| dataset | split | task | seed | boxes | methods | run time (s) |",
            "|---|---|---|--:|--:|--:|--:|"]
     for (ds, split, task, seed), info in infos.items():
-        md.append(f"| {ds} | {split} | {task} | {seed} | {sum(info['boxes'].values())} | {len(info['methods'])} | "
-                  f"{info['total_seconds']:.0f} |")
+        if info.get("methods"):
+            md.append(f"| {ds} | {split} | {task} | {seed} | {max(info.get('boxes', {0: 0}).values())} | "
+                      f"{len(info['methods'])} | {info.get('total_seconds', 0):.0f} |")
     md += ["", "| checkpoint | size | train boxes | epochs | train time (s) | train crops/s | val acc30 | val ME |",
            "|---|--:|--:|--:|--:|--:|--:|--:|"]
     for c in sorted(CHECKPOINT_DIR.glob("*.pt")) + sorted((CHECKPOINT_DIR / "seeds").glob("*.pt")):
