@@ -283,11 +283,15 @@ class Board:
                 started_at=None, finished_at=None, score_version=version)).rowcount
 
     # ---- teams and tokens ------------------------------------------------------------------
-    def register_team(self, name: str, contact: str) -> tuple[int, str]:
-        """Self-registration: a team awaiting the hosts' approval and its token (shown once; it
-        works once the team is approved)."""
+    def register_team(self, name: str, contact: str, owner: str) -> tuple[int, str]:
+        """Self-registration: a team awaiting the hosts' approval, its owner (``owner``: their name,
+        1 to 100 characters; ``contact``: their e-mail) and the owner's token (shown once; it works
+        once the team is approved)."""
+        owner = (owner or "").strip()
+        if not owner or len(owner) > 100:
+            raise ServiceError("owner's name: expected 1 to 100 characters")
         contact = _check_email(contact, "contact")
-        tid = self.add_team(name, approved=False, contact=contact)
+        tid = self.add_team(name, approved=False, contact=contact, owner=owner)
         return tid, self.issue_token(tid, label="registration")
 
     RECOVERY_S = 3600.0
@@ -543,7 +547,7 @@ class Board:
             self._check_window(ph, now)
             with db.read(self.engine) as c:     # refuse early, before storing anything
                 self._check_limits(c, ph, team_id, now)
-                self._check_storage(c, team_id, storage_quota, size)
+                self._check_storage(c, team_id, storage_quota, size, lambda: self.files.hash_file(src))
         try:
             if kind == "zip":
                 check_zip(src, max_uncompressed=max(ph.max_bytes * 20, 1 << 26))
@@ -559,7 +563,7 @@ class Board:
                 c.execute(select(teams.c.id).where(teams.c.id == team_id).with_for_update()).first()
                 if not by_host:
                     self._check_limits(c, ph, team_id, now)
-                    self._check_storage(c, team_id, storage_quota, size, exclude=sha)
+                    self._check_storage(c, team_id, storage_quota, size, sha)
                 return c.execute(insert(submissions).values(
                     phase_id=phase_id, team_id=team_id, member_id=member_id, created_at=now,
                     filename=display_filename(filename),
@@ -569,9 +573,11 @@ class Board:
             self._drop_unreferenced(sha)
             raise
 
-    def check_can_submit(self, ph, team_id: int, storage_quota: int | None = None) -> int | None:
-        """Refuse now what :meth:`submit` would refuse for the phase's window, the team's limits and
-        a full storage quota; returns the bytes left in the quota (None: no quota)."""
+    def check_can_submit(self, ph, team_id: int, storage_quota: int | None = None) -> tuple[int, int] | None:
+        """Refuse now what :meth:`submit` would refuse for the phase's window and the team's limits;
+        with a storage quota, ``(bytes the team stores, largest upload that may still be accepted)``:
+        the room left, or the team's largest stored file where that is more (an identical re-upload
+        needs no room). None: no quota."""
         now = _now()
         self._check_window(ph, now)
         with db.read(self.engine) as c:
@@ -579,18 +585,27 @@ class Board:
             if storage_quota is None:
                 return None
             used = self._team_storage(c, team_id)
-        if used >= storage_quota:
+            room = max(storage_quota - used, self._largest_stored(c, team_id))
+        if room <= 0:
             raise ServiceError(storage_refusal(used, storage_quota), 413)
-        return storage_quota - used
+        return used, room
 
     @staticmethod
-    def _team_storage(c, team_id: int, exclude: str | None = None) -> int:
+    def _counted(s):
+        """The submissions whose files count against their team's quota."""
+        return and_(s.by_host.is_(False), s.file_deleted_at.is_(None))
+
+    @classmethod
+    def _team_storage(cls, c, team_id: int) -> int:
         s = submissions.c
-        q = (select(s.sha256, s.size).where(s.team_id == team_id, s.by_host.is_(False), s.file_deleted_at.is_(None))
-             .distinct())
-        if exclude is not None:
-            q = q.where(s.sha256 != exclude)
+        q = select(s.sha256, s.size).where(s.team_id == team_id, cls._counted(s)).distinct()
         return int(c.execute(select(func.coalesce(func.sum(q.subquery().c.size), 0))).scalar_one())
+
+    @classmethod
+    def _largest_stored(cls, c, team_id: int) -> int:
+        s = submissions.c
+        return int(c.execute(select(func.coalesce(func.max(s.size), 0))
+                             .where(s.team_id == team_id, cls._counted(s))).scalar_one())
 
     def team_storage(self, team_id: int) -> int:
         """Bytes of the files a team has stored (each file once, however often uploaded; its failed
@@ -598,17 +613,21 @@ class Board:
         with db.read(self.engine) as c:
             return self._team_storage(c, team_id)
 
-    def _check_storage(self, c, team_id: int, quota: int | None, size: int, exclude: str | None = None) -> None:
+    def _check_storage(self, c, team_id: int, quota: int | None, size: int, sha=None) -> None:
+        """The quota's one rule: an upload is accepted when the team stores this very file already
+        (it adds no bytes), or when the team's stored bytes plus its size are at most the quota.
+        ``sha``: the file's SHA-256, or a function that computes it (called only near the limit)."""
         if quota is None:
             return
+        used = self._team_storage(c, team_id)
+        if used + size <= quota:
+            return
+        sha = sha() if callable(sha) else sha
         s = submissions.c
-        if exclude is not None and c.execute(select(s.id).where(
-                s.team_id == team_id, s.sha256 == exclude, s.by_host.is_(False),
-                s.file_deleted_at.is_(None)).limit(1)).first():
-            return                       # the team stores this very file already: no new bytes
-        used = self._team_storage(c, team_id, exclude)
-        if used + size > quota:
-            raise ServiceError(storage_refusal(used, quota, size), 413)
+        if sha is not None and c.execute(select(s.id).where(s.team_id == team_id, s.sha256 == sha,
+                                                            self._counted(s)).limit(1)).first():
+            return
+        raise ServiceError(storage_refusal(used, quota, size), 413)
 
     def _drop_unreferenced(self, sha: str) -> None:
         with db.read(self.engine) as c:

@@ -1,10 +1,12 @@
 """Teams with members, the per-team storage quota, the plot backlog of workers, and what a team
-sees per video of a phase with hidden ground truth: against the real server, real workers and
+sees per video of a phase with hidden ground truth; the hosts' page adds and removes members;
+self-registration names the team's owner: against the real server, real workers and
 the real scorer (SQLite; PostgreSQL with BOATBENCH_TEST_POSTGRES_URL), token recovery and
 invitations through a real SMTP server on loopback (aiosmtpd), the team page in Chromium."""
 
 from __future__ import annotations
 
+import html
 import json
 import os
 import re
@@ -17,7 +19,7 @@ from sqlalchemy import select
 
 from boatbench.cli import main
 from boatbench.leaderboard.security import hash_token
-from boatbench.leaderboard.service import Board
+from boatbench.leaderboard.service import Board, ServiceError
 from boatbench.leaderboard.tables import submissions
 
 from leaderboard_helpers import (BACKENDS, Database, Server, make_data_root, raw_request, setup_challenge,
@@ -37,7 +39,7 @@ def site(request, tmp_path_factory, data_root):
     d = Database(request.param, tmp)
     info = setup_challenge(d.url, tmp / "files", data_root)
     server = Server(d.url, tmp / "files", workers=1,
-                    extra=["--upload-rate", "200", "--team-storage-mb", str(QUOTA_MB)])
+                    extra=["--upload-rate", "200", "--team-storage-mb", str(QUOTA_MB), "--registration"])
     client = httpx.Client(base_url=server.base, timeout=60)
     yield {"client": client, "server": server, "url": d.url, "storage": tmp / "files",
            "db": ["--db", d.url, "--storage", str(tmp / "files")], "data_root": data_root, **info}
@@ -179,6 +181,122 @@ def test_the_team_page_refuses_hostile_input(site):
     assert c.post("/team/invite", data={"name": "x", "email": "x@y.example"}).status_code == 401   # signed out
     assert c.get("/invite/nosuchcode").status_code == 200                 # a page with a button ...
     assert c.post("/invite/nosuchcode").status_code == 404                # ... that gives nothing
+
+
+def test_the_hosts_page_adds_and_removes_members_and_refuses_hostile_input(site):
+    c = site["client"]
+    host = _cookie(site["admin"])
+    b = Board(site["url"], site["storage"], migrate=False)
+    tid = b.add_team("Herons", contact="boss@herons.example", owner="Boss")
+    other_tid = b.team("alpha").id
+    owner_id = b.members(tid)[0].id
+    b.close()
+
+    def add(name, email, team=tid, headers=host):
+        return c.post(f"/admin/teams/{team}/members", data={"name": name, "email": email}, headers=headers)
+
+    # a team's owner, a signed-out visitor and a cross-site page cannot use the form
+    assert add("Mole", "mole@herons.example", headers=_cookie(site["tokens"]["alpha"])).status_code == 404
+    assert add("Mole", "mole@herons.example", headers={}).status_code == 404
+    assert add("Mole", "mole@herons.example", headers=host | {"Origin": "http://evil.example"}).status_code == 403
+    assert add("Mole", "mole@herons.example", headers=host | {"Sec-Fetch-Site": "cross-site"}).status_code == 403
+    # unknown, out-of-range and malformed team ids name nothing
+    for bad in (999999, 2**31, 2**40, "abc", "-1", "..%2F1"):
+        assert add("Mole", "mole@herons.example", team=bad).status_code == 404, bad
+    # bad names and addresses are one line on the page, the form keeps what was typed (escaped)
+    r = add("n" * 101, "long@herons.example")
+    assert r.status_code == 400 and "team Herons: member name: expected 1 to 100 characters" in r.text
+    r = add("x", "not an address")
+    assert r.status_code == 400 and "expected an e-mail address" in r.text
+    r = add("   ", "blank@herons.example")
+    assert r.status_code == 400 and "member name" in r.text
+    r = add("<img src=x onerror=alert(1)>", '"><script>alert(2)</script> @herons.example')
+    assert r.status_code == 400 and "<script>alert(2)" not in r.text and "<img src=x" not in r.text
+    assert "&#34;&gt;&lt;script&gt;" in r.text or "&quot;&gt;&lt;script&gt;" in r.text
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        assert [m.name for m in b.members(tid)] == ["Boss"]                # nothing was added so far
+    finally:
+        b.close()
+    # a hostile but valid name is stored as typed and shown escaped; the token is shown once
+    r = add("<script>alert(3)</script>", '"><svg/onload=alert(4)>@herons.example')
+    assert r.status_code == 200 and "<script>alert(3)" not in r.text and "&lt;script&gt;alert(3)" in r.text
+    assert "<svg/onload" not in r.text and "&lt;svg/onload=alert(4)&gt;@herons.example" in r.text
+    token = re.search(r'id="new-token">(bbt_[^<]+)<', r.text).group(1)
+    assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(token)).status_code == 200
+    assert token not in c.get("/admin", headers=host).text
+    r = add("Twice", '"><SVG/onload=alert(4)>@HERONS.example')
+    assert r.status_code == 400 and "is a member of this team already" in r.text
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        new = b.find_member("Herons", '"><svg/onload=alert(4)>@herons.example')
+        assert new.name == "<script>alert(3)</script>" and not new.owner
+        alpha_member = b.members(other_tid)[0].id
+    finally:
+        b.close()
+
+    def remove(team, member, headers=host):
+        return c.post(f"/admin/teams/{team}/members/{member}/remove", headers=headers)
+
+    # the owner stays; another team's member, unknown and hostile ids are 404; nothing is removed
+    assert remove(tid, owner_id).status_code == 400
+    for team, member in ((tid, alpha_member), (tid, 999999), (tid, 2**40), (tid, "abc"), (999999, new.id)):
+        assert remove(team, member).status_code == 404, (team, member)
+    assert remove(tid, new.id, headers=_cookie(site["tokens"]["alpha"])).status_code == 404
+    assert remove(tid, new.id, headers=host | {"Origin": "http://evil.example"}).status_code == 403
+    assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(token)).status_code == 200
+    # the host removes the member: their token stops at once; both actions are in the audit log
+    assert remove(tid, new.id).status_code == 303
+    assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(token)).status_code == 401
+    assert remove(tid, new.id).status_code == 404                         # removed once
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        assert [m.name for m in b.members(tid)] == ["Boss"]
+        assert alpha_member in [m.id for m in b.members(other_tid)]     # the other team's is untouched
+        log = [(r.actor, r.action, json.loads(r.detail)) for r in b.audit_log(20)]
+    finally:
+        b.close()
+    mine = [(actor, action, d["member_id"]) for actor, action, d in log
+            if action in ("add-member", "remove-member") and d.get("team") == "Herons"]
+    assert all(actor.endswith("(web)") for actor, _, _ in mine)
+    assert [(a, m) for _, a, m in mine] == [("remove-member", new.id), ("add-member", new.id)]
+
+
+def test_registration_names_the_owner(site):
+    c = site["client"]
+
+    def register(name, contact, owner=None):
+        data = {"name": name, "contact": contact} | ({} if owner is None else {"owner": owner})
+        return c.post("/register", data=data)
+
+    for owner, message in ((None, "owner's name: expected 1 to 100 characters"),
+                           ("  ", "owner's name: expected 1 to 100 characters"),
+                           ("o" * 101, "owner's name: expected 1 to 100 characters")):
+        r = register("Terns", "t@terns.example", owner)
+        assert r.status_code == 400 and message in html.unescape(r.text) and 'id="token"' not in r.text
+    r = register("Terns", "t@terns.example", "<b onmouseover=alert(1)>Ola</b>")
+    assert r.status_code == 200 and "<b onmouseover" not in r.text and "&lt;b onmouseover=alert(1)&gt;Ola" in r.text
+    token = re.search(r'id="token">(bbt_[^<]+)<', r.text).group(1)
+    r = register("Petrels", "p@petrels.example", "Ana Petrel")
+    assert r.status_code == 200 and '<b id="owner">Ana Petrel</b>' in r.text
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        assert b.team("Terns") and not b.team("Terns").approved
+        owners = [(m.name, m.email) for m in b.members(b.team("Terns").id) if m.owner]
+        assert owners == [("<b onmouseover=alert(1)>Ola</b>", "t@terns.example")]
+        assert [m.name for m in b.members(b.team("Petrels").id)] == ["Ana Petrel"]
+        b.approve_team("Terns")
+        who = b.authenticate(token)
+        assert who.owner and who.member_name == "<b onmouseover=alert(1)>Ola</b>"
+        detail = json.loads(next(r for r in b.audit_log(20) if r.action == "register").detail)
+        assert detail["owner"] == "Ana Petrel"
+    finally:
+        b.close()
+    page = c.get("/admin", headers=_cookie(site["admin"])).text
+    assert "&lt;b onmouseover=alert(1)&gt;Ola&lt;/b&gt; &lt;t@terns.example&gt; (owner)" in page
+    assert "<b onmouseover" not in page
+    team = c.get("/team", headers=_cookie(token)).text
+    assert '<b id="me">&lt;b onmouseover=alert(1)&gt;Ola&lt;/b&gt;</b>' in team
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -384,6 +502,58 @@ def test_a_team_cannot_fill_the_store_with_junk_across_phases(site, capsys):
     big = site["storage"].parent / "host.json"
     big.write_bytes(_junk(80, 900_000))
     assert _cli(capsys, "submit", str(pids[0]), "--team", "filler", str(big), *site["db"])[0] == 0
+
+
+def _junk_of(i: int, total: int) -> bytes:
+    """Junk of exactly ``total`` bytes (as :func:`_junk`)."""
+    head, tail = b'{"junk": "', b'", "n": ' + str(i).encode() + b"}"
+    return head + bytes([97 + i % 26]) * (total - len(head) - len(tail)) + tail
+
+
+def test_the_quota_is_exact_and_a_stored_file_uploaded_again_is_free(site, capsys):
+    """One rule before and after hashing: accepted when the team stores the very file already, or
+    when its stored bytes plus the upload are at most the quota."""
+    quota = QUOTA_MB << 20
+    c = site["client"]
+    _cli(capsys, "add-team", "edge", *site["db"])
+    tok = _cli(capsys, "token", "--team", "edge", *site["db"])[1].strip()
+    pid = _phase(site, "edge", gt_public=False)
+    a = _junk_of(1, 400_000)
+    assert _upload(site, tok, pid, a).status_code == 201
+    over = _junk_of(2, quota - len(a) + 1)                       # one byte over the quota
+    r = _upload(site, tok, pid, over)
+    assert r.status_code == 413 and "storage quota" in r.json()["error"]
+    exact = _junk_of(2, quota - len(a))                          # exactly at the quota
+    assert _upload(site, tok, pid, exact).status_code == 201
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        team_id = b.team("edge").id
+        assert b.team_storage(team_id) == quota
+    finally:
+        b.close()
+    # full: a file the team stores is free again (API, page form, the library), a new byte is not
+    r = _upload(site, tok, pid, a)
+    assert r.status_code == 201, r.text
+    r = c.post(f"/phases/{pid}/submit", headers=_cookie(tok), files={"file": ("again.json", exact, "application/json")})
+    assert r.status_code == 303 and re.search(r"/submissions/\d+$", r.headers["location"])
+    for data in (_junk_of(3, 100), a[:-2] + b"9}"):           # a small new file; one byte changed
+        r = _upload(site, tok, pid, data)
+        assert r.status_code == 413 and "your team stores 1.0 MiB of its 1.0 MiB" in r.json()["error"]
+    r = c.post(f"/phases/{pid}/submit", headers=_cookie(tok), files={"file": ("new.json", _junk_of(4, 100), "application/json")})
+    assert r.status_code == 413 and "storage quota" in r.text
+    b = Board(site["url"], site["storage"], migrate=False)
+    try:
+        member = b.members(team_id)[0].id
+        assert b.submit(pid, team_id, "lib.json", a, member_id=member, storage_quota=quota) > 0
+        with pytest.raises(ServiceError, match="storage quota") as exc:
+            b.submit(pid, team_id, "lib.json", _junk_of(5, 1), member_id=member, storage_quota=quota)
+        assert exc.value.status == 413
+        assert b.team_storage(team_id) == quota
+        with b.engine.connect() as conn:                         # refused files were not kept
+            shas = set(conn.execute(select(submissions.c.sha256).where(submissions.c.team_id == team_id)).scalars())
+        assert len(shas) == 2
+    finally:
+        b.close()
 
 
 @pytest.mark.parametrize("value", ["0", "-5", "abc", "inf"])

@@ -30,18 +30,21 @@ def auth_router(site: Site) -> APIRouter:
         return render(request, "register.html")
 
     @router.post("/register", response_class=HTMLResponse)
-    def register(request: Request, name: str = Form(...), contact: str = Form(...)):
+    def register(request: Request, name: str = Form(...), contact: str = Form(...), owner: str = Form("")):
+        """A team registers itself: its name, its owner's name and e-mail (the contact)."""
         if not settings.registration:
             raise NotFound("teams are registered by the hosts here")
         try:
             require_same_origin(request)
             if site.uploads.hit(f"register:{client(request)}"):
                 raise ServiceError("too many registrations from your address; try again later", 429)
-            tid, token = board.register_team(name, contact)
+            tid, token = board.register_team(name, contact, owner)
         except ServiceError as exc:
-            return render(request, "register.html", status=exc.status, form_error=str(exc), team_name=name, contact=contact)
-        board.record(f"registration from {client(request)}", "register", team=name, contact=contact)
-        return render(request, "register.html", token=token, team_name=name.strip())
+            return render(request, "register.html", status=exc.status, form_error=str(exc), team_name=name,
+                          contact=contact, owner=owner)
+        board.record(f"registration from {client(request)}", "register", team=name, contact=contact,
+                     owner=owner.strip())
+        return render(request, "register.html", token=token, team_name=name.strip(), owner=owner.strip())
 
     def recovery_on() -> None:
         if settings.smtp is None or not settings.public_url:

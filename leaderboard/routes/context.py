@@ -280,8 +280,10 @@ class Site:
     def may_upload(self, phase_id: int, who: Principal, request: Request | None = None) -> object:
         """Everything about an upload that is checked before its body is read; the phase. The
         team's storage quota is checked here too: full, or less room left than the request's
-        ``Content-Length`` surely needs, is refused now; the room left bounds the body as it is
-        read (``request.scope["bb_quota_left"]``)."""
+        ``Content-Length`` surely needs, is refused now; the room bounds the body as it is read
+        (``request.scope["bb_quota_left"]``). The room is the quota's free bytes, or the team's
+        largest stored file where that is more: an identical re-upload is free (the rule of
+        :meth:`Board.submit`, which decides once the file is hashed)."""
         if who.admin and who.team_id is None:
             raise ServiceError("admin tokens cannot submit; use a team token "
                                "(or 'boatbench leaderboard admin submit')", 403)
@@ -290,21 +292,22 @@ class Site:
             raise ServiceError(f"upload rate limit: try again in {wait:.0f} s", 429)
         ph = self.board.phase(phase_id)
         quota = self.settings.team_storage_bytes
-        left = self.board.check_can_submit(ph, who.team_id, quota)
-        if left is not None and request is not None:
+        room = self.board.check_can_submit(ph, who.team_id, quota)
+        if room is not None and request is not None:
+            used, left = room
             length = request.headers.get("content-length", "")
             if length.isdigit() and int(length) - MULTIPART_SLACK > left:
-                raise ServiceError(storage_refusal(quota - left, quota, int(length)), 413)
-            request.scope["bb_quota_left"] = (left, quota)
+                raise ServiceError(storage_refusal(used, quota, int(length)), 413)
+            request.scope["bb_quota_left"] = (left, quota, used)
         return ph
 
     async def read_upload(self, request: Request, ph) -> tuple[UploadFile, object]:
         """Parse the multipart body (spooled to disk past 1 MiB) under the phase's size limit and
         the room left in the team's storage quota."""
-        left, quota = request.scope.get("bb_quota_left") or (None, None)
+        left, quota, used = request.scope.get("bb_quota_left") or (None, None, None)
         by_quota = left is not None and left < ph.max_bytes
         request.scope["bb_body_limit"] = (left if by_quota else ph.max_bytes) + MULTIPART_SLACK
-        too_large = (storage_refusal(quota - left, quota) if by_quota
+        too_large = (storage_refusal(used, quota) if by_quota
                      else f"file is larger than this phase's limit of {ph.max_bytes} bytes")
         try:
             form = await request.form(max_files=1, max_fields=10)
