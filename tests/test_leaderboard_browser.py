@@ -230,8 +230,10 @@ def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     team = browser.new_context().new_page()
     team.goto(f"{base}/register")
     team.fill("input[name=name]", "Harbour Lab")
+    team.fill("input[name=owner]", "Mara Quay")
     team.fill("input[name=contact]", "lab@harbour.example")
     team.click("form.submit button[type=submit]")
+    assert team.locator("#owner").inner_text() == "Mara Quay"
     token = team.locator("#token").inner_text().strip()
     assert token.startswith("bbt_")
     team.goto(f"{base}/login?next=/phases/{pid}")
@@ -246,6 +248,7 @@ def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     host.click("#pending button:has-text('approve Harbour Lab')")
     host.wait_for_url(re.compile(r"/admin$"))
     assert host.locator("#pending").count() == 0
+    assert "Mara Quay <lab@harbour.example> (owner)" in host.locator("#admin-teams").inner_text()
     team.goto(f"{base}/login?next=/phases/{pid}")
     team.fill("input[name=token]", token)
     team.click("form.submit button[type=submit]")

@@ -741,3 +741,54 @@ def test_an_owner_invites_and_removes_a_member_in_a_browser(browser, site, tmp_p
     assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(dana_token)).status_code == 401
     rc_log = c.get("/admin", headers=_cookie(site["admin"])).text
     assert "remove-member" in rc_log and "dana@sailors.example" in rc_log
+
+
+@pytest.mark.browser
+def test_a_host_adds_and_removes_a_member_on_the_hosts_page_in_a_browser(browser, site):
+    base = site["server"].base
+    c = site["client"]
+    b = Board(site["url"], site["storage"], migrate=False)
+    tid = b.add_team("Cormorants", contact="lead@cormorants.example", owner="Lead")
+    b.close()
+    host = browser.new_context().new_page()
+    host.goto(f"{base}/login?next=/admin")
+    host.fill("input[name=token]", site["admin"])
+    host.click("form.submit button[type=submit]")
+    host.wait_for_url(re.compile(r"/admin$"))
+    row = host.locator(f"#admin-teams tr[data-team='{tid}']")
+    assert "Lead <lead@cormorants.example> (owner)" in row.inner_text()
+    assert row.locator("button:has-text('remove Lead')").count() == 0          # the owner stays
+    row.locator("input[name=name]").fill("Kai <i>")
+    row.locator("input[name=email]").fill("kai@cormorants.example")
+    row.locator("button:has-text('add member to Cormorants')").click()
+    host.wait_for_selector("#new-token")
+    token = host.locator("#new-token").inner_text().strip()
+    assert token.startswith("bbt_") and "Kai <i> is a member of team Cormorants" in host.locator("#new-member").inner_text()
+    assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(token)).status_code == 200
+    kai = browser.new_context().new_page()                       # Kai signs in with it
+    kai.goto(f"{base}/login?next=/team")
+    kai.fill("input[name=token]", token)
+    kai.click("form.submit button[type=submit]")
+    kai.wait_for_url(re.compile(r"/team$"))
+    assert kai.locator("#me").inner_text() == "Kai <i>"
+    host.goto(f"{base}/admin")                                   # shown once
+    assert host.locator("#new-token").count() == 0
+    # a bad address: one line, nothing added
+    row = host.locator(f"#admin-teams tr[data-team='{tid}']")
+    row.locator("input[name=name]").fill("Bad")
+    row.evaluate("r => r.querySelector('input[name=email]').type = 'text'")   # past the browser's own check
+    row.locator("input[name=email]").fill("no address")
+    row.locator("button:has-text('add member to Cormorants')").click()
+    assert "expected an e-mail address" in host.locator("#member-error").inner_text()
+    host.goto(f"{base}/admin")
+    row = host.locator(f"#admin-teams tr[data-team='{tid}']")
+    assert "Bad" not in row.inner_text()
+    row.locator("button:has-text('remove Kai <i>')").click()
+    host.wait_for_url(re.compile(r"/admin$"))
+    assert "Kai" not in host.locator(f"#admin-teams tr[data-team='{tid}']").inner_text()
+    audit = host.locator("#audit").inner_text()
+    assert re.search(r"\(web\)\s+remove-member\s+.*kai@cormorants\.example", audit)
+    assert re.search(r"\(web\)\s+add-member\s+.*kai@cormorants\.example", audit)
+    kai.goto(f"{base}/team")                                     # Kai's token stopped at once
+    assert kai.locator("#me").count() == 0
+    assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(token)).status_code == 401
