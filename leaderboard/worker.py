@@ -18,6 +18,7 @@ import threading
 import time
 import traceback
 from collections import deque
+from dataclasses import dataclass
 from pathlib import Path
 
 from boatbench.leaderboard import jobs, ranking
@@ -101,11 +102,50 @@ def score_file(data: bytes, filename: str, kind: str, *, dataset: str, split: st
     return results
 
 
+@dataclass
+class Scored:
+    """A scored job: what the worker stores. ``results`` (with ``"intervals"``) and ``details`` (the
+    scorer's per-box statistics, for the plots) are the shown part's, the whole file's or, for a
+    split test set, the public part's; ``scores``: their per-video scores for the file store
+    (:func:`~boatbench.leaderboard.uncertainty.add_intervals`); ``private``: ``(results, scores)``
+    of the private part of a split test set, else None."""
+
+    results: dict
+    details: dict
+    scores: bytes
+    private: tuple[dict, bytes] | None = None
+
+
+def score_job(data: bytes, filename: str, kind: str, *, gt, private_videos=None, **kw) -> Scored:
+    """Everything a job computes: the whole file scored (its check), for a split test set each
+    part scored on its own, and the intervals and per-video scores of what is stored. Raises
+    :class:`Rejected`."""
+    details: dict = {}
+    results = score_file(data, filename, kind, details=details, gt=gt, **kw)
+    if not private_videos:
+        return Scored(results, details, add_intervals(results, details))
+    parts = {}
+    hidden = set(private_videos)
+    for part, names in (("public", [v for v in gt.videos if v not in hidden]),
+                        ("private", [v for v in gt.videos if v in hidden])):
+        subset = gt.subset(names)
+        part_details: dict = {}
+        try:
+            part_results = score_file(submission_part(data, kind, subset, names), filename, kind,
+                                      details=part_details, gt=subset, **kw)
+        except Rejected as exc:
+            raise Rejected([f"({part} part of the test set) {line}" for line in exc.lines]) from None
+        parts[part] = (part_results, part_details)
+    public, private = parts["public"], parts["private"]
+    return Scored(public[0], public[1], add_intervals(*public), (private[0], add_intervals(*private)))
+
+
 def score_limited(data: bytes, filename: str, kind: str, *, timeout_s: float | None, memory_mb: int | None,
-                  hold_s: float = 0.0, **kw) -> tuple[dict, dict]:
-    """:func:`score_file` in a forked child process under a wall-clock and an address-space limit;
-    returns ``(results, details)``. Raises :class:`Rejected`, :class:`TooCostly`, or RuntimeError
-    (with the child's traceback) for a fault of the scorer."""
+                  hold_s: float = 0.0, **kw) -> Scored:
+    """:func:`score_job` (scoring, parts, intervals and per-video scores: all of a job's work) in a
+    forked child process under one wall-clock and one address-space limit for the whole job.
+    Raises :class:`Rejected`, :class:`TooCostly`, or RuntimeError (with the child's traceback)
+    for a fault of the scorer."""
     import multiprocessing
     import pickle
 
@@ -122,8 +162,7 @@ def score_limited(data: bytes, filename: str, kind: str, *, timeout_s: float | N
             try:
                 if hold_s:
                     time.sleep(hold_s)
-                details: dict = {}
-                outcome = ("ok", score_file(data, filename, kind, details=details, **kw), details)
+                outcome = ("ok", score_job(data, filename, kind, **kw))
             except Rejected as exc:
                 outcome = ("rejected", exc.lines)
             except MemoryError:
@@ -151,7 +190,7 @@ def score_limited(data: bytes, filename: str, kind: str, *, timeout_s: float | N
             raise TooCostly(memory_line)
         raise RuntimeError(f"the scoring process ended with exit code {proc.exitcode} and no result")
     if outcome[0] == "ok":
-        return outcome[1], outcome[2]
+        return outcome[1]
     if outcome[0] == "rejected":
         raise Rejected(outcome[1])
     if outcome[0] == "memory":
@@ -370,27 +409,11 @@ class Worker:
                 return
             try:
                 gt = load_ground_truth(job.dataset, job.split, job.data_root, job.gt_file)
-                results, details = score_limited(
+                # a split phase: the public part is shown, the private part kept
+                done = score_limited(
                     data, job.filename, job.kind, timeout_s=self.job_timeout_s, memory_mb=self.job_memory_mb,
-                    hold_s=self.hold_s, dataset=job.dataset, split=job.split, task=job.task, gt=gt)
-                private, private_scores = None, None
-                if job.private_videos:   # a split phase: the public part is shown, the private part kept
-                    parts = {}
-                    hidden = set(job.private_videos)
-                    for part, names in (("public", [v for v in gt.videos if v not in hidden]),
-                                        ("private", [v for v in gt.videos if v in hidden])):
-                        subset = gt.subset(names)
-                        try:
-                            parts[part] = score_limited(
-                                submission_part(data, job.kind, subset, names), job.filename, job.kind,
-                                timeout_s=self.job_timeout_s, memory_mb=self.job_memory_mb, dataset=job.dataset,
-                                split=job.split, task=job.task, gt=subset)
-                        except Rejected as exc:
-                            raise Rejected([f"({part} part of the test set) {line}" for line in exc.lines]) from None
-                    results, details = parts["public"]
-                    private_scores = add_intervals(*parts["private"])
-                    private = (parts["private"][0], ranking.flatten_metrics(parts["private"][0]))
-                scores = add_intervals(results, details)
+                    hold_s=self.hold_s, dataset=job.dataset, split=job.split, task=job.task, gt=gt,
+                    private_videos=job.private_videos)
             except (Rejected, TooCostly) as exc:
                 self._fail(job, exc.lines)
                 return
@@ -407,7 +430,9 @@ class Worker:
                 return
             if lost.is_set():
                 return
-            stored = (self.board.files.put(scores), private_scores and self.board.files.put(private_scores))
+            results, details = done.results, done.details
+            private = done.private and (done.private[0], ranking.flatten_metrics(done.private[0]))
+            stored = (self.board.files.put(done.scores), done.private and self.board.files.put(done.private[1]))
             written = self._retry(f"writing the result of submission {job.submission_id}", jobs.finish,
                                   self.board.engine, job, results, ranking.flatten_metrics(results), {},
                                   method_name(results), private, stored)

@@ -470,6 +470,40 @@ def test_workers_cap_the_memory_and_time_of_one_job_and_go_on(tmp_path, data_roo
         server.stop()
 
 
+def test_a_jobs_parts_and_intervals_are_computed_under_its_limits(data_root):
+    """The whole job (the file, a split test set's two parts, the intervals and per-video scores
+    that are stored) runs in the one limited child: what comes back is final, and a job over the
+    memory or time limit fails with the limit's line."""
+    from boatbench.leaderboard.uncertainty import load_scores
+    from boatbench.leaderboard.worker import TooCostly, load_ground_truth, score_file, score_limited, submission_part
+    from boatbench.scoring import intervals as iv
+
+    val = load_ground_truth("synth-uav", "val", str(data_root))      # a split tracking phase's big zip
+    with pytest.raises(TooCostly, match="more than 100 MiB of memory"):
+        score_limited(_mot_zip(400_000), "big.zip", "zip", timeout_s=120, memory_mb=100, dataset="synth-uav",
+                      split="val", task="tracking", gt=val, private_videos=["uav-val-001"])
+    gt = load_ground_truth("synth-uav", "test", str(data_root))
+    data = yaw_submission(data_root, "test", 20.0)
+    kw = dict(dataset="synth-uav", split="test", task="yaw", gt=gt)
+    done = score_limited(data, "s.json", "json", timeout_s=120, memory_mb=1024, private_videos=["uav-test-001"], **kw)
+    for results, scores, names in ((done.results, done.scores, ["uav-test-000"]),
+                                   (done.private[0], done.private[1], ["uav-test-001"])):
+        subset = gt.subset(names)       # the reference: the public scorer on the part, intervals from it
+        ref_details: dict = {}
+        ref = score_file(submission_part(data, "json", subset, names), "s.json", "json", dataset="synth-uav",
+                         split="test", task="yaw", gt=subset, details=ref_details)
+        assert results["metrics"] == ref["metrics"] and results["per_video"] == ref["per_video"]
+        assert results["intervals"] == iv.bootstrap_intervals(iv.video_scores(ref, ref_details), resamples=2000, seed=0)
+        assert load_scores(scores).names == names
+    assert "yaw_stats" in done.details
+    plain = score_limited(data, "s.json", "json", timeout_s=120, memory_mb=1024, **kw)
+    assert plain.private is None and load_scores(plain.scores).names == ["uav-test-000", "uav-test-001"]
+    started = time.monotonic()
+    with pytest.raises(TooCostly, match="longer than 1 s"):
+        score_limited(data, "s.json", "json", timeout_s=1, memory_mb=1024, hold_s=30, private_videos=["uav-test-001"], **kw)
+    assert time.monotonic() - started < 10
+
+
 # ---- 3. workers survive a database outage (PostgreSQL through a loopback proxy) ----------------
 
 class Outage:
