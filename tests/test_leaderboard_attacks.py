@@ -10,6 +10,8 @@ import io
 import json
 import re
 import socket
+import subprocess
+import sys
 import threading
 import time
 import zipfile
@@ -478,10 +480,20 @@ def test_a_jobs_parts_and_intervals_are_computed_under_its_limits(data_root):
     from boatbench.leaderboard.worker import TooCostly, load_ground_truth, score_file, score_limited, submission_part
     from boatbench.scoring import intervals as iv
 
-    val = load_ground_truth("synth-uav", "val", str(data_root))      # a split tracking phase's big zip
-    with pytest.raises(TooCostly, match="more than 100 MiB of memory"):
-        score_limited(_mot_zip(400_000), "big.zip", "zip", timeout_s=120, memory_mb=100, dataset="synth-uav",
-                      split="val", task="tracking", gt=val, private_videos=["uav-val-001"])
+    # a split tracking phase's big zip, from a fresh process as a worker is (the address-space limit
+    # counts from the parent's size: free heap a long test process has kept would blur it)
+    big = Path(str(data_root) + "-big.zip")
+    big.write_bytes(_mot_zip(400_000))
+    script = ("import sys; from pathlib import Path; from boatbench.leaderboard import worker as w\n"
+              "gt = w.load_ground_truth('synth-uav', 'val', sys.argv[1])\n"
+              "try:\n"
+              "    w.score_limited(Path(sys.argv[2]).read_bytes(), 'big.zip', 'zip', timeout_s=120, memory_mb=100,"
+              " dataset='synth-uav', split='val', task='tracking', gt=gt, private_videos=['uav-val-001'])\n"
+              "except w.TooCostly as exc:\n"
+              "    print(exc.lines[0])\n")
+    out = subprocess.run([sys.executable, "-c", script, str(data_root), str(big)], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0 and out.stdout.startswith("scoring needed more than 100 MiB of memory"), out.stderr[-2000:]
     gt = load_ground_truth("synth-uav", "test", str(data_root))
     data = yaw_submission(data_root, "test", 20.0)
     kw = dict(dataset="synth-uav", split="test", task="yaw", gt=gt)
