@@ -729,7 +729,7 @@ def test_an_owner_invites_and_removes_a_member_in_a_browser(browser, site, tmp_p
     assert dana.locator("#member").inner_text().strip() == "Dana"
     # the owner sees who uploaded it, and removes Dana
     owner.goto(f"{base}/team")
-    row = owner.locator("#team-submissions tbody tr", has_text=f"dana.json").first.inner_text()
+    row = owner.locator("#team-submissions tbody tr", has_text="dana.json").first.inner_text()
     assert "Dana" in row and str(sub_id) in row
     owner.click("text=remove Dana")
     owner.wait_for_url(re.compile(r"/team$"))
