@@ -73,14 +73,15 @@ def submission_path(runs: Path, ds: str, split: str, task_name: str, method: str
 
 
 def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES,
-            only=None, score: bool = True):
+            only=None, score: bool = True, run: bool = True):
     """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
     :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, infos,
     seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run.
 
     ``reuse``: keep the submissions already in ``runs`` and run only the missing methods;
     ``only``: run just these methods (a stage of a long regeneration); ``score=False``: run, do
-    not score."""
+    not score; ``run=False``: score only the submissions already in ``runs`` (the others are
+    reported as not run)."""
     from boatbench.baselines.run import run_methods
     from boatbench.scoring.intervals import evaluate_with_intervals
 
@@ -102,6 +103,8 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
         todo = [m for m in methods if not (reuse and (out / task / f"{m}.json").exists())]
         if only is not None:
             todo = [m for m in todo if m in only]
+        if not run:
+            todo, methods = [], [m for m in methods if (out / task / f"{m}.json").exists()]
         if todo:
             new: dict = {}
             run_methods(todo, ds, split, task, out, data_root=data_root, progress=progress, info=new,
@@ -224,8 +227,11 @@ def table1(results, split):
     lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | flip rate ↓ | loglik ↑ |", "|---|---|--:|--:|--:|--:|--:|"]
     for ds in DATASETS:
         for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean"):
-            y = results[(ds, split, "yaw", m)]["metrics"]["yaw"]
-            r = results[(ds, split, "yaw", m)]
+            r = results.get((ds, split, "yaw", m))
+            if r is None:
+                lines.append(f"| {LABEL[m]} | {ds} | not run | | | | |")
+                continue
+            y = r["metrics"]["yaw"]
             name = "**+Run. Mean**" if m == "distribution-running-mean" else LABEL[m]
             lines.append(f"| {name} | {ds} | {fmt_ci(r, 'acc30')} | {fmt_ci(r, 'median_error')} | {fmt(y['acc15'])} | "
                          f"{fmt(y.get('flip_rate'))} | {fmt(y.get('loglik'), 2)} |")
@@ -248,7 +254,10 @@ def table3(results, split):
     for ds in DATASETS:
         for m in ("trajectory", "hyperposepdf", "hyperposepdf-marginal-mode", "mode-running-mean",
                   "distribution-running-mean-paper", "distribution-running-mean", "implicitpdf"):
-            r = results[(ds, split, "tracking", m)]
+            r = results.get((ds, split, "tracking", m))
+            if r is None:
+                lines.append(f"| {ds} | {LABEL[m].lstrip('+')} | not run | | | |")
+                continue
             y = r["metrics"]["yaw"]
             lines.append(f"| {ds} | {LABEL[m].lstrip('+') if m == 'implicitpdf' else LABEL[m]} | {fmt_ci(r, 'acc30')} | "
                          f"{fmt_ci(r, 'median_error')} | {y['n']} | {fmt(y.get('flip_rate'))} |")
@@ -270,6 +279,8 @@ def yaw_table_all(results, split, task):
     lines = ["| Dataset | Method | " + " | ".join(keys) + " |", "|---|---|" + "--:|" * len(keys)]
     for ds in DATASETS:
         for m in dict((t[0], t[4]) for t in TASKS)[task]:
+            if (ds, split, task, m) not in results:
+                continue
             y = results[(ds, split, task, m)]["metrics"]["yaw"]
             cells = [str(y[k]) if isinstance(y.get(k), int) else fmt(y.get(k), 2) for k in keys]
             lines.append(f"| {ds} | {m} | " + " | ".join(cells) + " |")
@@ -429,6 +440,8 @@ def main(argv=None) -> int:
     ap.add_argument("--reuse", action="store_true",
                     help="keep the submissions already in --runs, run only the missing ones")
     ap.add_argument("--resamples", type=int, default=RESAMPLES, help="bootstrap resamples over videos")
+    ap.add_argument("--score-only", action="store_true",
+                    help="run nothing: score the submissions in --runs; the missing ones are reported as not run")
     ap.add_argument("--stage", nargs="+", metavar="METHOD",
                     help="only run these methods into --runs (missing ones; no scoring, no docs): a stage of a "
                          "long regeneration, finished later with --reuse")
@@ -438,7 +451,8 @@ def main(argv=None) -> int:
     if args.stage:
         run_all(args.data_root, args.splits, runs, args.progress, reuse=True, only=set(args.stage), score=False)
         return 0
-    all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse, args.resamples)
+    all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse or args.score_only,
+                                        args.resamples, run=not args.score_only)
     all_comps = comparisons(runs, args.data_root, args.splits, seeds, args.resamples)
     results = {k[:4]: v for k, v in all_results.items() if k[4] == 0}      # the shipped checkpoints
     comps = {k[:5]: v for k, v in all_comps.items() if k[5] == 0}
@@ -486,6 +500,11 @@ def main(argv=None) -> int:
         "have seen the box noise of the last two tasks.",
         "",
     ]
+    missing = [f"{LABEL[m].lstrip('+')} on {ds} {split} ({task})" for ds in DATASETS for split in args.splits
+               for task, _, _, _, methods in TASKS for m in methods if (ds, split, task, m) not in results]
+    if missing:
+        md += ["**Not run in this regeneration** (shown as \"not run\"; `--reuse` runs only what is missing): "
+               + "; ".join(missing) + ".", ""]
     for split in args.splits:
         md += [f"## Does time help? Paired differences ({split})", "", drm_statement(comps, split), "",
                significance_table(comps, results, split), ""]
