@@ -94,15 +94,31 @@ def _hota(pr: _Prepared) -> dict:
     bad_frames = pr.fp.conflict_frames(support)
     take = support & ~bad_frames[pr.fp.f]
     m_g, m_t, m_sim = [pr.p_g[take]], [pr.p_t[take]], [pr.fp.sim[take]]
-    for f in np.flatnonzero(bad_frames):
-        lo, hi = pr.fp.frame_slice(f)
-        sim = pr.fp.dense(f, pr.fp.sim, lo, hi)
-        rows, cols = linear_sum_assignment(-pr.fp.dense(f, score, lo, hi))
-        keep = sim[rows, cols] > 0
-        rows, cols = rows[keep], cols[keep]
-        m_g.append(pr.gt_lab[pr.fp.gs[f] + rows])
-        m_t.append(pr.tr_lab[pr.fp.ps[f] + cols])
-        m_sim.append(sim[rows, cols])
+    bad = np.flatnonzero(bad_frames)
+    if bad.size:
+        # one Hungarian per conflicting frame on its dense (gt, prediction) matrices, as
+        # FramePairs.dense builds them; the frames' pair ranges and offsets looked up at once
+        fp = pr.fp
+        los = np.searchsorted(fp.f, bad, "left").tolist()
+        his = np.searchsorted(fp.f, bad, "right").tolist()
+        gs, ps = fp.gs[bad].tolist(), fp.ps[bad].tolist()
+        ng, np_ = fp.ng[bad].tolist(), fp.np_[bad].tolist()
+        g_rows, p_rows, sims = [], [], []
+        for lo, hi, g0, p0, a, b in zip(los, his, gs, ps, ng, np_):
+            i, j = fp.gr[lo:hi] - g0, fp.pr[lo:hi] - p0
+            sim = np.zeros((a, b))
+            sim[i, j] = fp.sim[lo:hi]
+            weight = np.zeros((a, b))
+            weight[i, j] = score[lo:hi]
+            rows, cols = linear_sum_assignment(-weight)
+            s = sim[rows, cols]
+            keep = s > 0
+            g_rows.append(rows[keep] + g0)
+            p_rows.append(cols[keep] + p0)
+            sims.append(s[keep])
+        m_g.append(pr.gt_lab[np.concatenate(g_rows)])
+        m_t.append(pr.tr_lab[np.concatenate(p_rows)])
+        m_sim.append(np.concatenate(sims))
     m_g, m_t, m_sim = np.concatenate(m_g), np.concatenate(m_t), np.concatenate(m_sim)
     # passes[i]: number of alphas at which match i counts (alphas ascending).
     passes = np.searchsorted(_ALPHA_THR, m_sim, side="right")
