@@ -146,11 +146,11 @@ class YawStats:
 
     @property
     def has_so3(self) -> bool:
-        return bool(np.any(~np.isnan(self.so3_err)))
+        return not np.isnan(self.so3_err).all()
 
     @property
     def has_heading(self) -> bool:
-        return bool(np.any(~np.isnan(self.heading_err)))
+        return not np.isnan(self.heading_err).all()
 
     def subset(self, mask) -> "YawStats":
         """The boxes under ``mask``; pairs whose both boxes are kept."""
@@ -205,21 +205,28 @@ def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
     """
     present = ~np.isnan(stats.pred)
     n_all = len(stats)
-    scored = np.ones(n_all, bool) if count_missing else present
     err_all = stats.err
-    so3 = None
-    if stats.has_so3:
-        so3 = stats.so3_err[~np.isnan(stats.so3_err) & scored]
-    heading = stats.heading_err[~np.isnan(stats.heading_err) & scored] if stats.has_heading else None
+    has_so3, has_heading = stats.has_so3, stats.has_heading      # each one pass, asked once
+    so3 = heading = None
+    if has_so3:
+        so3 = stats.so3_err[~np.isnan(stats.so3_err) & (True if count_missing else present)]
+    if has_heading:
+        heading = stats.heading_err[~np.isnan(stats.heading_err) & (True if count_missing else present)]
+    # (1 + cos err) / 2 where predicted, else 0: the same operations in place (no temporaries)
+    similarity = np.deg2rad(err_all)
+    np.cos(similarity, out=similarity)
+    similarity += 1.0
+    similarity /= 2.0
+    similarity[~present] = 0.0
     pooled = PooledYaw(
-        err=err_all[scored], n_labelled=n_all, n_missing=int(n_all - np.count_nonzero(present)),
-        similarity=np.where(present, (1.0 + np.cos(np.deg2rad(err_all))) / 2.0, 0.0),
+        err=err_all if count_missing else err_all[present], n_labelled=n_all,
+        n_missing=int(n_all - np.count_nonzero(present)), similarity=similarity,
         # the floor already stands in loglik where a distribution is missing
-        loglik=stats.loglik[scored] if stats.has_probs else None,
-        hpd_above=stats.hpd_above[scored] if stats.has_probs else None,
+        loglik=(stats.loglik if count_missing else stats.loglik[present]) if stats.has_probs else None,
+        hpd_above=(stats.hpd_above if count_missing else stats.hpd_above[present]) if stats.has_probs else None,
         pair_steady=stats.pair_steady, pair_flip=stats.pair_flip, pair_jit=stats.pair_jit, so3_err=so3,
         heading_err=heading)
-    return compute_yaw(pooled, has_probs=stats.has_probs, has_so3=stats.has_so3, has_heading=stats.has_heading)
+    return compute_yaw(pooled, has_probs=stats.has_probs, has_so3=has_so3, has_heading=has_heading)
 
 
 # --- building statistics for one video --------------------------------------------------------------
@@ -284,16 +291,23 @@ def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_
 class _Subset:
     """What :func:`finalize` reads of ``stats.subset(mask)``, without copying the other columns."""
 
-    def __init__(self, stats: YawStats, mask: np.ndarray):
-        for k in ("pred", "err", "loglik", "hpd_above", "so3_err", "heading_err"):
+    def __init__(self, stats: YawStats, mask: np.ndarray, has_so3: bool, has_heading: bool):
+        # columns finalize does not read (no distributions, no full rotations, no headings in the
+        # whole set) are left out
+        for k in ("pred", "err") + (("loglik", "hpd_above") if stats.has_probs else ()):
             setattr(self, k, getattr(stats, k)[mask])
         keep = mask[stats.pair_i] & mask[stats.pair_j] if stats.pair_i.size else np.zeros(0, bool)
         for k in _PAIR_FIELDS:
             setattr(self, k, getattr(stats, k)[keep])
         self.pair_i = stats.pair_i[keep]
         self.has_probs = stats.has_probs
-        self.has_so3 = bool(np.any(~np.isnan(self.so3_err)))
-        self.has_heading = bool(np.any(~np.isnan(self.heading_err)))
+        self.has_so3 = self.has_heading = False
+        if has_so3:
+            self.so3_err = stats.so3_err[mask]
+            self.has_so3 = not np.isnan(self.so3_err).all()
+        if has_heading:
+            self.heading_err = stats.heading_err[mask]
+            self.has_heading = not np.isnan(self.heading_err).all()
 
     def __len__(self) -> int:
         return int(self.pred.shape[0])
@@ -303,15 +317,17 @@ def breakdowns(stats: YawStats, *, count_missing: bool = True) -> dict:
     """Metrics per box size, distance class and motion (only groups with boxes)."""
     out: dict[str, dict] = {}
 
-    def part(mask):
-        return finalize(_Subset(stats, mask), count_missing=count_missing)
+    has_so3, has_heading = stats.has_so3, stats.has_heading
 
-    sizes = {name: part(stats.size == k) for k, name in enumerate(SIZE_NAMES) if np.any(stats.size == k)}
-    out["size"] = sizes
+    def parts(label, classes):
+        masks = ((name, label == k) for k, name in classes)
+        return {name: finalize(_Subset(stats, m, has_so3, has_heading), count_missing=count_missing)
+                for name, m in masks if m.any()}
+
+    out["size"] = parts(stats.size, enumerate(SIZE_NAMES))
     dcls = distance_class(stats.distance)
     if np.any(dcls >= 0):
-        out["distance"] = {name: part(dcls == k) for k, name in enumerate(DISTANCE_NAMES) if np.any(dcls == k)}
+        out["distance"] = parts(dcls, enumerate(DISTANCE_NAMES))
     if np.any(stats.moving >= 0):
-        out["motion"] = {name: part(stats.moving == k)
-                         for k, name in ((1, "moving"), (0, "stationary")) if np.any(stats.moving == k)}
+        out["motion"] = parts(stats.moving, ((1, "moving"), (0, "stationary")))
     return out
