@@ -73,6 +73,13 @@ class FrameTable:
     def row_of(self, frame_index: np.ndarray) -> np.ndarray:
         """Row numbers for the given frame indices (-1 where the frame is unknown)."""
         fi = np.asarray(frame_index, dtype=np.int64)
+        n = len(self)
+        if (n and int(self.frame_index[-1]) - int(self.frame_index[0]) == n - 1
+                and (n == 1 or bool((self.frame_index[1:] > self.frame_index[:-1]).all()))):
+            # increasing frame indices spanning n - 1 are first, first + 1, ...: the row is an offset
+            # (a difference beyond int64 wraps to a value outside 0..n-1, so it stays -1)
+            pos = fi - self.frame_index[0]
+            return np.where((pos >= 0) & (pos < n), pos, -1)
         pos = np.searchsorted(self.frame_index, fi)
         pos = np.clip(pos, 0, max(len(self) - 1, 0))
         ok = (len(self) > 0) & (self.frame_index[pos] == fi) if len(self) else np.zeros(fi.shape, bool)

@@ -81,11 +81,22 @@ class _Collector(ProblemCollector):
             self.file = saved
 
 
-def _frame_rows(sub, ds, gt, codes, rows_mask, pc) -> np.ndarray:
-    """Row of each prediction's frame in its video's FrameTable (-1 unknown); reports unknown frames."""
+def _rows_by_video(codes: np.ndarray, mask: np.ndarray, videos: int) -> list[np.ndarray]:
+    """Per video ``v``: the rows ``i`` under ``mask`` with ``codes[i] == v``, ascending (one stable
+    sort instead of a pass over all rows per video)."""
+    idx = np.flatnonzero(mask & (codes >= 0))
+    c = codes[idx]
+    order = np.argsort(c, kind="stable")
+    idx = idx[order]
+    bounds = np.searchsorted(c[order], np.arange(videos + 1)).tolist()
+    return [idx[bounds[v]:bounds[v + 1]] for v in range(videos)]
+
+
+def _frame_rows(sub, ds, gt, groups, pc) -> np.ndarray:
+    """Row of each prediction's frame in its video's FrameTable (-1 unknown); reports unknown frames.
+    ``groups``: the rows to look up per video (:func:`_rows_by_video`)."""
     out = np.full(sub.n, -1, np.int64)
-    for v, name in enumerate(gt.names):
-        sel = np.flatnonzero((codes == v) & rows_mask)
+    for name, sel in zip(gt.names, groups):
         if sel.size == 0:
             continue
         r = ds.videos[name].frames.row_of(sub.frame[sel])
@@ -158,9 +169,9 @@ def resolve(sub: Submission, ds: Dataset, gt: GtIndex | None = None) -> tuple[Re
             pc.total += max(0, bad.size - pc.limit)
         # video / frame / track_id keys
         key_rows = ~has_ann & (codes >= 0)
-        _frame_rows(sub, ds, gt, codes, key_rows, pc)
-        for v, name in enumerate(gt.names):
-            sel = np.flatnonzero(key_rows & (codes == v))
+        groups = _rows_by_video(codes, key_rows, len(gt.names))
+        _frame_rows(sub, ds, gt, groups, pc)
+        for v, (name, sel) in enumerate(zip(gt.names, groups)):
             if sel.size == 0:
                 continue
             lo, hi = gt.offsets[v], gt.offsets[v + 1]
@@ -199,7 +210,8 @@ def resolve(sub: Submission, ds: Dataset, gt: GtIndex | None = None) -> tuple[Re
         covered = {int(c) for c in np.unique(_box_video(gt, box[have]))} if have.size else set()
     else:
         codes = _video_codes(sub, gt, pc, np.ones(n, bool))
-        _frame_rows(sub, ds, gt, codes, codes >= 0, pc)
+        groups = _rows_by_video(codes, True, len(gt.names))
+        _frame_rows(sub, ds, gt, groups, pc)
         # duplicates: one box per track id per frame
         if n:
             order = stable_order(codes, sub.frame, sub.track_id)
@@ -223,9 +235,9 @@ def resolve(sub: Submission, ds: Dataset, gt: GtIndex | None = None) -> tuple[Re
         pc.total += max(0, bad.size - pc.limit)
         _check_probs(sub, pc)
         pc.raise_if_any()
-        rows = {name: np.flatnonzero(codes == v) for v, name in enumerate(gt.names)}
+        rows = dict(zip(gt.names, groups))
         res = Resolved(video_code=codes, video_rows=rows)
-        covered = {int(c) for c in np.unique(codes)} if n else set()
+        covered = {v for v, g in enumerate(groups) if g.size}     # every code is a video's here
     _warn_units(sub, warnings)
     if sub.yaw_probs is not None:
         has = ~np.all(np.isnan(sub.yaw_probs), axis=1)
