@@ -115,6 +115,10 @@ def entry_path(folder: Path, source: Path, dataset, split, variant: str = "") ->
 
 # --- encoding: dataclasses and JSON values, arrays apart ------------------------------------------
 
+#: JSON values that encode as themselves.
+_PLAIN = frozenset((str, int, float, bool, type(None)))
+
+
 def _encode(obj, arrays: dict):
     if isinstance(obj, np.ndarray):
         if obj.dtype.hasobject:
@@ -130,6 +134,8 @@ def _encode(obj, arrays: dict):
             raise TypeError("non-string key")
         return {"$d": [[k, _encode(v, arrays)] for k, v in obj.items()]}
     if type(obj) is list:
+        if set(map(type, obj)) <= _PLAIN:           # (a frame table's file names): one C-level pass
+            return {"$l": list(obj)}
         return {"$l": [_encode(v, arrays) for v in obj]}
     if obj is None or type(obj) in (str, int, float, bool):
         return obj
@@ -148,7 +154,10 @@ def _decode(obj, arrays):
     if "$d" in obj:
         return {k: _decode(v, arrays) for k, v in obj["$d"]}
     if "$l" in obj:
-        return [_decode(v, arrays) for v in obj["$l"]]
+        items = obj["$l"]
+        if dict not in set(map(type, items)):       # plain values only: nothing to decode
+            return items
+        return [_decode(v, arrays) for v in items]
     if "$n" in obj:
         return np.dtype(obj["$n"]).type(obj["v"])
     raise ValueError("bad cache entry")
