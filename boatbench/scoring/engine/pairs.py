@@ -77,8 +77,9 @@ class FramePairs:
         self.active_frames = np.flatnonzero((self.ng > 0) & (self.np_ > 0))
         self._g_corners, self._g_area = _corners_and_area(self.g_box)
         self._p_corners, self._p_area = _corners_and_area(self.p_box)
+        self._tiny_boxes = bool((self._g_area <= _EPS).any() or (self._p_area <= _EPS).any())
         self._collect(normalised)
-        del self._g_corners, self._g_area, self._p_corners, self._p_area
+        del self._g_corners, self._g_area, self._p_corners, self._p_area, self._tiny_boxes
 
     def _collect(self, normalised: bool):
         frames = self.active_frames
@@ -126,9 +127,12 @@ class FramePairs:
             cand &= (np.arange(a)[None, :] < na[:, None])[:, :, None]
         if pad_p:
             cand &= (np.arange(b)[None, :] < nb[:, None])[:, None, :]
-        k, i, j = np.nonzero(cand)
+        # flat positions (row-major, as np.nonzero): one take instead of a 3-index gather
+        flat = np.flatnonzero(cand)
+        w = w.reshape(-1)[flat]
+        k, ij = np.divmod(flat, a * b)
+        i, j = np.divmod(ij, b)
         g_rows, p_rows = gs[k] + i, ps[k] + j
-        w = w[k, i, j]
         h = np.minimum(gc[3][g_rows], pc[3][p_rows]) - np.maximum(gc[1][g_rows], pc[1][p_rows])
         y = h > 0
         if not y.all():
@@ -136,8 +140,12 @@ class FramePairs:
         inter = w * h
         area1, area2 = self._g_area[g_rows], self._p_area[p_rows]
         union = area1 + area2 - inter
-        inter = np.where((area1 <= _EPS) | (area2 <= _EPS) | (union <= _EPS), 0.0, inter)
-        union = np.where(union <= _EPS, 1.0, union)
+        degenerate = union <= _EPS
+        if self._tiny_boxes:
+            degenerate |= (area1 <= _EPS) | (area2 <= _EPS)
+        if degenerate.any():              # (rare: the masks stay unapplied where they change nothing)
+            inter = np.where(degenerate, 0.0, inter)
+            union = np.where(union <= _EPS, 1.0, union)
         sim = inter / union
         pos = sim > 0
         if not pos.all():
