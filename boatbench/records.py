@@ -30,7 +30,6 @@ import operator
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from functools import cached_property, lru_cache
-from importlib import resources
 from typing import Annotated
 
 import msgspec
@@ -1107,6 +1106,8 @@ def schema_text(schema: dict) -> str:
 @lru_cache(maxsize=None)
 def load_schema(name: str) -> dict:
     """A schema shipped in ``boatbench.schemas`` (``submission``, ``results`` or ``annotations``)."""
+    from importlib import resources      # lazy: 4 ms of start-up that scoring does not need
+
     text = resources.files("boatbench.schemas").joinpath(f"{name}.schema.json").read_text("utf-8")
     return json.loads(text)
 

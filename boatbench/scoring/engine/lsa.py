@@ -2,7 +2,8 @@
 
 Importing ``scipy.optimize`` takes about 0.35 s (it pulls in ``scipy.linalg``, ``scipy.sparse``
 and the rest of the optimisers), a tenth of a large evaluation. The assignment solver itself is
-one self-contained compiled module, which is loaded on its own when it can be; otherwise (and
+one self-contained compiled module, which is loaded on its own when it can be (found through
+scipy's import spec, so not even ``scipy/__init__`` runs); otherwise (and
 when ``scipy.optimize`` is imported already) the public import is used. Either way it is the very
 same compiled function, so results and tie-breaking are the same.
 """
@@ -19,9 +20,10 @@ def _load():
             import importlib.util
             from pathlib import Path
 
-            import scipy
-
-            folder = Path(scipy.__file__).parent / "optimize"
+            # where scipy lies, without running its __init__ (10-20 ms of imports, _pep440 and
+            # sysconfig among them, that the compiled solver does not need)
+            spec = importlib.util.find_spec("scipy")
+            folder = Path(spec.origin).parent / "optimize"
             for suffix in importlib.machinery.EXTENSION_SUFFIXES:
                 path = folder / f"_lsap{suffix}"
                 if path.is_file():
