@@ -164,6 +164,8 @@ def heading_errors(video: Video, pred_yaw: np.ndarray, count_missing: bool) -> n
     """
     lab = video.boxes.labelled
     gt = video.boxes.heading[lab]
+    if np.isnan(gt).all():
+        return np.full(gt.shape, np.nan)         # no labelled heading: NaN everywhere, as below
     cam = video.frame_meta_for_boxes("gimbal_heading")[lab]
     err = yaw_error_deg(yaw_to_heading(np.nan_to_num(pred_yaw), np.nan_to_num(cam)), np.nan_to_num(gt))
     err = np.where(np.isnan(pred_yaw), ym.MISSING_ERROR if count_missing else np.nan, err)
