@@ -72,10 +72,24 @@ def accuracy_at(err, threshold_deg: float):
     return None if err.size == 0 else float(100.0 * np.count_nonzero(err <= threshold_deg) / err.size)
 
 
+def median_of(values: np.ndarray) -> float:
+    """``np.median`` of a non-empty 1-d float64 array, the same value with one partition instead
+    of two: the upper middle order statistic, and for an even count the largest value left of it
+    (``np.median`` takes the mean ``(lo + hi) / 2`` of the same two values). NaN anywhere:
+    ``np.median`` itself."""
+    n = values.size
+    if np.isnan(values).any():
+        return float(np.median(values))
+    m = n // 2
+    part = np.partition(values, m)
+    hi = part[m]
+    return float(hi) if n % 2 else float((part[:m].max() + hi) / 2.0)
+
+
 def median_error(err):
     """Median of the errors (deg); ``None`` for no boxes."""
-    err = np.asarray(err, dtype=np.float64)
-    return None if err.size == 0 else float(np.median(err))
+    err = np.asarray(err, dtype=np.float64).reshape(-1)
+    return None if err.size == 0 else median_of(err)
 
 
 def mean_error(err):
@@ -151,7 +165,7 @@ _YAW = [
          f"over pairs whose truth turns `err(gt_t, gt_t+1) < {STEADY_TURN_DEG:g}`: "
          f"`100 * #(err(pred_t, pred_t+1) > {FLIP_TURN_DEG:g}) / #pairs`"),
     _yaw("jitter", "deg", False, "pooled", None, "Jitter",
-         lambda p: float(np.median(p.pair_jit)) if p.pair_jit.size else None,
+         lambda p: median_of(np.asarray(p.pair_jit, dtype=np.float64).reshape(-1)) if p.pair_jit.size else None,
          "median over all pairs of `err(pred_t+1 - pred_t, gt_t+1 - gt_t)`"),
     _yaw("n_pairs", "count", None, "sum", 0, "Pairs", lambda p: int(p.pair_jit.size),
          "pairs used by `flip_rate`/`jitter`"),

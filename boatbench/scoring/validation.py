@@ -131,11 +131,15 @@ def _check_probs(sub: Submission, pc) -> None:
 
 
 def _warn_units(sub: Submission, warnings: list[str]) -> None:
-    yaw = sub.yaw[~np.isnan(sub.yaw)]
+    yaw = sub.yaw
+    if np.isnan(yaw).any():           # (no copy where every row has a yaw)
+        yaw = yaw[~np.isnan(yaw)]
     if yaw.size >= 10 and yaw.min() >= 0.0 and yaw.max() <= 2 * np.pi + 1e-9 and np.ptp(yaw) > 1.0:
         warnings.append(f"{sub.name}: all yaw values lie in [0, 2pi]: are they radians? boatbench expects degrees")
     if sub.task == "tracking":
-        b = sub.bbox[~np.isnan(sub.bbox).any(axis=1)]
+        b = sub.bbox
+        if np.isnan(b).any():
+            b = b[~np.isnan(b).any(axis=1)]
         if b.size and b.min() >= 0.0 and b.max() <= 1.0:
             warnings.append(f"{sub.name}: all boxes lie within [0, 1]: are they normalised? boatbench expects pixels")
 
