@@ -173,3 +173,20 @@ def test_finalize_temporal_equals_the_simple_functions():
     steady = err(gt[i], gt[j]) < 30.0
     assert m["flip_rate"] == pytest.approx(100.0 * np.mean(err(pred[i], pred[j])[steady] > 90.0))
     assert m["jitter"] == pytest.approx(np.median(err(pred[j] - pred[i], gt[j] - gt[i])))
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 7, 8, 9, 1000, 1001, 65536, 65537])
+def test_median_of_is_numpys_median_bit_for_bit(n):
+    """registry.median_of (one partition) gives numpy's median, ties, repeated values and NaN included."""
+    rng = np.random.default_rng(n)
+    cases = [rng.uniform(0, 180, n), rng.integers(0, 4, n).astype(np.float64), np.round(rng.uniform(0, 180, n), 1),
+             np.full(n, 180.0), rng.uniform(-1e300, 1e300, n)]
+    with_nan = rng.uniform(0, 180, n)
+    with_nan[rng.integers(0, n)] = np.nan
+    cases.append(with_nan)
+    for values in cases:
+        want = np.median(values)
+        got = registry.median_of(values.copy())
+        assert np.float64(got).tobytes() == np.float64(want).tobytes(), (values[:5], got, want)
+        me = registry.median_error(values)
+        assert (math.isnan(me) and np.isnan(want)) or me == float(want)
