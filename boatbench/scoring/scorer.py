@@ -110,9 +110,14 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
     sizes = np.diff(np.r_[starts, rows.size])
     group = np.repeat(np.arange(starts.size), sizes)
     # first = earliest frame, last = latest frame (the first such row when frames repeat)
-    by_first = stable_order(group, frame[order])          # ties: input order (stable)
-    by_last = stable_order(group, -frame[order])
-    first, last = rows[by_first[starts]], rows[by_last[starts]]
+    f_sorted = frame[order]
+    if not ((t_sorted[1:] == t_sorted[:-1]) & (f_sorted[1:] <= f_sorted[:-1])).any():
+        # frames increase within every track (boxes sorted by frame): a group's first and last row
+        first, last = rows[starts], rows[starts + sizes - 1]
+    else:
+        by_first = stable_order(group, f_sorted)           # ties: input order (stable)
+        by_last = stable_order(group, -f_sorted)
+        first, last = rows[by_first[starts]], rows[by_last[starts]]
     dt = (b.frame[last] - b.frame[first]) / fps
     valid = (sizes >= 2) & (dt > 0)
     world = ground_positions(video)
@@ -124,15 +129,17 @@ def track_motion(video: Video, labelled: np.ndarray) -> np.ndarray:
         else:
             use_world = np.zeros(starts.size, bool)
             w_speed = np.zeros(starts.size)
-        c = b.centers()
+        # box centres (as BoxTable.centers computes them) of the first and last rows only
+        cf = b.bbox[first, :2] + b.bbox[first, 2:] / 2.0
+        cl = b.bbox[last, :2] + b.bbox[last, 2:] / 2.0
         diag = np.hypot(b.bbox[rows, 2], b.bbox[rows, 3])
         mean_diag = np.add.reduceat(diag, starts) / sizes
-        i_speed = np.hypot(c[last, 0] - c[first, 0], c[last, 1] - c[first, 1]) / np.maximum(mean_diag, 1e-9) / dt
+        i_speed = np.hypot(cl[:, 0] - cf[:, 0], cl[:, 1] - cf[:, 1]) / np.maximum(mean_diag, 1e-9) / dt
     # reduceat sums in another order than np.mean: redo the few tracks that are that close to the threshold
     near = np.flatnonzero(valid & ~use_world & (np.abs(i_speed - MOVING_DIAGONALS_PER_S) <= 1e-9 * MOVING_DIAGONALS_PER_S))
     for k in near:
         d = float(np.mean(diag[starts[k]:starts[k] + sizes[k]]))
-        i_speed[k] = np.hypot(*(c[last[k]] - c[first[k]])) / max(d, 1e-9) / dt[k]
+        i_speed[k] = np.hypot(*(cl[k] - cf[k])) / max(d, 1e-9) / dt[k]
     moving = np.where(use_world, w_speed > MOVING_SPEED_MPS, i_speed > MOVING_DIAGONALS_PER_S).astype(np.int8)
     label = np.where(valid, moving, -1).astype(np.int8)
     out[rows] = label[group]
