@@ -157,6 +157,28 @@ def test_track_motion_equals_the_loop(world):
         assert track_motion(v, lab).tolist() == _motion_loop(v, lab).tolist()
 
 
+def test_track_motion_equals_the_loop_on_unsorted_rows_and_repeated_frames():
+    """Rows out of frame order and a track twice in one frame take the sorting path, not the
+    shortcut for frames that increase within every track."""
+    rng = np.random.default_rng(5)
+    for _ in range(15):
+        boxes = []
+        for track in range(1, int(rng.integers(2, 12))):
+            frames = np.sort(rng.choice(np.arange(1, 30), int(rng.integers(1, 9)), replace=False))
+            x0, vx = rng.uniform(0, 800), rng.choice([0.0, 0.3, 2.0, 8.0])
+            boxes += [{"frame": int(f), "track": track, "bbox": [x0 + vx * f, 300.0, 40.0, 20.0],
+                       "yaw": None if rng.random() < 0.2 else 10.0} for f in frames]
+        v = make_video("v", boxes, 30, fps=30.0)
+        b = v.boxes
+        perm = rng.permutation(len(b))
+        for k in ("frame", "track_id", "bbox", "yaw", "heading", "ignore", "ann_id", "category_id"):
+            setattr(b, k, getattr(b, k)[perm])
+        if len(b) > 2:
+            b.frame[rng.integers(0, len(b), 2)] = b.frame[rng.integers(0, len(b), 2)]
+        lab = b.labelled
+        assert track_motion(v, lab).tolist() == _motion_loop(v, lab).tolist()
+
+
 def test_stable_order_equals_numpys_lexsort():
     rng = np.random.default_rng(0)
     for hi in (3, 1000, 1 << 40):                        # (1 << 40) ** 3: numpy's lexsort itself
