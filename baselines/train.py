@@ -62,7 +62,7 @@ VALUE_RULES = {
     ("eval", "yaw_bins"): ("int", 1, False), ("eval", "refine_steps"): ("int", 0, False),
     ("eval", "val_max_crops"): ("int", 1, True),
 }
-#: Keys allowed besides the defaults' and absent unless given (so the shipped configs stay as trained):
+#: Keys allowed besides the defaults' and absent unless given (so a config written before the key stays as trained):
 #: data.box_jitter_copies, jittered copies of the training boxes (box_noise.add_jittered_copies; 0 = none).
 OPTIONAL_KEYS = {"data": ("box_jitter_copies",)}
 

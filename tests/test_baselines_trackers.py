@@ -232,7 +232,11 @@ def test_training_on_jittered_boxes(synth_root, tmp_path):
     from boatbench.errors import InputError
 
     cfg = load_config(method="hyperposepdf", dataset="synth-uav")
-    assert "box_jitter_copies" not in cfg["data"]            # absent unless given: shipped configs unchanged
+    assert cfg["data"]["box_jitter_copies"] == 1              # the shipped models train on one jittered copy
+    f = tmp_path / "plain.json"
+    f.write_text('{"method": "hyperposepdf", "dataset": "synth-uav"}')
+    cfg = load_config(f)
+    assert "box_jitter_copies" not in cfg["data"]            # absent unless given: older configs unchanged
     _, plain = load_crops("synth-uav", "train", cfg, synth_root)
     f = tmp_path / "c.json"
     f.write_text('{"method": "hyperposepdf", "dataset": "synth-uav", "data": {"box_jitter_copies": 2}}')
