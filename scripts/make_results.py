@@ -73,7 +73,7 @@ def submission_path(runs: Path, ds: str, split: str, task_name: str, method: str
 
 
 def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES,
-            only=None, score: bool = True, run: bool = True):
+            only=None, score: bool = True, run: bool = True, seeds=SEEDS):
     """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
     :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, infos,
     seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run.
@@ -86,8 +86,8 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
     from boatbench.scoring.intervals import evaluate_with_intervals
 
     results, infos, seeds_run = {}, {}, {0}
-    jobs = [(ds, split, t, 0) for ds in DATASETS for split in splits for t in TASKS]
-    for seed in SEEDS[1:]:
+    jobs = [(ds, split, t, 0) for ds in DATASETS for split in splits for t in TASKS] if 0 in seeds else []
+    for seed in [sd for sd in seeds if sd]:
         jobs += [(ds, splits[0], t, seed) for ds in DATASETS for t in TASKS]
     for ds, split, (name, task, boxes, _, methods), seed in jobs:
         ckpts = seed_checkpoints(ds, seed)
@@ -440,6 +440,7 @@ def main(argv=None) -> int:
     ap.add_argument("--reuse", action="store_true",
                     help="keep the submissions already in --runs, run only the missing ones")
     ap.add_argument("--resamples", type=int, default=RESAMPLES, help="bootstrap resamples over videos")
+    ap.add_argument("--seeds", nargs="+", type=int, default=list(SEEDS), help="training seeds to report (0 = shipped)")
     ap.add_argument("--score-only", action="store_true",
                     help="run nothing: score the submissions in --runs; the missing ones are reported as not run")
     ap.add_argument("--stage", nargs="+", metavar="METHOD",
@@ -449,10 +450,11 @@ def main(argv=None) -> int:
     runs = Path(args.runs)
     t0 = time.time()
     if args.stage:
-        run_all(args.data_root, args.splits, runs, args.progress, reuse=True, only=set(args.stage), score=False)
+        run_all(args.data_root, args.splits, runs, args.progress, reuse=True, only=set(args.stage), score=False,
+                seeds=args.seeds)
         return 0
     all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse or args.score_only,
-                                        args.resamples, run=not args.score_only)
+                                        args.resamples, run=not args.score_only, seeds=args.seeds)
     all_comps = comparisons(runs, args.data_root, args.splits, seeds, args.resamples)
     results = {k[:4]: v for k, v in all_results.items() if k[4] == 0}      # the shipped checkpoints
     comps = {k[:5]: v for k, v in all_comps.items() if k[5] == 0}
