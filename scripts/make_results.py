@@ -561,6 +561,12 @@ def main(argv=None) -> int:
         begin, end = "<!-- make_tracker_table: begin -->", "<!-- make_tracker_table: end -->"
         if begin in old and end in old:
             kept = "\n" + old[old.index(begin):old.index(end) + len(end)] + "\n"
+            from boatbench.dataset.root import generator_version
+
+            if f"generator {generator_version()}" not in kept:
+                kept = ("\n**The section below is older than this benchmark** (it names the data it was measured "
+                        "on; this page's tables above are generator " + generator_version() + "): rerun "
+                        "`scripts/make_tracker_table.py --docs docs/results.md` to refresh it.\n" + kept)
     out.write_text("\n".join(md) + kept)
     (runs / "results.json").write_text(json.dumps(
         {"|".join(map(str, k)): v["metrics"] for k, v in all_results.items()}, indent=1))
