@@ -218,3 +218,30 @@ def raw_request(base: str, head: bytes, body_chunks=(), timeout: float = 15.0) -
         return top + b"\r\n\r\n" + rest
     finally:
         s.close()
+
+
+# ---- a real browser -------------------------------------------------------------------------------
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def launch_chromium():
+    """A context manager yielding Debian's chromium driven by playwright (skips the test without them)."""
+    import contextlib
+
+    if not os.path.exists(CHROMIUM):
+        pytest.skip(f"needs Debian's chromium at {CHROMIUM}")
+    sync_api = pytest.importorskip("playwright.sync_api")
+
+    @contextlib.contextmanager
+    def running():
+        with sync_api.sync_playwright() as p:
+            b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            try:
+                yield b
+            finally:
+                b.close()
+
+    return running()

@@ -26,7 +26,7 @@ from boatbench.leaderboard.service import Board
 from boatbench.leaderboard.tables import submissions
 
 from leaderboard_helpers import (BACKENDS, Database, Server, bad_submission, labelled_annotations, make_data_root,
-                                 setup_challenge, start_worker, wait_status, yaw_submission)
+                                 raw_request, setup_challenge, start_worker, wait_status, yaw_submission)
 
 
 @pytest.fixture(scope="module")
@@ -275,40 +275,8 @@ def test_admin_tokens_can_be_revoked(site, capsys):
 
 
 def _raw(site, head: bytes, body_chunks, timeout: float = 15.0) -> bytes:
-    """Send a request head, then body chunks from a thread (stopping when the server hangs up);
-    the first bytes of the answer."""
-    host, port = site["server"].base.split("//")[1].split(":")
-    s = socket.create_connection((host, int(port)))
-    s.settimeout(timeout)
-    s.sendall(head)
-
-    def pump():
-        try:
-            for chunk in body_chunks:
-                s.sendall(chunk)
-        except OSError:
-            pass
-
-    t = threading.Thread(target=pump, daemon=True)
-    t.start()
-    got = b""
-    try:
-        while b"\r\n\r\n" not in got:
-            block = s.recv(4096)
-            if not block:
-                return got
-            got += block
-        head, _, rest = got.partition(b"\r\n\r\n")
-        length = next((int(line.split(b":")[1]) for line in head.split(b"\r\n")
-                       if line.lower().startswith(b"content-length:")), 0)
-        while len(rest) < length:
-            block = s.recv(4096)
-            if not block:
-                break
-            rest += block
-        return head + b"\r\n\r\n" + rest
-    finally:
-        s.close()
+    """Send a request head, then body chunks (``raw_request``), to the site's server."""
+    return raw_request(site["server"].base, head, body_chunks, timeout)
 
 
 def _head(site, path: str, token: str, extra: str) -> bytes:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import html
 import json
-import os
 import re
 import socket
 import time
@@ -22,7 +21,7 @@ from boatbench.leaderboard.security import hash_token
 from boatbench.leaderboard.service import Board, ServiceError
 from boatbench.leaderboard.tables import submissions
 
-from leaderboard_helpers import (BACKENDS, Database, Server, make_data_root, raw_request, setup_challenge,
+from leaderboard_helpers import (BACKENDS, Database, Server, launch_chromium, make_data_root, raw_request, setup_challenge,
                                  start_worker, wait_status, yaw_submission)
 
 QUOTA_MB = 1
@@ -674,20 +673,10 @@ def test_a_wrong_plot_backlog_is_one_line(value, capsys, tmp_path):
 
 # ---- the team page in a browser -------------------------------------------------------------------
 
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-
-
 @pytest.fixture(scope="module")
 def browser():
-    if not os.path.exists(CHROMIUM):
-        pytest.skip(f"needs Debian's chromium at {CHROMIUM}")
-    sync_api = pytest.importorskip("playwright.sync_api")
-    with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+    with launch_chromium() as b:
         yield b
-        b.close()
 
 
 @pytest.mark.browser

@@ -44,13 +44,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 def _opt_int(text: str) -> int | None:
     if text.lower() in ("none", "unlimited", "-1"):
         return None
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer or 'none', got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected >= 0, got {v}")
-    return v
+    return _count(text, "an integer or 'none'")
 
 
 # The service's hard upload limit (boatbench.leaderboard.service.HARD_MAX_BYTES), in MiB; kept
@@ -111,11 +105,11 @@ def _mib_or_none(text: str) -> float | None:
     return v
 
 
-def _count(text: str) -> int:
+def _count(text: str, what: str = "a whole number") -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected >= 0, got {v}")
     return v
