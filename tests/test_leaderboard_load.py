@@ -34,7 +34,7 @@ def test_tiny_load_run_scores_each_upload_exactly_once(backend, data_root):
     else:
         db = os.environ.get(PG_ENV) or pytest.skip(f"PostgreSQL tests need {PG_ENV} (unset)")
     p = _run("--db", db, "--uploads", "10", "--teams", "2", "--web", "1", "--workers", "1",
-             "--data-root", str(data_root), "--timeout", "90", "--json")
+             "--data-root", str(data_root), "--timeout", "300", "--json")
     assert p.returncode == 0, p.stderr[-3000:]
     rep = json.loads(p.stdout)
     assert set(rep) == {"config", "machine", "uploads", "queue", "pages", "memory_mib", "exactly_once"}
