@@ -186,6 +186,23 @@ def drm_statement(comps, split) -> str:
             "shipped checkpoints: " + "; ".join(parts) + ".")
 
 
+def seed_summary(results, comps, split, seeds) -> str:
+    """Which seeds each model has, and the range of the DRM's gain over the seeds (a plain sentence)."""
+    have = {m: sorted({k[4] for k in results if k[3] == m and k[1] == split}) for m in ("hyperposepdf", "implicitpdf")}
+    parts = [f"{LABEL[m]}: seeds {', '.join(map(str, sd))}" for m, sd in have.items()]
+    gains = []
+    for ds in DATASETS:
+        d = [c["acc30"]["difference"] for k, c in comps.items() if k[0] == ds and k[1] == split
+             and k[3:5] == ("hyperposepdf", "distribution-running-mean")]
+        if d:
+            gains.append(f"{ds} {min(d):+.1f} to {max(d):+.1f} over {len(d)} (task, seed) pairs")
+    return ("Trained models (the same config, only `seed` changed; `scripts/train_seeds.py`; seed 0 is shipped): "
+            + "; ".join(parts) + ". Mean ± sample standard deviation over the seeds, and each seed's paired "
+            "difference with its 95 % interval over videos. The distribution running mean's acc30 gain over "
+            "the single image ranges " + "; ".join(gains) + ": a gain that holds for every seed is a property of "
+            "the method, not of one training run.")
+
+
 def seed_table(results, comps, split, seeds):
     """Mean ± standard deviation over training seeds (and each seed's paired DRM − single-image difference)."""
     lines = ["| Dataset | Task | Method | seeds | Acc30 mean ± sd | Acc30 per seed | ME ° mean ± sd |",
@@ -510,11 +527,7 @@ def main(argv=None) -> int:
     for split in args.splits:
         md += [f"## Does time help? Paired differences ({split})", "", drm_statement(comps, split), "",
                significance_table(comps, results, split), ""]
-    md += [f"## Training seeds ({args.splits[0]})", "",
-           f"Every shipped model trained with seeds {', '.join(map(str, seeds))} (the same config, only `seed` "
-           "changed; `scripts/train_seeds.py`); mean ± sample standard deviation over the seeds, and each "
-           "seed's paired difference with its 95 % interval over videos. A gain that holds for every seed "
-           "is a property of the method, not of one training run.", "",
+    md += [f"## Training seeds ({args.splits[0]})", "", seed_summary(all_results, all_comps, args.splits[0], seeds), "",
            seed_table(all_results, all_comps, args.splits[0], seeds), ""]
     for split in args.splits:
         md += [f"## Yaw from detector boxes ({split})", "", table_detector_boxes(results, split), ""]
