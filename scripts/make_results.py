@@ -551,7 +551,9 @@ def main(argv=None) -> int:
         md += ["![sequence](img/baselines_sequence.png)", "",
                f"{seq[0]} video {seq[1]}, track {seq[2]}: the single-image prediction flips by about 180° "
                "(red titles) while the distribution running mean keeps the right heading (the paper's Figure 1).", ""]
-    md += ["## Cost", "", "| dataset | split | task | seed | boxes | methods | run time (s) |",
+    md += ["## Cost", "", "Run records of this regeneration (`run_info_<task>.json` in the runs folder; a run made in "
+           "stages lists the methods of the stages that recorded it; shared 2-core CPU, load 3-6).", "",
+           "| dataset | split | task | seed | boxes | methods | run time (s) |",
            "|---|---|---|--:|--:|--:|--:|"]
     for (ds, split, task, seed), info in infos.items():
         if info.get("methods"):
