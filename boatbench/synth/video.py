@@ -1,6 +1,6 @@
 """Frame-to-frame variation of real video, for the ``video_effects`` generator setting.
 
-Off by default (the shipped checkpoints were trained without it). With it, each rendered frame
+On for the default preset since generator 9 (``PRESET_VIDEO_EFFECTS``), off for ``small``. With it, each rendered frame
 goes through, in this order (what happens in the scene, then in the optics, then in the camera):
 
 1. **waves and spray at the waterline**: for the low USV camera, wave crests in front of a boat
