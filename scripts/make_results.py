@@ -188,8 +188,11 @@ def drm_statement(comps, split) -> str:
 
 def seed_summary(results, comps, split, seeds) -> str:
     """Which seeds each model has, and the range of the DRM's gain over the seeds (a plain sentence)."""
-    have = {m: sorted({k[4] for k in results if k[3] == m and k[1] == split}) for m in ("hyperposepdf", "implicitpdf")}
-    parts = [f"{LABEL[m]}: seeds {', '.join(map(str, sd))}" for m, sd in have.items()]
+    parts = []
+    for m in ("hyperposepdf", "implicitpdf"):
+        for ds in DATASETS:
+            sd = sorted({k[4] for k in results if k[3] == m and k[0] == ds and k[1] == split})
+            parts.append(f"{LABEL[m]} {ds}: seed{'s' if len(sd) > 1 else ''} {', '.join(map(str, sd))}")
     gains = []
     for ds in DATASETS:
         d = [c["acc30"]["difference"] for k, c in comps.items() if k[0] == ds and k[1] == split
