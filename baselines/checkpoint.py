@@ -24,6 +24,14 @@ def default_checkpoint(method: str, dataset: str) -> Path:
     return CHECKPOINT_DIR / f"{method}-{dataset}.pt"
 
 
+def seed_checkpoint(method: str, dataset: str, seed: int) -> Path:
+    """The checkpoint of training seed ``seed``: the shipped one for 0, else
+    ``checkpoints/seeds/<method>-<dataset>-seed<k>.pt`` (results.md's seed spread; not in the wheel)."""
+    if seed == 0:
+        return default_checkpoint(method, dataset)
+    return CHECKPOINT_DIR / "seeds" / f"{method}-{dataset}-seed{seed}.pt"
+
+
 def sidecar_path(path) -> Path:
     return Path(path).with_suffix(".json")
 

@@ -56,9 +56,9 @@ def seed_checkpoints(ds: str, seed: int) -> dict | None:
     when that seed's checkpoints are not there (it is then left out)."""
     if seed == 0:
         return None
-    from boatbench.baselines.checkpoint import CHECKPOINT_DIR
+    from boatbench.baselines.checkpoint import seed_checkpoint
 
-    found = {m: CHECKPOINT_DIR / "seeds" / f"{m}-{ds}-seed{seed}.pt" for m in ("hyperposepdf", "implicitpdf")}
+    found = {m: seed_checkpoint(m, ds, seed) for m in ("hyperposepdf", "implicitpdf")}
     return {m: p for m, p in found.items() if p.is_file()}
 
 

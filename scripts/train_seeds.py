@@ -15,19 +15,9 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
-from boatbench.baselines.checkpoint import CHECKPOINT_DIR
+from boatbench.baselines.checkpoint import seed_checkpoint
 from boatbench.baselines.train import load_config, train
-
-SEED_DIR = CHECKPOINT_DIR / "seeds"
-
-
-def checkpoint_for(method: str, dataset: str, seed: int) -> Path:
-    """Where the checkpoint of (method, dataset, seed) is shipped."""
-    if seed == 0:
-        return CHECKPOINT_DIR / f"{method}-{dataset}.pt"
-    return SEED_DIR / f"{method}-{dataset}-seed{seed}.pt"
 
 
 def main(argv=None) -> int:
@@ -42,7 +32,7 @@ def main(argv=None) -> int:
     for seed in args.seeds:
         for method in args.methods:
             for dataset in args.datasets:
-                out = checkpoint_for(method, dataset, seed)
+                out = seed_checkpoint(method, dataset, seed)
                 if args.skip_existing and out.exists():
                     continue
                 out.parent.mkdir(parents=True, exist_ok=True)
@@ -59,4 +49,10 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from boatbench.errors import InputError
+
+    try:
+        sys.exit(main())
+    except InputError as exc:          # a bad data root or config: one line, exit 2
+        sys.stderr.write(f"error: {exc}\n")
+        sys.exit(2)
