@@ -17,6 +17,7 @@ evaluate only (TrackEval's dense id matrices would need hundreds of GB there).
     python benchmarks/bench_scoring.py                     # the full case
     python benchmarks/bench_scoring.py --videos 4 --frames 300 --hostile-ids 20000
     python benchmarks/bench_scoring.py --json out.json     # figures as JSON too
+    python benchmarks/bench_scoring.py --case-dir /tmp/case  # keep the inputs, reuse them next time
 
 Each row gives wall seconds and CPU seconds (user + system of the process, all its threads: less
 sensitive to other jobs on a shared machine than the wall time), each also as a ratio to (b).
@@ -296,6 +297,8 @@ def main(argv=None) -> int:
     ap.add_argument("--skip", nargs="*", default=[], choices=("cli", "evaluate", "reference", "file", "fast", "hostile"))
     ap.add_argument("--repeat", type=int, default=1, help="run each measurement N times, report the medians")
     ap.add_argument("--json", metavar="FILE", help="also write the figures there")
+    ap.add_argument("--case-dir", metavar="DIR",
+                    help="keep the generated inputs in DIR and reuse them when DIR already holds this case")
     ap.add_argument("--measure", help=argparse.SUPPRESS)
     ap.add_argument("--work", help=argparse.SUPPRESS)
     ap.add_argument("--prepare", action="store_true", help=argparse.SUPPRESS)
@@ -309,11 +312,23 @@ def main(argv=None) -> int:
 
     report: dict = {"case": {}, "hostile": {}, "cpus": len(os.sched_getaffinity(0)), "repeat": args.repeat,
                     "load_average_start": os.getloadavg()[0]}
-    with tempfile.TemporaryDirectory(prefix="boatbench-bench-") as tmp:
-        work = Path(tmp)
+    with contextlib.ExitStack() as stack:
+        if args.case_dir:
+            work = Path(args.case_dir)
+            work.mkdir(parents=True, exist_ok=True)
+        else:
+            work = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="boatbench-bench-")))
         t0 = time.perf_counter()
-        cmd = [sys.executable, __file__, "--prepare", "--work", str(work)] + _size_args(args)
-        sizes = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+        marker = work / "case.json"
+        key = _size_args(args)
+        kept = json.loads(marker.read_text()) if marker.exists() else {}
+        if kept.get("args") == key:
+            sizes = kept["sizes"]
+        else:
+            cmd = [sys.executable, __file__, "--prepare", "--work", str(work)] + key
+            sizes = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1])
+            if args.case_dir:
+                marker.write_text(json.dumps({"args": key, "sizes": sizes}))
         report["case"]["size"] = sizes["case"]
         size = sizes["case"]
         print(f"case: {size['videos']} videos x {size['frames']} frames, {size['gt_boxes']} gt boxes, "

@@ -110,6 +110,13 @@ class Kind:
         """The checks of :meth:`column` that follow the conversion, on an array from :meth:`typed_array`."""
         raise NotImplementedError
 
+    def row_code(self, required: bool) -> int | None:
+        """How the compiled row decoder (``boatbench._rowjson``) reads this kind: 0 an integer into
+        int64 (absent: -2**63, as :meth:`typed_array`), 1 a number into float64 (absent: NaN), 2 a
+        string (absent: ABSENT), 3 four numbers (required keys only); None: not at all (a row with
+        the key makes it decline)."""
+        return None
+
 
 def _as_written(values, report: _Report, fits, expected: str):
     """The column as written (absent = None) when every present value ``fits``; else report the
@@ -218,6 +225,9 @@ class Real(Kind):
     def array_column(self, arr, present, report, context):
         return self._checked(arr, report, arr)
 
+    def row_code(self, required):
+        return None if self.nullable or self.text else 1
+
 
 @dataclass(frozen=True)
 class Int(Kind):
@@ -264,6 +274,9 @@ class Int(Kind):
         return (_TYPED_INT, _INT_ABSENT, lambda values, n: np.fromiter(values, np.int64, n),
                 lambda arr: arr != _INT_ABSENT)
 
+    def row_code(self, required):
+        return 0
+
     def array_column(self, arr, present, report, context):
         if not present.all():
             arr[~present] = -1
@@ -307,6 +320,9 @@ class Str(Kind):
 
     def annotation(self):
         return str
+
+    def row_code(self, required):
+        return 2
 
     def column(self, values, n, report, context):
         if not report.typed and not set(map(type, values)) <= {str, _ABSENT_TYPE}:
@@ -479,6 +495,9 @@ class Vector(Kind):
                 lambda values, n: np.fromiter(itertools.chain.from_iterable(values), np.float64,
                                               n * length).reshape(n, length),
                 lambda arr: np.ones(arr.shape[0], bool))
+
+    def row_code(self, required):
+        return 3 if required and self.length == 4 else None
 
     def array_column(self, arr, present, report, context):
         # msgspec's floats are finite: only the items' minimums are left to check
@@ -709,9 +728,42 @@ class Record:
             else:
                 v = values[name] = list(map(operator.attrgetter(name), rows))
                 absent[name] = 0 if k.required else operator.countOf(v, ABSENT)
+        return self._typed_columns(values, n, absent, arrays, context)
+
+    def _typed_columns(self, values, n, absent, arrays, context) -> Columns | None:
         pc = ProblemCollector()
         cols = self._columns(values, n, pc, "rows", context or {}, seen=None, typed=True, absent=absent, arrays=arrays)
         return None if pc.problems or pc.total else cols
+
+    @cached_property
+    def row_codes(self) -> tuple:
+        """``((name, code, required), ...)`` of the keys that the compiled row decoder
+        (``boatbench._rowjson``) reads (:meth:`Kind.row_code`); a row with any other key makes it decline."""
+        if any(k.aliases for k in self.keys):
+            return ()
+        return tuple((k.name, code, k.required) for k in self.keys
+                     if (code := k.kind.row_code(k.required)) is not None)
+
+    def buffer_columns(self, n: int, raw: dict, present: dict, *, context: dict | None = None) -> Columns | None:
+        """Columns of rows that the compiled row decoder read: ``raw[name]`` a buffer of the key's
+        numbers (:meth:`Kind.row_code`'s markers where a row lacks it) or a list of strings (ABSENT
+        where absent), ``present[name]`` how many rows carry it; the same checks as
+        :meth:`struct_columns`, or None where the checker finds a problem."""
+        values, absent, arrays = {}, {}, {}
+        for k in self.keys:
+            if k.name not in raw:
+                continue
+            absent[k.name] = n - present[k.name]
+            buf = raw[k.name]
+            if type(buf) is list:
+                values[k.name] = buf
+                continue
+            typed = k.kind.typed_array(k.required)
+            arr = np.frombuffer(buf, np.int64 if isinstance(k.kind, Int) else np.float64)
+            if isinstance(k.kind, Vector):
+                arr = arr.reshape(n, k.kind.length)
+            arrays[k.name] = (arr, typed[3](arr))
+        return self._typed_columns(values, n, absent, arrays, context)
 
     # -- the checker --
 

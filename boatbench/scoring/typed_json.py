@@ -1,4 +1,4 @@
-"""Typed decoding of a well-formed submission JSON straight into columns (msgspec).
+"""Typed decoding of a well-formed submission JSON straight into columns (compiled, else msgspec).
 
 Turning half a million prediction objects into Python dicts and then into columns costs about a
 second. msgspec decodes the whole document in one pass: the envelope's keys as raw JSON (each then
@@ -28,6 +28,11 @@ import orjson
 from boatbench.errors import InputError
 from boatbench.records import ABSENT, PREDICTION, SUBMISSION, TASKS, Columns, check_envelope, decode_typed
 
+try:            # the compiled row decoder, built at install where a C compiler is present (setup.py)
+    from boatbench import _rowjson
+except ImportError:
+    _rowjson = None
+
 #: The envelope's keys other than predictions, each kept as raw JSON.
 _ENVELOPE_KEYS = tuple(k.name for k in SUBMISSION.keys if k.name != "predictions")
 
@@ -40,25 +45,65 @@ def _decoder(structs: tuple):
                                                   gc=False))
 
 
+def _task_order(data: bytes) -> list:
+    return sorted(TASKS, key=lambda t: b'"task":"%s"' % t.encode() not in data[:4096])   # the likely task first
+
+
+def _envelope(raw: dict) -> dict | None:
+    """The envelope's keys read by orjson from their raw JSON, checked; None where the general path must say why."""
+    try:
+        envelope = {k: orjson.loads(raw[k]) for k in _ENVELOPE_KEYS if k in raw}
+        check_envelope(dict(envelope, predictions=[]), SUBMISSION, "")
+    except (orjson.JSONDecodeError, InputError, RecursionError, ValueError):
+        return None                 # e.g. nesting too deep: the general path reports it
+    return envelope
+
+
+def decode_compiled(data: bytes) -> tuple[dict, Columns] | None:
+    """:func:`decode` by the compiled row decoder (``boatbench._rowjson``: the rows' numbers straight
+    into column buffers, no Python object per row or number); None where it is not built or declines."""
+    if _rowjson is None or data[:3] == b"\xef\xbb\xbf":
+        return None
+    for task in _task_order(data):
+        record = PREDICTION[task]
+        out = _rowjson.decode(data, "predictions", record.row_codes, _ENVELOPE_KEYS, ABSENT)
+        if out is None:
+            continue
+        spans, n, raw, present = out
+        view = memoryview(data)
+        envelope = _envelope({k: view[a:b] for k, (a, b) in spans.items()})
+        if envelope is None:
+            return None
+        if envelope["task"] != task:
+            continue
+        cols = record.buffer_columns(n, raw, present, context={"yaw_bins": envelope.get("yaw_bins")})
+        return None if cols is None else (envelope, cols)
+    return None
+
+
 def decode(data: bytes) -> tuple[dict, Columns] | None:
     """``(envelope, columns)`` of a well-formed submission, or None (the general path reads it).
 
     ``envelope``: the top-level keys other than predictions, as orjson reads them; ``columns``: the
-    prediction record's checked columns, exactly as the general path builds them.
+    prediction record's checked columns, exactly as the general path builds them. The compiled row
+    decoder is tried first (:func:`decode_compiled`), then msgspec (:func:`decode_msgspec`).
     """
+    out = decode_compiled(data)
+    return out if out is not None else decode_msgspec(data)
+
+
+def decode_msgspec(data: bytes) -> tuple[dict, Columns] | None:
+    """:func:`decode` by msgspec: the rows into typed structs, then their columns."""
     if data[:3] == b"\xef\xbb\xbf":
         return None
-    order = sorted(TASKS, key=lambda t: b'"task":"%s"' % t.encode() not in data[:4096])   # the likely task first
-    for task in order:
+    for task in _task_order(data):
         record = PREDICTION[task]
         doc = decode_typed(data, _decoder, ((record, b'"predictions"'),))
         if doc is None:
             continue
-        try:
-            envelope = {k: orjson.loads(bytes(getattr(doc, k))) for k in _ENVELOPE_KEYS if getattr(doc, k) is not ABSENT}
-            check_envelope(dict(envelope, predictions=[]), SUBMISSION, "")
-        except (orjson.JSONDecodeError, InputError, RecursionError, ValueError):
-            return None                 # e.g. nesting too deep for msgspec: the general path reports it
+        envelope = _envelope({k: bytes(getattr(doc, k)) for k in _ENVELOPE_KEYS if getattr(doc, k) is not ABSENT})
+        if envelope is None:
+            return None
         if envelope["task"] != task:
             continue
         cols = record.struct_columns(doc.predictions, context={"yaw_bins": envelope.get("yaw_bins")})
