@@ -22,8 +22,13 @@
 
 typedef unsigned __int128 u128;
 
-enum { K_INT = 0, K_REAL = 1, K_STR = 2, K_BOX4 = 3 };
-#define MAX_KEYS 16
+enum { K_INT = 0, K_REAL = 1, K_STR = 2, K_BOX4 = 3, K_NULLABLE_REAL = 4, K_NULL = 5, K_BOOL = 6, K_BOOL01 = 7 };
+#define LIST_KIND(kind) ((kind) == K_STR || (kind) == K_NULL)
+#define BOOL_ABSENT 2
+/* K_NULLABLE_REAL: a number or null; null is written as this NaN, an absent value as the usual NaN */
+#define NULL_NAN_BITS 0x7ff8000000000001ULL
+#define MAX_ARRAYS 4
+#define MAX_KEYS 32
 #define MAX_DEPTH 1024
 #define MAX_NUMBER_CHARS 1000
 
@@ -37,6 +42,12 @@ static inline void skip_ws(cursor *c) {
 }
 
 static inline int is_digit(unsigned char ch) { return ch >= '0' && ch <= '9'; }
+
+static inline int same_bytes(const char *a, const unsigned char *b, Py_ssize_t n) {
+    for (Py_ssize_t i = 0; i < n; i++)
+        if ((unsigned char)a[i] != b[i]) return 0;
+    return 1;
+}
 
 static const uint64_t POW10[20] = {
     1ULL, 10ULL, 100ULL, 1000ULL, 10000ULL, 100000ULL, 1000000ULL, 10000000ULL, 100000000ULL,
@@ -112,47 +123,20 @@ static int scan_number(cursor *c, number *num) {
         neg = 1;
         p++;
     }
-    if (p >= end || !is_digit(*p)) return 0;
-    uint64_t w = 0;
-    int sig = 0;              /* significant digits in w (leading zeros not counted) */
-    int dropped = 0;          /* more than 19 significant digits */
-    int exp10 = 0;            /* decimal exponent of w's last digit */
-    int int_digits = 0;
-    if (*p == '0') {
-        p++;
-        int_digits = 1;
-        if (p < end && is_digit(*p)) return 0;   /* leading zero */
-    } else {
-        while (p < end && is_digit(*p)) {
-            if (sig < 19) {
-                w = w * 10 + (uint64_t)(*p - '0');
-                sig++;
-            } else {
-                dropped = 1;
-                exp10++;
-            }
-            int_digits++;
-            p++;
-        }
-    }
+    uint64_t w = 0;                                   /* every digit, valid while there are at most 19 */
+    const unsigned char *ip = p;                      /* the integer digits [ip, ie) */
+    while (p < end && is_digit(*p)) w = w * 10 + (uint64_t)(*p++ - '0');
+    const unsigned char *ie = p, *fp = p, *fe = p;    /* the fraction digits [fp, fe) */
+    if (ie == ip || (*ip == '0' && ie - ip > 1)) return 0;     /* no digit, or a leading zero */
     num->is_int = 1;
     if (p < end && *p == '.') {
         num->is_int = 0;
-        p++;
-        if (p >= end || !is_digit(*p)) return 0;
-        while (p < end && is_digit(*p)) {
-            if (sig < 19) {
-                if (w || *p != '0') {
-                    w = w * 10 + (uint64_t)(*p - '0');
-                    sig += w ? 1 : 0;
-                }
-                exp10--;
-            } else {
-                dropped = 1;
-            }
-            p++;
-        }
+        fp = ++p;
+        while (p < end && is_digit(*p)) w = w * 10 + (uint64_t)(*p++ - '0');
+        fe = p;
+        if (fe == fp) return 0;
     }
+    int exp10 = 0;
     if (p < end && (*p == 'e' || *p == 'E')) {
         num->is_int = 0;
         p++;
@@ -167,31 +151,54 @@ static int scan_number(cursor *c, number *num) {
             if (e < 100000) e = e * 10 + (*p - '0');
             p++;
         }
-        exp10 += eneg ? -e : e;
+        exp10 = eneg ? -e : e;
     }
     c->p = p;
     num->int_ok = 0;
-    if (num->is_int && !dropped && int_digits <= 19) {
-        /* w holds every digit; within int64 except INT64_MIN (the typed marker of an absent one) */
-        if (!neg && w <= (uint64_t)INT64_MAX) {
+    int exact = (ie - ip) + (fe - fp) <= 19;          /* every digit fits w (leading zeros included) */
+    if (exact) {
+        exp10 -= (int)(fe - fp);
+    } else {
+        /* more digits: the first 19 significant ones, or the general routine below */
+        int sig = 0;
+        w = 0;
+        const unsigned char *q = ip;
+        for (; q < ie; q++) {
+            if (sig == 0 && *q == '0') continue;
+            if (sig == 19) break;
+            w = w * 10 + (uint64_t)(*q - '0');
+            sig++;
+        }
+        if (q < ie) {
+            exact = 0;                                 /* integer digits beyond 19 */
+        } else {
+            const unsigned char *r = fp;
+            for (; r < fe; r++) {
+                if (sig == 0 && *r == '0') {
+                    exp10--;
+                    continue;
+                }
+                if (sig == 19) break;
+                w = w * 10 + (uint64_t)(*r - '0');
+                sig++;
+                exp10--;
+            }
+            exact = r == fe;
+        }
+    }
+    if (num->is_int && exact) {
+        /* within int64 except INT64_MIN (the typed marker of an absent one) */
+        if (w <= (uint64_t)INT64_MAX) {
             num->int_ok = 1;
-            num->ival = (int64_t)w;
-        } else if (neg && w <= (uint64_t)INT64_MAX) {
-            num->int_ok = 1;
-            num->ival = -(int64_t)w;
+            num->ival = neg ? -(int64_t)w : (int64_t)w;
+            num->dval = (double)num->ival;             /* a JSON integer converted to float; "-0" is 0 */
+            return 1;
         }
     }
     double v;
-    if (w == 0 && !dropped) {
-        v = 0.0;
-        /* "-0" as an integer is the integer 0; "-0.0" is the float -0.0 */
-        if (neg && !num->is_int) v = -0.0;
-    } else if (num->is_int && num->int_ok) {
-        v = (double)num->ival;                           /* as a JSON integer converted to float */
-        if (num->ival == 0 && neg) v = 0.0;
-        num->dval = v;
-        return 1;
-    } else if (!dropped && exact_decimal(w, exp10, &v)) {
+    if (exact && w == 0) {
+        v = neg && !num->is_int ? -0.0 : 0.0;          /* "-0" as an integer is 0; "-0.0" is -0.0 */
+    } else if (exact && exact_decimal(w, exp10, &v)) {
         if (neg) v = -v;
     } else {
         size_t len = (size_t)(p - start);
@@ -206,7 +213,7 @@ static int scan_number(cursor *c, number *num) {
             return 0;
         }
         if (stop != buf + len) return 0;
-        if (v == 0.0) return 0;                         /* a non-zero decimal that underflows */
+        if (v == 0.0) return 0;                         /* zero digits beyond 19, or an underflow: not taken */
     }
     if (!isfinite(v) || (v != 0.0 && fabs(v) < 2.2250738585072014e-308)) return 0;
     num->dval = v;
@@ -283,7 +290,7 @@ typedef struct {
     Py_ssize_t present;
 } column;
 
-static size_t width_of(int kind) { return kind == K_BOX4 ? 32 : 8; }
+static size_t width_of(int kind) { return kind == K_BOX4 ? 32 : (kind == K_BOOL || kind == K_BOOL01) ? 1 : 8; }
 
 static int grow(column *col, Py_ssize_t rows) {
     size_t need = (size_t)rows * width_of(col->kind);
@@ -295,6 +302,18 @@ static int grow(column *col, Py_ssize_t rows) {
     col->buf = nb;
     col->cap = cap;
     return 1;
+}
+
+/* Row i lacks the key: the column's absent marker; 0 for a box (not taken where absent). */
+static int fill_absent(column *col, Py_ssize_t i) {
+    switch (col->kind) {
+    case K_INT: ((int64_t *)col->buf)[i] = INT64_MIN; return 1;
+    case K_REAL:
+    case K_NULLABLE_REAL: ((double *)col->buf)[i] = NAN; return 1;
+    case K_BOOL:
+    case K_BOOL01: ((unsigned char *)col->buf)[i] = BOOL_ABSENT; return 1;
+    default: return 0;
+    }
 }
 
 /* Parse the rows array at c->p into the columns. 1: done; 0: declined; -1: a Python error. */
@@ -310,12 +329,25 @@ static int parse_rows(cursor *c, column *cols, int ncols, PyObject *absent, Py_s
         *nrows = 0;
         return 1;
     }
+    uint32_t all = ncols >= 32 ? 0xffffffffu : ((1u << ncols) - 1), required = 0;
+    uint32_t strs = 0;
+    for (int k = 0; k < ncols; k++) {
+        if (cols[k].required) required |= 1u << k;
+        if (LIST_KIND(cols[k].kind)) strs |= 1u << k;
+    }
+    /* a number column gets its buffer at the first row that has the key (earlier rows: absent),
+       so that keys no row carries cost nothing */
+    uint32_t allocated = 0;
+    Py_ssize_t cap_rows = 0;
     for (;;) {
         /* one row */
-        for (int k = 0; k < ncols; k++) {
-            if (cols[k].kind != K_STR && !grow(&cols[k], n + 1)) {
-                PyErr_NoMemory();
-                return -1;
+        if (n >= cap_rows) {
+            cap_rows = cap_rows ? 2 * cap_rows : 1024;
+            for (int k = 0; k < ncols; k++) {
+                if (((allocated >> k) & 1) && !grow(&cols[k], cap_rows)) {
+                    PyErr_NoMemory();
+                    return -1;
+                }
             }
         }
         skip_ws(c);
@@ -333,9 +365,9 @@ static int parse_rows(cursor *c, column *cols, int ncols, PyObject *absent, Py_s
                 skip_ws(c);
                 if (!scan_plain_string(c, &ks, &kn)) return 0;
                 int k = expect;              /* rows usually repeat the previous row's key order */
-                if (!(k < ncols && cols[k].len == kn && memcmp(cols[k].name, ks, (size_t)kn) == 0))
+                if (!(k < ncols && cols[k].len == kn && same_bytes(cols[k].name, ks, kn)))
                     for (k = 0; k < ncols; k++)
-                        if (cols[k].len == kn && memcmp(cols[k].name, ks, (size_t)kn) == 0) break;
+                        if (cols[k].len == kn && same_bytes(cols[k].name, ks, kn)) break;
                 if (k == ncols || (seen & (1u << k))) return 0;    /* unknown or duplicate key */
                 seen |= 1u << k;
                 if (prev < 0) first = k; else order[prev] = k;
@@ -347,12 +379,48 @@ static int parse_rows(cursor *c, column *cols, int ncols, PyObject *absent, Py_s
                 skip_ws(c);
                 column *col = &cols[k];
                 number num;
+                if (!LIST_KIND(col->kind) && !((allocated >> k) & 1)) {
+                    if (!grow(col, cap_rows)) {
+                        PyErr_NoMemory();
+                        return -1;
+                    }
+                    allocated |= 1u << k;
+                    for (Py_ssize_t i = 0; i < n; i++) fill_absent(col, i);
+                }
                 if (col->kind == K_INT) {
                     if (!scan_number(c, &num) || !num.is_int || !num.int_ok) return 0;
                     ((int64_t *)col->buf)[n] = num.ival;
                 } else if (col->kind == K_REAL) {
                     if (!scan_number(c, &num)) return 0;
                     ((double *)col->buf)[n] = num.dval;
+                } else if (col->kind == K_NULLABLE_REAL) {
+                    if (c->end - c->p >= 4 && memcmp(c->p, "null", 4) == 0) {
+                        uint64_t bits = NULL_NAN_BITS;
+                        memcpy((double *)col->buf + n, &bits, sizeof bits);
+                        c->p += 4;
+                    } else {
+                        if (!scan_number(c, &num)) return 0;
+                        ((double *)col->buf)[n] = num.dval;
+                    }
+                } else if (col->kind == K_BOOL || col->kind == K_BOOL01) {
+                    unsigned char v;
+                    if (c->end - c->p >= 4 && memcmp(c->p, "true", 4) == 0) {
+                        v = 1;
+                        c->p += 4;
+                    } else if (c->end - c->p >= 5 && memcmp(c->p, "false", 5) == 0) {
+                        v = 0;
+                        c->p += 5;
+                    } else if (col->kind == K_BOOL01 && scan_number(c, &num) && num.is_int && num.int_ok &&
+                               (num.ival == 0 || num.ival == 1)) {
+                        v = (unsigned char)num.ival;
+                    } else {
+                        return 0;
+                    }
+                    ((unsigned char *)col->buf)[n] = v;
+                } else if (col->kind == K_NULL) {
+                    if (!(c->end - c->p >= 4 && memcmp(c->p, "null", 4) == 0)) return 0;
+                    c->p += 4;
+                    if (PyList_Append(col->list, Py_None) < 0) return -1;
                 } else if (col->kind == K_BOX4) {
                     double *box = (double *)col->buf + 4 * n;
                     if (c->p >= c->end || *c->p != '[') return 0;
@@ -402,16 +470,13 @@ static int parse_rows(cursor *c, column *cols, int ncols, PyObject *absent, Py_s
                 return 0;
             }
         }
-        for (int k = 0; k < ncols; k++) {
-            if (seen & (1u << k)) continue;
-            if (cols[k].required) return 0;
-            switch (cols[k].kind) {
-            case K_INT: ((int64_t *)cols[k].buf)[n] = INT64_MIN; break;
-            case K_REAL: ((double *)cols[k].buf)[n] = NAN; break;
-            case K_STR:
+        if (required & ~seen) return 0;
+        for (uint32_t missing = all & ~seen & (allocated | strs); missing; missing &= missing - 1) {
+            int k = __builtin_ctz(missing);
+            if (LIST_KIND(cols[k].kind)) {
                 if (PyList_Append(cols[k].list, absent) < 0) return -1;
-                break;
-            default: return 0;                 /* an optional box: not taken */
+            } else if (!fill_absent(&cols[k], n)) {
+                return 0;                      /* an optional box: not taken */
             }
         }
         n++;
@@ -439,62 +504,105 @@ static void free_columns(column *cols, int ncols) {
     }
 }
 
-PyDoc_STRVAR(decode_doc,
-"decode(data, array_key, keys, other_keys, absent) -> None | (spans, n, columns, present)\n\n"
-"data: a JSON document (bytes); array_key: the key of its array of rows; keys: ((name, kind,\n"
-"required), ...) of the rows, kind 0 int (int64, absent INT64_MIN), 1 number (float64, absent\n"
-"NaN), 2 string (list, absent `absent`), 3 box of 4 numbers (float64 x 4, required only);\n"
-"other_keys: the other top-level keys allowed. Returns None where it declines; else spans\n"
-"{key: (start, end)} of the other keys' raw values, the row count, {name: bytearray | list} and\n"
-"{name: rows with the key}.");
-
-static PyObject *decode(PyObject *self, PyObject *args) {
-    Py_buffer view;
-    const char *array_key;
-    Py_ssize_t array_key_len;
-    PyObject *keys, *other_keys, *absent;
-    if (!PyArg_ParseTuple(args, "y*s#O!O!O", &view, &array_key, &array_key_len, &PyTuple_Type, &keys, &PyTuple_Type,
-                          &other_keys, &absent))
-        return NULL;
-    PyObject *result = NULL, *spans = NULL, *out_cols = NULL, *out_present = NULL;
+typedef struct {
+    PyObject *key;          /* the array's key (str) */
+    const char *name;
+    Py_ssize_t len;
+    PyObject *spec;
     column cols[MAX_KEYS];
-    int ncols = (int)PyTuple_GET_SIZE(keys);
-    memset(cols, 0, sizeof cols);
-    if (ncols > MAX_KEYS) {
-        PyErr_SetString(PyExc_ValueError, "too many keys");
-        goto done;
-    }
-    for (int k = 0; k < ncols; k++) {
-        PyObject *item = PyTuple_GET_ITEM(keys, k);
-        PyObject *name;
-        int kind, required;
-        if (!PyArg_ParseTuple(item, "Uip", &name, &kind, &required)) goto done;
-        cols[k].name = PyUnicode_AsUTF8AndSize(name, &cols[k].len);
-        if (!cols[k].name) goto done;
-        if (kind < K_INT || kind > K_BOX4) {
-            PyErr_SetString(PyExc_ValueError, "unknown kind");
+    int ncols;
+    Py_ssize_t nrows;       /* -1: not seen */
+} table;
+
+/* The table's columns as {name: bytearray | list} and {name: rows with the key}, keys that no row has left out. */
+static PyObject *table_result(table *t) {
+    PyObject *cols = PyDict_New(), *present = PyDict_New(), *out = NULL;
+    if (!cols || !present) goto done;
+    for (int k = 0; k < t->ncols; k++) {
+        column *col = &t->cols[k];
+        PyObject *name = PyTuple_GET_ITEM(PyTuple_GET_ITEM(t->spec, k), 0), *val, *cnt;
+        if (col->present == 0) continue;
+        if (LIST_KIND(col->kind)) {
+            val = col->list;
+            Py_INCREF(val);
+        } else if (!(val = PyByteArray_FromStringAndSize(col->buf, (Py_ssize_t)(t->nrows * width_of(col->kind))))) {
             goto done;
         }
-        cols[k].kind = kind;
-        cols[k].required = required;
-        if (kind == K_STR && !(cols[k].list = PyList_New(0))) goto done;
+        int bad = PyDict_SetItem(cols, name, val) < 0;
+        Py_DECREF(val);
+        if (bad || !(cnt = PyLong_FromSsize_t(col->present))) goto done;
+        bad = PyDict_SetItem(present, name, cnt) < 0;
+        Py_DECREF(cnt);
+        if (bad) goto done;
     }
-    Py_ssize_t nother = PyTuple_GET_SIZE(other_keys);
-    if (nother > 32) {
-        PyErr_SetString(PyExc_ValueError, "too many keys");
+    out = Py_BuildValue("(nOO)", t->nrows, cols, present);
+done:
+    Py_XDECREF(cols);
+    Py_XDECREF(present);
+    return out;
+}
+
+PyDoc_STRVAR(decode_doc,
+"decode(data, arrays, other_keys, absent) -> None | (spans, tables)\n\n"
+"data: a JSON document (bytes), an object whose arrays of flat rows are read into columns.\n"
+"arrays: ((key, ((name, kind, required), ...)), ...): each array's key and its rows' keys, kind\n"
+"0 integer (int64, absent INT64_MIN), 1 number (float64, absent NaN), 2 string (list, absent\n"
+"`absent`), 3 four numbers (float64 x 4, required keys only), 4 number or null (float64, null\n"
+"the NaN of bits 0x7ff8000000000001, absent the usual NaN), 5 null only (list of None, absent\n"
+"`absent`), 6 true / false (uint8 1 / 0, absent 2), 7 true / false / 0 / 1 (as 6); each array\n"
+"must be present.\n"
+"other_keys: the other top-level keys allowed (a tuple of str), or None: any.\n"
+"Returns None where it declines; else spans {key: (start, end)} of the other keys' raw values\n"
+"(unchecked: the caller parses them) and tables {key: (rows, {name: bytearray | list},\n"
+"{name: rows with the key})}.");
+
+static PyObject *decode(PyObject *self, PyObject *args) {
+    (void)self;
+    Py_buffer view;
+    PyObject *arrays, *other_keys, *absent;
+    if (!PyArg_ParseTuple(args, "y*O!OO", &view, &PyTuple_Type, &arrays, &other_keys, &absent)) return NULL;
+    PyObject *result = NULL, *spans = NULL, *tables = NULL;
+    table tabs[MAX_ARRAYS];
+    int ntabs = (int)PyTuple_GET_SIZE(arrays);
+    memset(tabs, 0, sizeof tabs);
+    if (ntabs > MAX_ARRAYS || (other_keys != Py_None && (!PyTuple_Check(other_keys) || PyTuple_GET_SIZE(other_keys) > 64))) {
+        PyErr_SetString(PyExc_ValueError, "too many arrays or keys");
         goto done;
+    }
+    for (int t = 0; t < ntabs; t++) {
+        PyObject *spec;
+        tabs[t].nrows = -1;
+        if (!PyArg_ParseTuple(PyTuple_GET_ITEM(arrays, t), "UO!", &tabs[t].key, &PyTuple_Type, &spec)) goto done;
+        if (!(tabs[t].name = PyUnicode_AsUTF8AndSize(tabs[t].key, &tabs[t].len))) goto done;
+        tabs[t].spec = spec;
+        tabs[t].ncols = (int)PyTuple_GET_SIZE(spec);
+        if (tabs[t].ncols > MAX_KEYS) {
+            PyErr_SetString(PyExc_ValueError, "too many keys");
+            goto done;
+        }
+        for (int k = 0; k < tabs[t].ncols; k++) {
+            column *col = &tabs[t].cols[k];
+            PyObject *name;
+            int kind, required;
+            if (!PyArg_ParseTuple(PyTuple_GET_ITEM(spec, k), "Uip", &name, &kind, &required)) goto done;
+            if (!(col->name = PyUnicode_AsUTF8AndSize(name, &col->len))) goto done;
+            if (kind < K_INT || kind > K_BOOL01) {
+                PyErr_SetString(PyExc_ValueError, "unknown kind");
+                goto done;
+            }
+            col->kind = kind;
+            col->required = required;
+            if (LIST_KIND(kind) && !(col->list = PyList_New(0))) goto done;
+        }
     }
     if (!(spans = PyDict_New())) goto done;
 
     cursor c = {(const unsigned char *)view.buf, (const unsigned char *)view.buf + view.len};
-    Py_ssize_t nrows = -1;
-    uint64_t seen_other = 0;
-    int st;
     skip_ws(&c);
     if (c.p >= c.end || *c.p != '{') goto decline;
     c.p++;
     skip_ws(&c);
-    if (c.p < c.end && *c.p == '}') goto decline;         /* no rows */
+    if (c.p < c.end && *c.p == '}') goto decline;
     for (;;) {
         const unsigned char *ks;
         Py_ssize_t kn;
@@ -504,31 +612,38 @@ static PyObject *decode(PyObject *self, PyObject *args) {
         if (c.p >= c.end || *c.p != ':') goto decline;
         c.p++;
         skip_ws(&c);
-        if (kn == array_key_len && memcmp(ks, array_key, (size_t)kn) == 0) {
-            if (nrows >= 0) goto decline;                  /* duplicate */
-            st = parse_rows(&c, cols, ncols, absent, &nrows);
+        int t = 0;
+        for (; t < ntabs; t++)
+            if (tabs[t].len == kn && same_bytes(tabs[t].name, ks, kn)) break;
+        if (t < ntabs) {
+            if (tabs[t].nrows >= 0) goto decline;              /* duplicate */
+            int st = parse_rows(&c, tabs[t].cols, tabs[t].ncols, absent, &tabs[t].nrows);
             if (st < 0) goto done;
             if (st == 0) goto decline;
         } else {
-            Py_ssize_t j = 0;
-            for (; j < nother; j++) {
-                PyObject *o = PyTuple_GET_ITEM(other_keys, j);
-                Py_ssize_t on;
-                const char *os = PyUnicode_Check(o) ? PyUnicode_AsUTF8AndSize(o, &on) : NULL;
-                if (!os) goto done_type;
-                if (on == kn && memcmp(os, ks, (size_t)kn) == 0) break;
+            PyObject *key = PyUnicode_DecodeUTF8((const char *)ks, kn, NULL);     /* ASCII: cannot fail */
+            if (!key) goto done;
+            int known = 1;
+            if (other_keys != Py_None) {
+                known = PySequence_Contains(other_keys, key);
+                if (known < 0) {
+                    Py_DECREF(key);
+                    goto done;
+                }
             }
-            if (j == nother || (seen_other & (1ULL << j))) goto decline;
-            seen_other |= 1ULL << j;
+            int dup = PyDict_Contains(spans, key);
             const unsigned char *vs = c.p;
-            if (!skip_value(&c)) goto decline;
+            if (!known || dup || !skip_value(&c)) {
+                Py_DECREF(key);
+                if (dup < 0) goto done;
+                goto decline;
+            }
             PyObject *span = Py_BuildValue("(nn)", (Py_ssize_t)(vs - (const unsigned char *)view.buf),
                                            (Py_ssize_t)(c.p - (const unsigned char *)view.buf));
-            if (!span || PyDict_SetItem(spans, PyTuple_GET_ITEM(other_keys, j), span) < 0) {
-                Py_XDECREF(span);
-                goto done;
-            }
-            Py_DECREF(span);
+            int bad = !span || PyDict_SetItem(spans, key, span) < 0;
+            Py_XDECREF(span);
+            Py_DECREF(key);
+            if (bad) goto done;
         }
         skip_ws(&c);
         if (c.p >= c.end) goto decline;
@@ -543,44 +658,24 @@ static PyObject *decode(PyObject *self, PyObject *args) {
         goto decline;
     }
     skip_ws(&c);
-    if (c.p != c.end || nrows < 0) goto decline;
-
-    if (!(out_cols = PyDict_New()) || !(out_present = PyDict_New())) goto done;
-    for (int k = 0; k < ncols; k++) {
-        PyObject *name = PyTuple_GET_ITEM(PyTuple_GET_ITEM(keys, k), 0), *val, *cnt;
-        if (cols[k].present == 0) continue;                  /* no row has it */
-        if (cols[k].kind == K_STR) {
-            val = cols[k].list;
-            Py_INCREF(val);
-        } else {
-            val = PyByteArray_FromStringAndSize(cols[k].buf, (Py_ssize_t)(nrows * width_of(cols[k].kind)));
-            if (!val) goto done;
-        }
-        if (PyDict_SetItem(out_cols, name, val) < 0) {
-            Py_DECREF(val);
-            goto done;
-        }
-        Py_DECREF(val);
-        if (!(cnt = PyLong_FromSsize_t(cols[k].present))) goto done;
-        if (PyDict_SetItem(out_present, name, cnt) < 0) {
-            Py_DECREF(cnt);
-            goto done;
-        }
-        Py_DECREF(cnt);
+    if (c.p != c.end) goto decline;
+    if (!(tables = PyDict_New())) goto done;
+    for (int t = 0; t < ntabs; t++) {
+        if (tabs[t].nrows < 0) goto decline;                  /* an array missing */
+        PyObject *r = table_result(&tabs[t]);
+        int bad = !r || PyDict_SetItem(tables, tabs[t].key, r) < 0;
+        Py_XDECREF(r);
+        if (bad) goto done;
     }
-    result = Py_BuildValue("(OnOO)", spans, nrows, out_cols, out_present);
-    goto done;
-done_type:
-    PyErr_SetString(PyExc_TypeError, "other_keys must be strings");
+    result = PyTuple_Pack(2, spans, tables);
     goto done;
 decline:
     result = Py_None;
     Py_INCREF(result);
 done:
-    free_columns(cols, ncols);
+    for (int t = 0; t < ntabs; t++) free_columns(tabs[t].cols, tabs[t].ncols);
     Py_XDECREF(spans);
-    Py_XDECREF(out_cols);
-    Py_XDECREF(out_present);
+    Py_XDECREF(tables);
     PyBuffer_Release(&view);
     return result;
 }
@@ -590,6 +685,7 @@ PyDoc_STRVAR(parse_number_doc,
 "an integer within int64 other than INT64_MIN); None where it declines.");
 
 static PyObject *parse_number(PyObject *self, PyObject *arg) {
+    (void)self;
     Py_buffer view;
     if (PyObject_GetBuffer(arg, &view, PyBUF_SIMPLE) < 0) return NULL;
     cursor c = {(const unsigned char *)view.buf, (const unsigned char *)view.buf + view.len};
@@ -609,6 +705,6 @@ static PyMethodDef methods[] = {
 
 static struct PyModuleDef module = {PyModuleDef_HEAD_INIT, "_rowjson",
                                     "Column-writing decoder of flat JSON rows (a fast path; see decode).", -1,
-                                    methods};
+                                    methods, NULL, NULL, NULL, NULL};
 
 PyMODINIT_FUNC PyInit__rowjson(void) { return PyModule_Create(&module); }

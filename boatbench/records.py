@@ -37,6 +37,11 @@ import numpy as np
 
 from boatbench.errors import InputError, ProblemCollector, describe_value, json_pointer
 
+try:            # the compiled row decoder, built at install where a C compiler is present (setup.py)
+    from boatbench import _rowjson
+except ImportError:
+    _rowjson = None
+
 #: The one "key absent from this row" marker of every decoder and checker.
 ABSENT = msgspec.UNSET
 _ABSENT_TYPE = type(ABSENT)
@@ -44,6 +49,8 @@ _ABSENT_TYPE = type(ABSENT)
 _INT_ABSENT = -(1 << 63)
 _TYPED_INT = Annotated[int, msgspec.Meta(ge=_INT_ABSENT + 1, le=(1 << 63) - 1)]
 _NUMBER_TYPES = {int, float}
+#: The compiled row decoder's mark of a ``null`` number (a NaN that no arithmetic makes; ``_rowjson.c``).
+_NULL_NAN_BITS = np.uint64(0x7FF8000000000001)
 
 
 def _is_number(v) -> bool:
@@ -113,8 +120,10 @@ class Kind:
     def row_code(self, required: bool) -> int | None:
         """How the compiled row decoder (``boatbench._rowjson``) reads this kind: 0 an integer into
         int64 (absent: -2**63, as :meth:`typed_array`), 1 a number into float64 (absent: NaN), 2 a
-        string (absent: ABSENT), 3 four numbers (required keys only); None: not at all (a row with
-        the key makes it decline)."""
+        string (absent: ABSENT), 3 four numbers (required keys only), 4 a number or null into float64
+        (absent: NaN, null: the NaN of bits ``_NULL_NAN_BITS``), 5 null only (a list of None), 6
+        true / false and 7 true / false / 0 / 1 into uint8 (1, 0; absent: 2); None: not at all (a row
+        with the key makes it decline)."""
         return None
 
 
@@ -226,7 +235,7 @@ class Real(Kind):
         return self._checked(arr, report, arr)
 
     def row_code(self, required):
-        return None if self.nullable or self.text else 1
+        return None if self.text else 4 if self.nullable else 1
 
 
 @dataclass(frozen=True)
@@ -307,6 +316,12 @@ class Bool(Kind):
                 report.rows(bad, lambda i: f"expected true or false, got {describe_value(values[i])}")
                 return None
         return np.fromiter((v is not ABSENT and bool(v) for v in values), bool, count=n)
+
+    def row_code(self, required):
+        return 7 if self.integers else 6
+
+    def array_column(self, arr, present, report, context):
+        return arr == 1          # the compiled decoder's 1 / 0 / 2 (absent): absent = False
 
 
 @dataclass(frozen=True)
@@ -426,6 +441,9 @@ class Obj(Kind):
     def schema(self) -> dict:
         out = self.record.json_schema(closed=False) if self.record else {"type": "object"}
         return {**out, "type": ["object", "null"]} if self.nullable else out
+
+    def row_code(self, required):
+        return 5 if self.nullable else None      # only null is read so (an object makes the decoder decline)
 
     def column(self, values, n, report, context):
         column = _as_written(values, report, lambda v: type(v) is dict or (self.nullable and v is None),
@@ -749,6 +767,8 @@ class Record:
         numbers (:meth:`Kind.row_code`'s markers where a row lacks it) or a list of strings (ABSENT
         where absent), ``present[name]`` how many rows carry it; the same checks as
         :meth:`struct_columns`, or None where the checker finds a problem."""
+        if any(k.aliases for k in self.keys):
+            return None
         values, absent, arrays = {}, {}, {}
         for k in self.keys:
             if k.name not in raw:
@@ -758,11 +778,21 @@ class Record:
             if type(buf) is list:
                 values[k.name] = buf
                 continue
-            typed = k.kind.typed_array(k.required)
-            arr = np.frombuffer(buf, np.int64 if isinstance(k.kind, Int) else np.float64)
+            arr = np.frombuffer(buf, np.int64 if isinstance(k.kind, Int) else np.uint8 if isinstance(k.kind, Bool)
+                                else np.float64)
+            if isinstance(k.kind, Bool):
+                arrays[k.name] = (arr, arr != 2)
+                continue
             if isinstance(k.kind, Vector):
                 arr = arr.reshape(n, k.kind.length)
-            arrays[k.name] = (arr, typed[3](arr))
+            if isinstance(k.kind, Real) and k.kind.nullable:     # null: its own NaN, read as NaN; present
+                bits = arr.view(np.uint64)
+                null = bits == _NULL_NAN_BITS
+                mask = null | ~np.isnan(arr)
+                arr[null] = np.nan
+            else:
+                mask = k.kind.typed_array(k.required)[3](arr)
+            arrays[k.name] = (arr, mask)
         return self._typed_columns(values, n, absent, arrays, context)
 
     # -- the checker --
@@ -928,6 +958,23 @@ def decode_typed(data: bytes, decoder_of, arrays):
         except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
             return None                 # not JSON (or nested too deep for msgspec): the general path says why
     return None
+
+
+def decode_compiled(data: bytes, arrays: tuple, other_keys: tuple | None):
+    """The compiled row decoder (``boatbench._rowjson``) over a JSON object whose ``arrays``
+    (``((key, record), ...)``, each present) hold flat rows: ``(raw, tables)`` with ``raw[key]`` the
+    raw JSON of each other top-level key (a memoryview, unchecked: the caller parses it) and
+    ``tables[key] = (n, buffers, present)`` for :meth:`Record.buffer_columns`; ``other_keys``: the
+    other keys allowed (None: any). None where it is not built or declines (a byte-order mark,
+    any key, value or form it does not take exactly: the caller reads the file another way)."""
+    if _rowjson is None or data[:3] == b"\xef\xbb\xbf":
+        return None
+    out = _rowjson.decode(data, tuple((key, rec.row_codes) for key, rec in arrays), other_keys, ABSENT)
+    if out is None:
+        return None
+    spans, tables = out
+    view = memoryview(data)
+    return {k: view[a:b] for k, (a, b) in spans.items()}, tables
 
 
 # --- the records of a submission ----------------------------------------------------------------------

@@ -172,7 +172,8 @@ def test_columns_equal_the_msgspec_path_on_a_large_file():
 
 
 def _decode(data: bytes, record=TRACKING_PREDICTION):
-    return rowjson.decode(data, "predictions", record.row_codes, _ENVELOPE, ABSENT)
+    out = rowjson.decode(data, (("predictions", record.row_codes),), _ENVELOPE, ABSENT)
+    return None if out is None else out[1]["predictions"]
 
 
 def test_hostile_inputs_decline_without_harm():
@@ -186,7 +187,7 @@ def test_hostile_inputs_decline_without_harm():
     assert _decode(b'{"method":' + b"[" * 1000 + b"]" * 1000 + b',"predictions":[]}') is not None
     assert _decode(b'{"method":"' + b"\\" * 10 + b'","predictions":[]}') is not None
     assert _decode(b'{"method":"\\' + b'","predictions":[]}') is None
-    assert _decode(b'{"predictions":[' + b",".join([row] * 100_000) + b"]}")[1] == 100_000
+    assert _decode(b'{"predictions":[' + b",".join([row] * 100_000) + b"]}")[0] == 100_000
     long_number = b'{"predictions":[' + row.replace(b"[1,", b"[" + b"1" * 5_000_000 + b",") + b"]}"
     assert _decode(long_number) is None
     nested_rows = b'{"predictions":[[' + row + b"]]}"
@@ -203,6 +204,77 @@ def test_hostile_inputs_decline_without_harm():
 def test_strings_are_shared_not_copied_per_row():
     rows = b",".join(b'{"video":"%s","frame":1,"track_id":2,"bbox":[1,2,3,4]}' % v for v in (b"a", b"a", b"b", b"a"))
     out = _decode(b'{"predictions":[' + rows + b"]}")
-    videos = out[2]["video"]
+    videos = out[1]["video"]
     assert videos == ["a", "a", "b", "a"] and videos[0] is videos[1]
     assert orjson.loads(b'"a"') == videos[3]
+
+
+# --- the COCO-video ground truth ---------------------------------------------------------------------
+
+def _coco_files() -> list[bytes]:
+    from boatbench.dataset.coco_video import coco_video_document
+
+    ds = grid_dataset(num_videos=2, num_tracks=3, num_frames=4, ignore_every=3)
+    plain = coco_video_document(ds)
+    extra = coco_video_document(ds)
+    for i, a in enumerate(extra["annotations"]):
+        if i % 4 == 1:
+            a["yaw"] = None
+        if i % 5 == 2:
+            a["elevation"] = -3.25
+            a["iscrowd"] = 1
+        a.pop("area", None) if i % 3 == 0 else None
+    extra["licenses"] = [{"id": 1, "name": "CC"}]              # an unknown top-level key: skipped
+    return [orjson.dumps(plain), orjson.dumps(extra)]
+
+
+def _coco_columns_equal(a, b):
+    assert a[0] == b[0] and list(a[0]) == list(b[0])
+    for ca, cb in zip(a[1:], b[1:]):
+        assert ca.n == cb.n and list(ca.columns) == list(cb.columns) and list(ca.present) == list(cb.present)
+        for k, x in ca.columns.items():
+            y = cb.columns[k]
+            if isinstance(x, np.ndarray):
+                assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), k
+            else:
+                assert x == y, k
+            assert np.array_equal(ca.present[k], cb.present[k]), k
+
+
+def test_coco_columns_equal_the_msgspec_path():
+    from boatbench.dataset.coco_video import _decode_compiled, _decode_msgspec
+
+    for data in _coco_files():
+        a, b = _decode_compiled(data), _decode_msgspec(data)
+        assert a is not ... and a is not None and b is not None
+        _coco_columns_equal(a, b)
+
+
+def _coco_outcome(path):
+    from boatbench.dataset.coco_video import load_coco_video
+    from boatbench.errors import InputError
+    from test_dataset_coco import _dataset_arrays
+
+    try:
+        ds = load_coco_video(path, categories="all")
+    except InputError as exc:
+        return ("error", str(exc))
+    return ("ok", repr(_dataset_arrays(ds)), ds.warnings, ds.info, ds.categories)
+
+
+def test_mutated_coco_files_decline_or_agree(tmp_path, monkeypatch):
+    from boatbench.dataset import coco_video
+
+    rng = random.Random(7)
+    files = _coco_files()
+    path = tmp_path / "gt.json"
+    taken = 0
+    for it in range(600):
+        data = _mutate(rng.choice(files), rng)
+        taken += coco_video._decode_compiled(data) not in (None, ...)
+        path.write_bytes(data)
+        fast = _coco_outcome(path)
+        with monkeypatch.context() as m:
+            m.setattr(coco_video, "_decode_compiled", lambda data: ...)
+            assert fast == _coco_outcome(path), data
+    assert taken > 15

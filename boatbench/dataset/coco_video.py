@@ -31,7 +31,8 @@ from boatbench.dataset.meta_keys import HEMISPHERE, META_COLUMN, WRITE_KEYS
 from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.errors import InputError, Problem, ProblemCollector, describe_value, json_pointer
 from boatbench.records import (COCO_ANNOTATION, COCO_BOX_NUMBERS, COCO_CATEGORY, COCO_DOCUMENT, COCO_IMAGE, COCO_META,
-                               COCO_VIDEO, Columns, check_envelope, decode_typed, load_schema, repeated_rows)
+                               COCO_VIDEO, Columns, check_envelope, decode_compiled, decode_typed, load_schema,
+                               repeated_rows)
 
 PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
 #: Without info.gimbal_pitch_convention, a file whose pitches are all <= 0 and reach below -10 deg
@@ -64,10 +65,32 @@ def _typed_decoder(structs: tuple):
     return msgspec.json.Decoder(msgspec.defstruct("_coco_video_document", fields, kw_only=True, gc=False))
 
 
-def _decode_typed(data: bytes, label: str):
-    """The typed path: (top level without the rows, image columns, annotation columns), or None where
-    the typed decoder does not take the file exactly or a rule needs the rows as JSON objects (derived
-    video ids or frame indices); the general path then reads it."""
+_TOP_KEYS = ("info", "videos", "categories")
+
+
+def _decode_compiled(data: bytes):
+    """The typed path by the compiled row decoder (images[] and annotations[] straight into column
+    buffers, the other top-level values by msgspec as :func:`_decode_msgspec` reads them):
+    ``(top, images, annotations)``, None where the file is not taken; ``...`` where the decoder does
+    not take the file (the msgspec path then tries it)."""
+    out = decode_compiled(data, (("images", COCO_IMAGE), ("annotations", COCO_ANNOTATION)), None)
+    if out is None:
+        return ...
+    raw, tables = out
+    try:
+        parsed = {k: msgspec.json.decode(v) for k, v in raw.items()}     # unknown keys too: they must be JSON
+    except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
+        return ...
+    im = COCO_IMAGE.buffer_columns(*tables["images"])
+    if im is None or not (im.present["video_id"].all() and im.present["frame_index"].all()):
+        return None
+    an = COCO_ANNOTATION.buffer_columns(*tables["annotations"])
+    if an is None:
+        return None
+    return {k: parsed[k] for k in _TOP_KEYS if k in parsed}, im, an
+
+
+def _decode_msgspec(data: bytes):
     doc = decode_typed(data, _typed_decoder, ((COCO_IMAGE, b'"images"'), (COCO_ANNOTATION, b'"annotations"')))
     if doc is None:
         return None
@@ -77,7 +100,21 @@ def _decode_typed(data: bytes, label: str):
     an = COCO_ANNOTATION.struct_columns(doc.annotations)
     if an is None:
         return None
-    top = {k: getattr(doc, k) for k in ("info", "videos", "categories") if getattr(doc, k) is not msgspec.UNSET}
+    top = {k: getattr(doc, k) for k in _TOP_KEYS if getattr(doc, k) is not msgspec.UNSET}
+    return top, im, an
+
+
+def _decode_typed(data: bytes, label: str):
+    """The typed path: (top level without the rows, image columns, annotation columns), or None where
+    the typed decoders do not take the file exactly or a rule needs the rows as JSON objects (derived
+    video ids or frame indices); the general path then reads it. The compiled row decoder is tried
+    first (where it reads the file, msgspec would give the same columns), then msgspec."""
+    got = _decode_compiled(data)
+    if got is ...:
+        got = _decode_msgspec(data)
+    if got is None:
+        return None
+    top, im, an = got
     check_envelope({**top, "images": [], "annotations": []}, COCO_DOCUMENT, label)
     return top, im, an
 

@@ -26,12 +26,8 @@ import msgspec
 import orjson
 
 from boatbench.errors import InputError
-from boatbench.records import ABSENT, PREDICTION, SUBMISSION, TASKS, Columns, check_envelope, decode_typed
-
-try:            # the compiled row decoder, built at install where a C compiler is present (setup.py)
-    from boatbench import _rowjson
-except ImportError:
-    _rowjson = None
+from boatbench.records import (ABSENT, PREDICTION, SUBMISSION, TASKS, Columns, check_envelope, decode_compiled as
+                               decode_rows_compiled, decode_typed)
 
 #: The envelope's keys other than predictions, each kept as raw JSON.
 _ENVELOPE_KEYS = tuple(k.name for k in SUBMISSION.keys if k.name != "predictions")
@@ -62,16 +58,14 @@ def _envelope(raw: dict) -> dict | None:
 def decode_compiled(data: bytes) -> tuple[dict, Columns] | None:
     """:func:`decode` by the compiled row decoder (``boatbench._rowjson``: the rows' numbers straight
     into column buffers, no Python object per row or number); None where it is not built or declines."""
-    if _rowjson is None or data[:3] == b"\xef\xbb\xbf":
-        return None
     for task in _task_order(data):
         record = PREDICTION[task]
-        out = _rowjson.decode(data, "predictions", record.row_codes, _ENVELOPE_KEYS, ABSENT)
+        out = decode_rows_compiled(data, (("predictions", record),), _ENVELOPE_KEYS)
         if out is None:
             continue
-        spans, n, raw, present = out
-        view = memoryview(data)
-        envelope = _envelope({k: view[a:b] for k, (a, b) in spans.items()})
+        top, tables = out
+        n, raw, present = tables["predictions"]
+        envelope = _envelope(top)
         if envelope is None:
             return None
         if envelope["task"] != task:
