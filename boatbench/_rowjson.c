@@ -22,8 +22,8 @@
 
 typedef unsigned __int128 u128;
 
-enum { K_INT = 0, K_REAL = 1, K_STR = 2, K_BOX4 = 3, K_NULLABLE_REAL = 4, K_NULL = 5, K_BOOL = 6, K_BOOL01 = 7 };
-#define LIST_KIND(kind) ((kind) == K_STR || (kind) == K_NULL)
+enum { K_INT = 0, K_REAL = 1, K_STR = 2, K_BOX4 = 3, K_NULLABLE_REAL = 4, K_BOOL = 6, K_BOOL01 = 7, K_RAW = 8 };
+#define LIST_KIND(kind) ((kind) == K_STR)
 #define BOOL_ABSENT 2
 /* K_NULLABLE_REAL: a number or null; null is written as this NaN, an absent value as the usual NaN */
 #define NULL_NAN_BITS 0x7ff8000000000001ULL
@@ -33,7 +33,7 @@ enum { K_INT = 0, K_REAL = 1, K_STR = 2, K_BOX4 = 3, K_NULLABLE_REAL = 4, K_NULL
 #define MAX_NUMBER_CHARS 1000
 
 typedef struct {
-    const unsigned char *p, *end;
+    const unsigned char *p, *end, *start;
 } cursor;
 
 static inline void skip_ws(cursor *c) {
@@ -155,6 +155,7 @@ static int scan_number(cursor *c, number *num) {
     }
     c->p = p;
     num->int_ok = 0;
+    if (p - start > MAX_NUMBER_CHARS) return 0;       /* not taken (and no int overflow below) */
     int exact = (ie - ip) + (fe - fp) <= 19;          /* every digit fits w (leading zeros included) */
     if (exact) {
         exp10 -= (int)(fe - fp);
@@ -290,7 +291,9 @@ typedef struct {
     Py_ssize_t present;
 } column;
 
-static size_t width_of(int kind) { return kind == K_BOX4 ? 32 : (kind == K_BOOL || kind == K_BOOL01) ? 1 : 8; }
+static size_t width_of(int kind) {
+    return kind == K_BOX4 ? 32 : kind == K_RAW ? 16 : (kind == K_BOOL || kind == K_BOOL01) ? 1 : 8;
+}
 
 static int grow(column *col, Py_ssize_t rows) {
     size_t need = (size_t)rows * width_of(col->kind);
@@ -312,6 +315,7 @@ static int fill_absent(column *col, Py_ssize_t i) {
     case K_NULLABLE_REAL: ((double *)col->buf)[i] = NAN; return 1;
     case K_BOOL:
     case K_BOOL01: ((unsigned char *)col->buf)[i] = BOOL_ABSENT; return 1;
+    case K_RAW: ((int64_t *)col->buf)[2 * i] = ((int64_t *)col->buf)[2 * i + 1] = -1; return 1;
     default: return 0;
     }
 }
@@ -417,10 +421,11 @@ static int parse_rows(cursor *c, column *cols, int ncols, PyObject *absent, Py_s
                         return 0;
                     }
                     ((unsigned char *)col->buf)[n] = v;
-                } else if (col->kind == K_NULL) {
-                    if (!(c->end - c->p >= 4 && memcmp(c->p, "null", 4) == 0)) return 0;
-                    c->p += 4;
-                    if (PyList_Append(col->list, Py_None) < 0) return -1;
+                } else if (col->kind == K_RAW) {
+                    const unsigned char *vs = c->p;
+                    if (!skip_value(c)) return 0;
+                    ((int64_t *)col->buf)[2 * n] = vs - c->start;
+                    ((int64_t *)col->buf)[2 * n + 1] = c->p - c->start;
                 } else if (col->kind == K_BOX4) {
                     double *box = (double *)col->buf + 4 * n;
                     if (c->p >= c->end || *c->p != '[') return 0;
@@ -548,9 +553,9 @@ PyDoc_STRVAR(decode_doc,
 "arrays: ((key, ((name, kind, required), ...)), ...): each array's key and its rows' keys, kind\n"
 "0 integer (int64, absent INT64_MIN), 1 number (float64, absent NaN), 2 string (list, absent\n"
 "`absent`), 3 four numbers (float64 x 4, required keys only), 4 number or null (float64, null\n"
-"the NaN of bits 0x7ff8000000000001, absent the usual NaN), 5 null only (list of None, absent\n"
-"`absent`), 6 true / false (uint8 1 / 0, absent 2), 7 true / false / 0 / 1 (as 6); each array\n"
-"must be present.\n"
+"the NaN of bits 0x7ff8000000000001, absent the usual NaN), 6 true / false (uint8 1 / 0, absent\n"
+"2), 7 true / false / 0 / 1 (as 6), 8 any value, unchecked: the caller parses it (int64 start and\n"
+"end offsets into data; absent -1, -1); each array must be present.\n"
 "other_keys: the other top-level keys allowed (a tuple of str), or None: any.\n"
 "Returns None where it declines; else spans {key: (start, end)} of the other keys' raw values\n"
 "(unchecked: the caller parses them) and tables {key: (rows, {name: bytearray | list},\n"
@@ -586,7 +591,7 @@ static PyObject *decode(PyObject *self, PyObject *args) {
             int kind, required;
             if (!PyArg_ParseTuple(PyTuple_GET_ITEM(spec, k), "Uip", &name, &kind, &required)) goto done;
             if (!(col->name = PyUnicode_AsUTF8AndSize(name, &col->len))) goto done;
-            if (kind < K_INT || kind > K_BOOL01) {
+            if (kind < K_INT || kind > K_RAW || kind == 5) {
                 PyErr_SetString(PyExc_ValueError, "unknown kind");
                 goto done;
             }
@@ -597,7 +602,7 @@ static PyObject *decode(PyObject *self, PyObject *args) {
     }
     if (!(spans = PyDict_New())) goto done;
 
-    cursor c = {(const unsigned char *)view.buf, (const unsigned char *)view.buf + view.len};
+    cursor c = {(const unsigned char *)view.buf, (const unsigned char *)view.buf + view.len, (const unsigned char *)view.buf};
     skip_ws(&c);
     if (c.p >= c.end || *c.p != '{') goto decline;
     c.p++;
@@ -688,7 +693,7 @@ static PyObject *parse_number(PyObject *self, PyObject *arg) {
     (void)self;
     Py_buffer view;
     if (PyObject_GetBuffer(arg, &view, PyBUF_SIMPLE) < 0) return NULL;
-    cursor c = {(const unsigned char *)view.buf, (const unsigned char *)view.buf + view.len};
+    cursor c = {(const unsigned char *)view.buf, (const unsigned char *)view.buf + view.len, (const unsigned char *)view.buf};
     number num;
     int ok = scan_number(&c, &num) && c.p == c.end;
     PyBuffer_Release(&view);

@@ -121,9 +121,9 @@ class Kind:
         """How the compiled row decoder (``boatbench._rowjson``) reads this kind: 0 an integer into
         int64 (absent: -2**63, as :meth:`typed_array`), 1 a number into float64 (absent: NaN), 2 a
         string (absent: ABSENT), 3 four numbers (required keys only), 4 a number or null into float64
-        (absent: NaN, null: the NaN of bits ``_NULL_NAN_BITS``), 5 null only (a list of None), 6
-        true / false and 7 true / false / 0 / 1 into uint8 (1, 0; absent: 2); None: not at all (a row
-        with the key makes it decline)."""
+        (absent: NaN, null: the NaN of bits ``_NULL_NAN_BITS``), 6 true / false and 7 true / false /
+        0 / 1 into uint8 (1, 0; absent: 2), 8 any value as its raw JSON (:func:`decode_compiled` parses
+        them all with one msgspec call); None: not at all (a row with the key makes it decline)."""
         return None
 
 
@@ -443,7 +443,7 @@ class Obj(Kind):
         return {**out, "type": ["object", "null"]} if self.nullable else out
 
     def row_code(self, required):
-        return 5 if self.nullable else None      # only null is read so (an object makes the decoder decline)
+        return 8                 # the value's raw JSON, parsed by msgspec as the typed path does
 
     def column(self, values, n, report, context):
         column = _as_written(values, report, lambda v: type(v) is dict or (self.nullable and v is None),
@@ -974,6 +974,20 @@ def decode_compiled(data: bytes, arrays: tuple, other_keys: tuple | None):
         return None
     spans, tables = out
     view = memoryview(data)
+    for key, rec in arrays:
+        n, raw, present = tables[key]
+        for name, code, _ in rec.row_codes:
+            if code == 8 and name in raw:      # raw JSON per row: one msgspec call over all of them
+                at = np.frombuffer(raw[name], np.int64).reshape(n, 2)
+                rows = np.flatnonzero(at[:, 0] >= 0)
+                try:
+                    parsed = msgspec.json.decode(b"[" + b",".join([view[a:b] for a, b in at[rows].tolist()]) + b"]")
+                except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
+                    return None
+                values = [ABSENT] * n
+                for i, v in zip(rows.tolist(), parsed):
+                    values[i] = v
+                raw[name] = values
     return {k: view[a:b] for k, (a, b) in spans.items()}, tables
 
 

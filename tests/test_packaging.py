@@ -3,6 +3,8 @@ and it installs no generic top-level import names."""
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -42,3 +44,21 @@ def test_wheel_contents(tmp_path):
     assert {"submission.schema.json", "results.schema.json", "annotations.schema.json"} <= schemas
     assert any(n.startswith("boatbench/baselines/checkpoints/") and n.endswith(".pt") for n in names)
     assert any(n.startswith("boatbench/leaderboard/templates/") for n in names)
+    if shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc"):
+        # the compiled row decoder (setup.py) where a C compiler is present
+        assert any(n.startswith("boatbench/_rowjson.") and n.endswith((".so", ".pyd")) for n in names)
+
+
+def test_wheel_builds_without_a_compiler(tmp_path):
+    """The row decoder is optional: without a compiler the wheel is built without it (the readers
+    then take the msgspec path)."""
+    src = tmp_path / "src"              # the sources alone: no build folder or built extension to reuse
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "build", "dist", "*.so", "runs",
+                                                             "data", "tmp", "__pycache__", "*.egg-info"))
+    env = dict(os.environ, CC="false")
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
+                    "-w", str(tmp_path), str(src)], check=True, cwd=tmp_path, env=env, capture_output=True)
+    (wheel,) = tmp_path.glob("boatbench-*.whl")
+    names = zipfile.ZipFile(wheel).namelist()
+    assert not any(n.startswith("boatbench/_rowjson.") and n.endswith(".so") for n in names)
+    assert "boatbench/records.py" in names

@@ -225,7 +225,9 @@ def _coco_files() -> list[bytes]:
             a["iscrowd"] = 1
         a.pop("area", None) if i % 3 == 0 else None
     extra["licenses"] = [{"id": 1, "name": "CC"}]              # an unknown top-level key: skipped
-    return [orjson.dumps(plain), orjson.dumps(extra)]
+    from test_dataset_coco import sds_mot_doc
+
+    return [orjson.dumps(plain), orjson.dumps(extra), orjson.dumps(sds_mot_doc())]   # the last: meta objects
 
 
 def _coco_columns_equal(a, b):

@@ -13,6 +13,12 @@ number out of range, a syntax error...) makes :func:`decode` return None; the ge
 (orjson, the same records and checker, :mod:`boatbench.scoring.submission`) then reads the file
 and reports it.
 
+Before msgspec, the compiled row decoder (``boatbench._rowjson``, built at install where a C
+compiler is present; :func:`decode_compiled`) tries the file: it writes the rows' numbers straight
+into column buffers and takes only the plainest well-formed files (no escapes, no ``null``, no
+unknown or repeated key, numbers that are normal doubles, integers within int64), declining
+everything else to msgspec; its columns equal msgspec's bit for bit (``tests/test_rowjson.py``).
+
 msgspec's JSON grammar is the same strict RFC 8259 as orjson's (NaN/Infinity, trailing commas,
 invalid UTF-8, lone surrogates and control characters are refused by both; for duplicate keys
 the last one wins in both), and both parse numbers correctly rounded.

@@ -15,7 +15,7 @@ static const char *SPECS =
     "Y = (('annotation_id', 0, False), ('video', 2, False), ('frame', 0, False), ('track_id', 0, False),"
     "     ('yaw', 1, True), ('elevation', 1, False), ('theta', 1, False), ('score', 1, False))\n"
     "I = (('id', 0, True), ('video_id', 0, False), ('frame_index', 0, False), ('file_name', 2, True),"
-    "     ('width', 0, False), ('height', 0, False), ('meta', 5, False))\n"
+    "     ('width', 0, False), ('height', 0, False), ('meta', 8, False))\n"
     "A = (('id', 0, True), ('image_id', 0, True), ('video_id', 0, False), ('track_id', 0, False),"
     "     ('category_id', 0, False), ('bbox', 3, True), ('area', 4, False), ('yaw', 4, False),"
     "     ('heading', 4, False), ('ignore', 7, False), ('iscrowd', 6, False))"
@@ -44,7 +44,7 @@ int LLVMFuzzerInitialize(int *argc, char ***argv) {
     return 0;
 }
 
-static void check_table(PyObject *table, PyObject *spec) {
+static void check_table(PyObject *table, PyObject *spec, Py_ssize_t size) {
     Py_ssize_t n = PyLong_AsSsize_t(PyTuple_GET_ITEM(table, 0));
     PyObject *cols = PyTuple_GET_ITEM(table, 1), *present = PyTuple_GET_ITEM(table, 2);
     for (Py_ssize_t k = 0; k < PyTuple_GET_SIZE(spec); k++) {
@@ -58,11 +58,17 @@ static void check_table(PyObject *table, PyObject *spec) {
             if (PyList_GET_SIZE(col) != n) abort();
         } else if (PyByteArray_GET_SIZE(col) != n * (Py_ssize_t)width_of((int)kind)) {
             abort();
+        } else if (kind == K_RAW) {             /* spans within the input, or -1, -1 */
+            const int64_t *at = (const int64_t *)PyByteArray_AS_STRING(col);
+            for (Py_ssize_t i = 0; i < n; i++)
+                if (!((at[2 * i] == -1 && at[2 * i + 1] == -1) ||
+                      (0 <= at[2 * i] && at[2 * i] < at[2 * i + 1] && at[2 * i + 1] <= size)))
+                    abort();
         }
     }
 }
 
-static void check_result(PyObject *r, PyObject *arrays) {
+static void check_result(PyObject *r, PyObject *arrays, Py_ssize_t size) {
     if (!r) {
         if (PyErr_ExceptionMatches(PyExc_MemoryError)) {
             PyErr_Clear();
@@ -77,7 +83,7 @@ static void check_result(PyObject *r, PyObject *arrays) {
         PyObject *a = PyTuple_GET_ITEM(arrays, t);
         PyObject *table = PyDict_GetItem(tables, PyTuple_GET_ITEM(a, 0));
         if (!table) abort();
-        check_table(table, PyTuple_GET_ITEM(a, 1));
+        check_table(table, PyTuple_GET_ITEM(a, 1), size);
     }
 }
 
@@ -87,7 +93,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
         PyObject *call = PyList_GET_ITEM(calls, i), *arrays = PyTuple_GET_ITEM(call, 0);
         PyObject *args = Py_BuildValue("(OOOO)", b, arrays, PyTuple_GET_ITEM(call, 1), absent_marker);
         PyObject *r = decode(NULL, args);
-        check_result(r, arrays);
+        check_result(r, arrays, (Py_ssize_t)size);
         Py_XDECREF(r);
         Py_DECREF(args);
     }

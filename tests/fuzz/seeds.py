@@ -26,3 +26,6 @@ doc = coco_video_document(grid_dataset(num_videos=1, num_tracks=2, num_frames=2,
 doc["annotations"][0]["yaw"] = None
 doc["annotations"][0]["iscrowd"] = 1
 (out / "coco_nulls").write_bytes(orjson.dumps(doc))
+from test_dataset_coco import sds_mot_doc  # noqa: E402
+
+(out / "coco_sds").write_bytes(orjson.dumps(sds_mot_doc()))
