@@ -73,7 +73,7 @@ def submission_path(runs: Path, ds: str, split: str, task_name: str, method: str
 
 
 def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES,
-            only=None, score: bool = True, run: bool = True, seeds=SEEDS):
+            only=None, score: bool = True, run: bool = True, seeds=SEEDS, datasets=DATASETS):
     """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
     :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, infos,
     seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run.
@@ -81,14 +81,14 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
     ``reuse``: keep the submissions already in ``runs`` and run only the missing methods;
     ``only``: run just these methods (a stage of a long regeneration); ``score=False``: run, do
     not score; ``run=False``: score only the submissions already in ``runs`` (the others are
-    reported as not run)."""
+    reported as not run); ``datasets``: the datasets to run (a stage may take one)."""
     from boatbench.baselines.run import run_methods
     from boatbench.scoring.intervals import evaluate_with_intervals
 
     results, infos, seeds_run = {}, {}, {0}
-    jobs = [(ds, split, t, 0) for ds in DATASETS for split in splits for t in TASKS] if 0 in seeds else []
+    jobs = [(ds, split, t, 0) for ds in datasets for split in splits for t in TASKS] if 0 in seeds else []
     for seed in [sd for sd in seeds if sd]:
-        jobs += [(ds, splits[0], t, seed) for ds in DATASETS for t in TASKS]
+        jobs += [(ds, splits[0], t, seed) for ds in datasets for t in TASKS]
     for ds, split, (name, task, boxes, _, methods), seed in jobs:
         ckpts = seed_checkpoints(ds, seed)
         if seed:
@@ -466,12 +466,14 @@ def main(argv=None) -> int:
     ap.add_argument("--stage", nargs="+", metavar="METHOD",
                     help="only run these methods into --runs (missing ones; no scoring, no docs): a stage of a "
                          "long regeneration, finished later with --reuse")
+    ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS),
+                    help="with --stage: run only these datasets' submissions (the docs need both)")
     args = ap.parse_args(argv)
     runs = Path(args.runs)
     t0 = time.time()
     if args.stage:
         run_all(args.data_root, args.splits, runs, args.progress, reuse=True, only=set(args.stage), score=False,
-                seeds=args.seeds)
+                seeds=args.seeds, datasets=args.datasets)
         return 0
     all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse or args.score_only,
                                         args.resamples, run=not args.score_only, seeds=args.seeds)
