@@ -5,6 +5,14 @@ Every number comes from ``boatbench.baselines.run.run_methods`` (submission file
 tests from ``boatbench.scoring.intervals``. Usage::
 
     python scripts/make_results.py --data-root DIR [--splits val test] [--runs runs/results] [--resamples N]
+        [--datasets D ...] [--store results] [--rerun] [--no-docs]
+
+A regeneration is made of run groups (one dataset, split, task and training seed; all of its
+methods). Each group scored is kept in ``--store`` (``results/<group>.json``: metrics, intervals
+and paired comparisons; no submissions), and a stored group of the current synthetic generator
+is not run again, so the hours a whole regeneration takes on a CPU can be spread over several
+runs (``--datasets``, ``--seeds``, ``--splits`` pick what to run; the page takes the rest from
+the store and says "not run" for groups nobody has run yet).
 
 Writes ``docs/results.md``, ``docs/img/baselines_polar_<dataset>.png`` (predicted yaw
 distributions beside their crops) and ``docs/img/baselines_sequence.png`` (a track on which the
@@ -72,31 +80,92 @@ def submission_path(runs: Path, ds: str, split: str, task_name: str, method: str
     return run_folder(runs, ds, split, task_name, seed) / task / f"{method}.json"
 
 
-def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES,
-            only=None, score: bool = True, run: bool = True, seeds=SEEDS, datasets=DATASETS):
-    """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
-    :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, infos,
-    seeds)``: results keyed ``(dataset, split, task name, method, seed)``, ``seeds`` the seeds run.
+def group_name(ds: str, split: str, task_name: str, seed: int = 0) -> str:
+    """The name of a run group (one dataset, split, task and training seed), its store file's stem."""
+    task = {"yaw": "yaw", "tracking": "tracking", "yaw on detector boxes": "yaw-detector-boxes"}[task_name]
+    return f"{ds}-{split}-{task}" + (f"-seed{seed}" if seed else "")
 
-    ``reuse``: keep the submissions already in ``runs`` and run only the missing methods;
-    ``only``: run just these methods (a stage of a long regeneration); ``score=False``: run, do
-    not score; ``run=False``: score only the submissions already in ``runs`` (the others are
-    reported as not run); ``datasets``: the datasets to run (a stage may take one)."""
-    from boatbench.baselines.run import run_methods
-    from boatbench.scoring.intervals import evaluate_with_intervals
 
-    results, infos, seeds_run = {}, {}, {0}
+def group_jobs(splits, seeds=SEEDS, datasets=DATASETS) -> list:
+    """The run groups ``(dataset, split, task tuple, seed)``: every split with seed 0, the first split
+    with the other seeds."""
     jobs = [(ds, split, t, 0) for ds in datasets for split in splits for t in TASKS] if 0 in seeds else []
     for seed in [sd for sd in seeds if sd]:
         jobs += [(ds, splits[0], t, seed) for ds in datasets for t in TASKS]
-    for ds, split, (name, task, boxes, _, methods), seed in jobs:
-        ckpts = seed_checkpoints(ds, seed)
+    return jobs
+
+
+def group_methods(ds: str, methods, seed: int) -> list:
+    """The methods a group runs: all of its task's for seed 0; for another seed those of
+    :data:`SEED_METHODS` whose checkpoints that seed has (none: the group is skipped)."""
+    if not seed:
+        return list(methods)
+    ckpts = seed_checkpoints(ds, seed)
+    return [m for m in methods if m in SEED_METHODS
+            and (m == "distribution-running-mean" and "hyperposepdf" in ckpts or m in ckpts)]
+
+
+def load_store(store: Path) -> dict:
+    """``{group name: record}`` of the store's groups scored on the current synthetic generator
+    (a record of another generator is left out)."""
+    from boatbench.dataset.root import generator_version
+
+    out = {}
+    for f in sorted(Path(store).glob("*.json")) if store else []:
+        rec = json.loads(f.read_text())
+        if rec.get("generator") == generator_version():
+            out[f.stem] = rec
+    return out
+
+
+def store_group(store: Path, name: str, record: dict) -> None:
+    """Write one group's record (atomically: a half-written file never replaces a whole one)."""
+    store.mkdir(parents=True, exist_ok=True)
+    tmp = store / f".{name}.json.tmp"
+    tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+    tmp.replace(store / f"{name}.json")
+
+
+def _slim(result: dict) -> dict:
+    """What the page needs of a scored result: metrics, intervals, the number of videos, the gt hash."""
+    return {"metrics": result["metrics"], "intervals": result.get("intervals"),
+            "videos": len(result.get("per_video") or []), "gt_sha256": result.get("gt_sha256")}
+
+
+def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, resamples: int = RESAMPLES,
+            only=None, score: bool = True, run: bool = True, seeds=SEEDS, datasets=DATASETS,
+            store: Path | None = None, rerun: bool = False):
+    """Run and score every (dataset, split, task, method) with the shipped checkpoints, and
+    :data:`SEED_METHODS` with the other seeds' on the first split. Returns ``(results, comps,
+    infos, seeds)``: results keyed ``(dataset, split, task name, method, seed)`` (``metrics``,
+    ``intervals``, ``videos``, ``gt_sha256``), comps keyed ``(dataset, split, task name, a, b,
+    seed)``, ``seeds`` the seeds run.
+
+    ``store``: a folder of scored groups (one JSON file per group, :func:`group_name`); a group
+    there, scored on the current generator with ``resamples``, is taken as it is (not run again
+    unless ``rerun``), and every group scored here is written there, so a regeneration can be
+    spread over several sessions. ``reuse``: keep the submissions already in ``runs`` and run only
+    the missing methods; ``only``: run just these methods (a stage of a long regeneration);
+    ``score=False``: run, do not score; ``run=False``: score only the submissions already in
+    ``runs`` (the others are reported as not run); ``datasets``: the datasets to run."""
+    from boatbench.baselines.run import run_methods
+    from boatbench.dataset.root import generator_version
+    from boatbench.scoring.intervals import evaluate_with_intervals
+
+    stored = load_store(store) if store else {}
+    results, comps, infos, seeds_run = {}, {}, {}, {0}
+    for ds, split, (name, task, boxes, _, methods), seed in group_jobs(splits, seeds, datasets):
+        methods = group_methods(ds, methods, seed)
+        if not methods:
+            continue
         if seed:
-            methods = [m for m in methods if m in SEED_METHODS
-                       and (m == "distribution-running-mean" and "hyperposepdf" in ckpts or m in ckpts)]
-            if not methods:
-                continue
             seeds_run.add(seed)
+        gname = group_name(ds, split, name, seed)
+        rec = stored.get(gname)
+        if (rec is not None and not rerun and only is None and score
+                and rec.get("resamples") == resamples and set(methods) <= set(rec["methods"])):
+            _take(rec, ds, split, name, seed, results, comps, infos)
+            continue
         out = run_folder(runs, ds, split, name, seed)
         info_path = out / f"run_info_{task}.json"          # the yaw and tracking tasks share a folder
         info = json.loads(info_path.read_text()) if reuse and info_path.exists() else {}
@@ -108,38 +177,67 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
         if todo:
             new: dict = {}
             run_methods(todo, ds, split, task, out, data_root=data_root, progress=progress, info=new,
-                        boxes=boxes, checkpoints=ckpts)
+                        boxes=boxes, checkpoints=seed_checkpoints(ds, seed))
             new["methods"] = {**info.get("methods", {}), **new["methods"]}
             new["total_seconds"] = round(info.get("total_seconds", 0) + new["total_seconds"], 2)
             info = new
             info_path.write_text(json.dumps(info, indent=2))
-        infos[(ds, split, name, seed)] = info
-        if not score:
+        if not score or not methods:
             continue
+        rec = {"generator": generator_version(), "resamples": resamples, "date": time.strftime("%Y-%m-%d"),
+               "commit": _commit(), "run_info": info, "methods": {}, "comparisons": {}}
         for m in methods:
             p = out / task / f"{m}.json"
-            results[(ds, split, name, m, seed)] = evaluate_with_intervals(p, data_root=data_root, resamples=resamples)
-    return results, infos, sorted(seeds_run)
+            rec["methods"][m] = _slim(evaluate_with_intervals(p, data_root=data_root, resamples=resamples))
+        rec["comparisons"] = group_comparisons(out / task, methods, seed, data_root, resamples)
+        if store and not (set(group_methods(ds, dict((t[0], t[4]) for t in TASKS)[name], seed)) - set(methods)):
+            store_group(store, gname, rec)         # only whole groups are stored
+        _take(rec, ds, split, name, seed, results, comps, infos)
+    return results, comps, infos, sorted(seeds_run)
 
 
-def comparisons(runs: Path, data_root, splits, seeds, resamples: int = RESAMPLES) -> dict:
-    """``(dataset, split, task name, a, b, seed) -> {metric: comparison}`` for :data:`PAIRS` (the
-    shipped checkpoints) and :data:`SEED_PAIRS` (every seed, first split); acc30 and median error."""
+def _take(rec: dict, ds, split, name, seed, results, comps, infos) -> None:
+    """Add one group's record to the keyed results, comparisons and run infos."""
+    for m, r in rec["methods"].items():
+        results[(ds, split, name, m, seed)] = r
+    for pair, c in rec["comparisons"].items():
+        a, b = pair.split("|")
+        comps[(ds, split, name, a, b, seed)] = c
+    infos[(ds, split, name, seed)] = rec.get("run_info") or {}
+
+
+def check_same_ground_truth(results: dict) -> None:
+    """Every result of one (dataset, split) was scored against the same ground-truth file (stored
+    groups from an older render would otherwise mix in)."""
+    seen: dict = {}
+    for (ds, split, name, m, seed), r in results.items():
+        sha = r.get("gt_sha256")
+        if sha and seen.setdefault((ds, split), (sha, name, m, seed))[0] != sha:
+            raise SystemExit(f"make_results: {ds} {split}: {name}/{m}/seed {seed} was scored against another "
+                             f"ground truth than {'/'.join(map(str, seen[(ds, split)][1:]))}; rerun it (--rerun)")
+
+
+def group_comparisons(folder: Path, methods, seed: int, data_root, resamples: int = RESAMPLES) -> dict:
+    """``{"a|b": {metric: comparison}}`` of one group: :data:`PAIRS` for seed 0, :data:`SEED_PAIRS`
+    for the other seeds (acc30 and median error; pairs with a method not run are left out)."""
     from boatbench.scoring.intervals import compare_submissions
 
-    todo = [(ds, split, name, a, b, 0) for ds in DATASETS for split in splits for name in TASK_NAMES
-            for a, b in PAIRS]
-    todo += [(ds, splits[0], name, a, b, seed) for seed in seeds if seed for ds in DATASETS
-             for name in TASK_NAMES for a, b in SEED_PAIRS]
     out = {}
-    for ds, split, name, a, b, seed in todo:
-        paths = [submission_path(runs, ds, split, name, m, seed) for m in (a, b)]
-        if not all(p.exists() for p in paths):
+    for a, b in (SEED_PAIRS if seed else PAIRS):
+        if a not in methods or b not in methods:
             continue
-        rep = compare_submissions(paths, names=[a, b], metrics=["acc30", "median_error"], data_root=data_root,
-                                  resamples=resamples)
-        out[(ds, split, name, a, b, seed)] = {c["metric"]: c for c in rep["comparisons"]}
+        rep = compare_submissions([folder / f"{a}.json", folder / f"{b}.json"], names=[a, b],
+                                  metrics=["acc30", "median_error"], data_root=data_root, resamples=resamples)
+        out[f"{a}|{b}"] = {c["metric"]: c for c in rep["comparisons"]}
     return out
+
+
+def _commit() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
+                              text=True).stdout.strip() or "?"
+    except OSError:
+        return "?"
 
 
 def fmt_ci(result, key, family="yaw"):
@@ -157,7 +255,7 @@ def significance_table(comps, results, split):
             for a, b in PAIRS:
                 if (ds, split, task, a, b) not in comps:
                     continue
-                n_videos = len(results[(ds, split, task, a)]["per_video"])
+                n_videos = results[(ds, split, task, a)]["videos"]
                 c = comps[(ds, split, task, a, b)]
                 acc, me = c["acc30"], c["median_error"]
                 lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {n_videos} | "
@@ -177,7 +275,11 @@ def drm_statement(comps, split) -> str:
     parts = []
     for ds in DATASETS:
         for task in TASK_NAMES:
-            acc = comps[(ds, split, task, "hyperposepdf", "distribution-running-mean")]["acc30"]
+            c = comps.get((ds, split, task, "hyperposepdf", "distribution-running-mean"))
+            if c is None:
+                parts.append(f"{ds}, {task}: not run")
+                continue
+            acc = c["acc30"]
             sig = acc["p_value"] < 0.05
             parts.append(f"{ds}, {task}: {acc['difference']:+.1f} acc30 points "
                          f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], p = {acc['p_value']:.3f}, "
@@ -262,7 +364,10 @@ def table_detector_boxes(results, split):
     lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | boxes | flip rate ↓ |", "|---|---|--:|--:|--:|--:|--:|"]
     for ds in DATASETS:
         for m in TASKS[2][4]:
-            r = results[(ds, split, "yaw on detector boxes", m)]
+            r = results.get((ds, split, "yaw on detector boxes", m))
+            if r is None:
+                lines.append(f"| {LABEL[m]} | {ds} | not run | | | | |")
+                continue
             y = r["metrics"]["yaw"]
             lines.append(f"| {LABEL[m]} | {ds} | {fmt_ci(r, 'acc30')} | {fmt_ci(r, 'median_error')} | {fmt(y['acc15'])} | "
                          f"{y['n']} | {fmt(y.get('flip_rate'))} |")
@@ -287,7 +392,10 @@ def table3(results, split):
 def table2(results, split):
     lines = ["| Dataset | Tracker | HOTA ↑ | MOTA ↑ | IDF1 ↑ | IDs ↓ | Frag ↓ |", "|---|---|--:|--:|--:|--:|--:|"]
     for ds in DATASETS:
-        r = results[(ds, split, "tracking", "hyperposepdf")]
+        r = results.get((ds, split, "tracking", "hyperposepdf"))
+        if r is None:
+            lines.append(f"| {ds} | ByteTrack (public detections) | not run | | | | |")
+            continue
         t = r["metrics"]["tracking"]
         lines.append(f"| {ds} | ByteTrack (public detections) | {fmt_ci(r, 'HOTA', 'tracking')} | "
                      f"{fmt_ci(r, 'MOTA', 'tracking')} | {fmt_ci(r, 'IDF1', 'tracking')} | {t['IDSW']} | {t['Frag']} |")
@@ -467,33 +575,54 @@ def main(argv=None) -> int:
                     help="only run these methods into --runs (missing ones; no scoring, no docs): a stage of a "
                          "long regeneration, finished later with --reuse")
     ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS),
-                    help="with --stage: run only these datasets' submissions (the docs need both)")
+                    help="run only these datasets' groups (the page takes the others from --store)")
+    ap.add_argument("--store", default=str(REPO / "results"),
+                    help="folder of scored groups, one JSON file each: groups there (current generator, same "
+                         "resamples) are not run again, groups scored now are added ('' for none)")
+    ap.add_argument("--rerun", action="store_true", help="run and score the groups asked for even if stored")
+    ap.add_argument("--no-docs", action="store_true", help="run and store the groups; do not write the page")
     args = ap.parse_args(argv)
     runs = Path(args.runs)
+    store = Path(args.store) if args.store else None
     t0 = time.time()
     if args.stage:
         run_all(args.data_root, args.splits, runs, args.progress, reuse=True, only=set(args.stage), score=False,
                 seeds=args.seeds, datasets=args.datasets)
         return 0
-    all_results, infos, seeds = run_all(args.data_root, args.splits, runs, args.progress, args.reuse or args.score_only,
-                                        args.resamples, run=not args.score_only, seeds=args.seeds)
-    all_comps = comparisons(runs, args.data_root, args.splits, seeds, args.resamples)
+    all_results, all_comps, infos, seeds = run_all(
+        args.data_root, args.splits, runs, args.progress, args.reuse or args.score_only, args.resamples,
+        run=not args.score_only, seeds=args.seeds, datasets=args.datasets, store=store, rerun=args.rerun)
+    if store:          # the groups of the datasets not run now come from the store
+        stored_results, stored_comps, stored_infos, stored_seeds = run_all(
+            args.data_root, args.splits, runs, False, resamples=args.resamples, run=False, seeds=args.seeds,
+            datasets=[d for d in DATASETS if d not in args.datasets], store=store, score=True)
+        all_results, all_comps = {**stored_results, **all_results}, {**stored_comps, **all_comps}
+        infos, seeds = {**stored_infos, **infos}, sorted(set(seeds) | set(stored_seeds))
+    if args.no_docs:
+        return 0
+    check_same_ground_truth(all_results)
     results = {k[:4]: v for k, v in all_results.items() if k[4] == 0}      # the shipped checkpoints
     comps = {k[:5]: v for k, v in all_comps.items() if k[5] == 0}
     img = REPO / "docs" / "img"
     for ds in DATASETS:
-        polar_figure(runs, ds, args.splits[0], args.data_root, img / f"baselines_polar_{ds}.png")
-    seq = sequence_figure(runs, args.data_root, args.splits[0], img / "baselines_sequence.png")
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
-                                text=True).stdout.strip()
-    except OSError:
-        commit = "?"
+        if (runs / f"{ds}-{args.splits[0]}" / "yaw" / "hyperposepdf.json").is_file():
+            polar_figure(runs, ds, args.splits[0], args.data_root, img / f"baselines_polar_{ds}.png")
+    seq = None
+    seq_record = (store / "figures.json") if store else None
+    if all((runs / f"{ds}-{args.splits[0]}" / "yaw" / f"{m}.json").is_file() for ds in DATASETS
+           for m in ("hyperposepdf", "distribution-running-mean")):
+        seq = sequence_figure(runs, args.data_root, args.splits[0], img / "baselines_sequence.png")
+        if seq_record and seq:
+            seq_record.write_text(json.dumps({"sequence": list(seq)}) + "\n")
+    elif seq_record and seq_record.is_file():
+        seq = tuple(json.loads(seq_record.read_text())["sequence"])       # the figure drawn when it was run
+    commit = _commit()
     import torch
 
     from boatbench.baselines.checkpoint import CHECKPOINT_DIR, read_sidecar
 
-    gt = {ds: results[(ds, args.splits[0], "yaw", "hyperposepdf")]["gt_sha256"][:12] for ds in DATASETS}
+    gt = {ds: (results[(ds, args.splits[0], "yaw", "hyperposepdf")]["gt_sha256"] or "?")[:12]
+          if (ds, args.splits[0], "yaw", "hyperposepdf") in results else "not run" for ds in DATASETS}
     from boatbench.dataset.registry import load_split
 
     own = load_split(DATASETS[0], args.splits[0], data_root=args.data_root).info or {}
@@ -505,7 +634,9 @@ def main(argv=None) -> int:
         "a real run: `boatbench.baselines.run.run_methods` wrote the submissions, `boatbench.scoring.evaluate` "
         f"scored them. The synthetic benchmark is the {preset} preset, seed {seed} "
         f"(ground-truth sha256 {', '.join(f'{k} {v}…' for k, v in gt.items())}); commit {commit}, "
-        f"torch {torch.__version__}, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}.",
+        f"torch {torch.__version__}, Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}. "
+        "The scored groups are kept in `results/` (one JSON file per dataset, split, task and training seed, "
+        "with the commit and date of its run), so the page can be regenerated a group at a time.",
         "",
         "Methods were chosen and tuned on **val** only; **test** was scored once at the end. "
         "Acc30 = % of boxes with yaw error ≤ 30°, ME = median error in degrees (the paper's Acc and ME); "
@@ -527,7 +658,8 @@ def main(argv=None) -> int:
     missing = [f"{LABEL[m].lstrip('+')} on {ds} {split} ({task})" for ds in DATASETS for split in args.splits
                for task, _, _, _, methods in TASKS for m in methods if (ds, split, task, m) not in results]
     if missing:
-        md += ["**Not run in this regeneration** (shown as \"not run\"; `--reuse` runs only what is missing): "
+        md += ["**Not run yet** (shown as \"not run\"; a later `make_results.py` run of their group adds them to "
+               "`results/`): "
                + "; ".join(missing) + ".", ""]
     for split in args.splits:
         md += [f"## Does time help? Paired differences ({split})", "", drm_statement(comps, split), "",
@@ -588,6 +720,7 @@ def main(argv=None) -> int:
                         "on; this page's tables above are generator " + generator_version() + "): rerun "
                         "`scripts/make_tracker_table.py --docs docs/results.md` to refresh it.\n" + kept)
     out.write_text("\n".join(md) + kept)
+    runs.mkdir(parents=True, exist_ok=True)
     (runs / "results.json").write_text(json.dumps(
         {"|".join(map(str, k)): v["metrics"] for k, v in all_results.items()}, indent=1))
     print(args.out)

@@ -1,0 +1,92 @@
+"""scripts/make_results.py's store of scored groups: a group scored once is kept and taken again
+without its submissions; another generator's or another ground truth's groups are not mixed in."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "make_results.py"
+
+
+@pytest.fixture(scope="module")
+def mr():
+    spec = importlib.util.spec_from_file_location("make_results", SCRIPT)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _write_yaw_submission(path: Path, gt, method: str, offset_of) -> None:
+    preds = []
+    for v in gt:
+        for k, i in enumerate(np.flatnonzero(v.boxes.labelled)):
+            preds.append({"annotation_id": int(v.boxes.ann_id[i]),
+                          "yaw": float((v.boxes.yaw[i] + offset_of(v.info.name, k)) % 360.0)})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"dataset": gt.dataset, "split": gt.split, "task": "yaw",
+                                "method": {"name": method}, "predictions": preds}))
+
+
+def test_a_scored_group_is_stored_and_taken_again(mr, synth_root, tmp_path, monkeypatch):
+    from boatbench.dataset.registry import load_split
+    from boatbench.dataset.root import generator_version
+    from boatbench.scoring.intervals import compare_submissions, evaluate_with_intervals
+
+    monkeypatch.setattr(mr, "DATASETS", ("synth-uav",))
+    monkeypatch.setattr(mr, "TASKS", (mr.TASKS[0][:4] + (("hyperposepdf", "distribution-running-mean"),),))
+    gt = load_split("synth-uav", "val", data_root=synth_root)
+    runs, store = tmp_path / "runs", tmp_path / "store"
+    folder = mr.run_folder(runs, "synth-uav", "val", "yaw") / "yaw"
+    _write_yaw_submission(folder / "hyperposepdf.json", gt, "hyperposepdf", lambda v, k: 180.0 * (k % 4 == 0))
+    _write_yaw_submission(folder / "distribution-running-mean.json", gt, "drm", lambda v, k: 180.0 * (k % 7 == 0))
+
+    results, comps, _, _ = mr.run_all(synth_root, ["val"], runs, False, resamples=200, run=False, seeds=[0],
+                                      store=store)
+    stored = json.loads((store / "synth-uav-val-yaw.json").read_text())
+    assert stored["generator"] == generator_version() and stored["resamples"] == 200
+    direct = evaluate_with_intervals(folder / "hyperposepdf.json", data_root=synth_root, resamples=200)
+    got = results[("synth-uav", "val", "yaw", "hyperposepdf", 0)]
+    assert got["metrics"] == json.loads(json.dumps(direct["metrics"]))
+    assert got["intervals"] == json.loads(json.dumps(direct["intervals"])) and got["videos"] == len(gt.videos)
+    ref = compare_submissions([folder / "hyperposepdf.json", folder / "distribution-running-mean.json"],
+                              names=["hyperposepdf", "distribution-running-mean"], metrics=["acc30"],
+                              data_root=synth_root, resamples=200)["comparisons"][0]
+    c = comps[("synth-uav", "val", "yaw", "hyperposepdf", "distribution-running-mean", 0)]["acc30"]
+    assert c["difference"] == pytest.approx(ref["difference"]) and c["p_value"] == pytest.approx(ref["p_value"])
+    assert c["difference"] > 0                        # fewer flips: the second submission is better
+
+    # Taken from the store: no submissions needed any more.
+    for p in folder.iterdir():
+        p.unlink()
+    again, comps2, _, _ = mr.run_all(synth_root, ["val"], runs, False, resamples=200, run=False, seeds=[0],
+                                     store=store)
+    assert again.keys() == results.keys()
+    assert all(again[k]["metrics"] == json.loads(json.dumps(results[k]["metrics"])) for k in results)
+    assert comps2.keys() == comps.keys()
+    # Other resamples or another generator: not taken (nothing to score here, so the group is missing).
+    none, _, _, _ = mr.run_all(synth_root, ["val"], runs, False, resamples=300, run=False, seeds=[0], store=store)
+    assert none == {}
+    stored["generator"] = "0.0.0+gen0"
+    (store / "synth-uav-val-yaw.json").write_text(json.dumps(stored))
+    assert mr.load_store(store) == {}
+
+
+def test_results_against_two_ground_truths_are_refused(mr):
+    results = {("synth-uav", "val", "yaw", "a", 0): {"gt_sha256": "1" * 64},
+               ("synth-uav", "val", "tracking", "b", 0): {"gt_sha256": "2" * 64},
+               ("synth-uav", "test", "yaw", "a", 0): {"gt_sha256": "3" * 64}}
+    with pytest.raises(SystemExit, match="synth-uav val: tracking/b/seed 0 was scored against another ground truth"):
+        mr.check_same_ground_truth(results)
+    del results[("synth-uav", "val", "tracking", "b", 0)]
+    mr.check_same_ground_truth(results)
+
+
+def test_store_writes_whole_files(mr, tmp_path):
+    mr.store_group(tmp_path, "synth-uav-val-yaw", {"generator": "x", "methods": {}})
+    assert [p.name for p in tmp_path.iterdir()] == ["synth-uav-val-yaw.json"]
+    assert json.loads((tmp_path / "synth-uav-val-yaw.json").read_text())["generator"] == "x"
