@@ -105,25 +105,11 @@ def group_methods(ds: str, methods, seed: int) -> list:
             and (m == "distribution-running-mean" and "hyperposepdf" in ckpts or m in ckpts)]
 
 
-def load_store(store: Path) -> dict:
-    """``{group name: record}`` of the store's groups scored on the current synthetic generator
-    (a record of another generator is left out)."""
-    from boatbench.dataset.root import generator_version
+def load_store(store: Path | None) -> dict:
+    """``{group name: record}`` of the store's groups scored on the current synthetic generator."""
+    from boatbench.baselines.results_store import load_records
 
-    out = {}
-    for f in sorted(Path(store).glob("*.json")) if store else []:
-        rec = json.loads(f.read_text())
-        if rec.get("generator") == generator_version():
-            out[f.stem] = rec
-    return out
-
-
-def store_group(store: Path, name: str, record: dict) -> None:
-    """Write one group's record (atomically: a half-written file never replaces a whole one)."""
-    store.mkdir(parents=True, exist_ok=True)
-    tmp = store / f".{name}.json.tmp"
-    tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
-    tmp.replace(store / f"{name}.json")
+    return load_records(store) if store else {}
 
 
 def _slim(result: dict) -> dict:
@@ -148,8 +134,8 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
     the missing methods; ``only``: run just these methods (a stage of a long regeneration);
     ``score=False``: run, do not score; ``run=False``: score only the submissions already in
     ``runs`` (the others are reported as not run); ``datasets``: the datasets to run."""
+    from boatbench.baselines.results_store import stamp, write_record
     from boatbench.baselines.run import run_methods
-    from boatbench.dataset.root import generator_version
     from boatbench.scoring.intervals import evaluate_with_intervals
 
     stored = load_store(store) if store else {}
@@ -184,14 +170,13 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
             info_path.write_text(json.dumps(info, indent=2))
         if not score or not methods:
             continue
-        rec = {"generator": generator_version(), "resamples": resamples, "date": time.strftime("%Y-%m-%d"),
-               "commit": _commit(), "run_info": info, "methods": {}, "comparisons": {}}
+        rec = {**stamp(), "resamples": resamples, "run_info": info, "methods": {}, "comparisons": {}}
         for m in methods:
             p = out / task / f"{m}.json"
             rec["methods"][m] = _slim(evaluate_with_intervals(p, data_root=data_root, resamples=resamples))
         rec["comparisons"] = group_comparisons(out / task, methods, seed, data_root, resamples)
         if store and not (set(group_methods(ds, dict((t[0], t[4]) for t in TASKS)[name], seed)) - set(methods)):
-            store_group(store, gname, rec)         # only whole groups are stored
+            write_record(store, gname, rec)         # only whole groups are stored
         _take(rec, ds, split, name, seed, results, comps, infos)
     return results, comps, infos, sorted(seeds_run)
 
@@ -230,14 +215,6 @@ def group_comparisons(folder: Path, methods, seed: int, data_root, resamples: in
                                   metrics=["acc30", "median_error"], data_root=data_root, resamples=resamples)
         out[f"{a}|{b}"] = {c["metric"]: c for c in rep["comparisons"]}
     return out
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True,
-                              text=True).stdout.strip() or "?"
-    except OSError:
-        return "?"
 
 
 def fmt_ci(result, key, family="yaw"):
@@ -616,7 +593,9 @@ def main(argv=None) -> int:
             seq_record.write_text(json.dumps({"sequence": list(seq)}) + "\n")
     elif seq_record and seq_record.is_file():
         seq = tuple(json.loads(seq_record.read_text())["sequence"])       # the figure drawn when it was run
-    commit = _commit()
+    from boatbench.baselines.results_store import commit as repo_commit
+
+    commit = repo_commit()
     import torch
 
     from boatbench.baselines.checkpoint import CHECKPOINT_DIR, read_sidecar

@@ -5,6 +5,11 @@ Every number comes from ``boatbench.baselines.run.run_methods`` (submission file
 
     python scripts/make_tracker_table.py --data-root DIR [--split val] [--runs runs/trackers]
         [--tables trackers boxes] [--format markdown|latex|csv] [--out FILE] [--docs docs/results.md] [--reuse]
+        [--datasets D ...] [--store results] [--rerun]
+
+Each row computed is kept in ``--store`` (``results/trackers/``, ``results/boxes/``) and a stored
+row of the current synthetic generator is not run again, so the table can be built a dataset at a
+time (``--datasets``); rows nobody has run yet are left out of the table.
 
 * ``trackers``: one row per (dataset, tracker of ``baselines.tracking.TRACKERS``) with HOTA,
   MOTA, IDs, Frag of the tracks on the public detections and, per yaw method, Acc30 / median
@@ -50,8 +55,29 @@ def _run(methods, ds, split, task, out: Path, data_root, reuse: bool, **kw):
     return run_methods(methods, ds, split, task, out, data_root=data_root, info=info, **kw), info
 
 
-def run_trackers(data_root, split, methods, runs: Path, progress: bool, reuse: bool = False) -> list[dict]:
-    """One row per (dataset, tracker): tracking metrics and per-method yaw metrics."""
+def _stored(store, kind: str, name: str, methods):
+    """The stored row ``name`` of ``kind`` ("trackers" or "boxes") if it has every method asked for."""
+    from boatbench.baselines.results_store import load_records
+
+    rec = load_records(Path(store) / kind).get(name) if store else None
+    return rec["row"] if rec and set(methods) <= set(rec["row"]["yaw"]) else None
+
+
+def _keep(store, kind: str, name: str, row: dict) -> None:
+    from boatbench.baselines.results_store import stamp, write_record
+
+    if store:
+        write_record(Path(store) / kind, name, {**stamp(), "row": row})
+
+
+def run_trackers(data_root, split, methods, runs: Path, progress: bool, reuse: bool = False,
+                 datasets=DATASETS, store=None, rerun: bool = False) -> list[dict]:
+    """One row per (dataset, tracker): tracking metrics and per-method yaw metrics.
+
+    ``store``: a folder of rows kept between runs (``<store>/trackers/<split>-<dataset>-<tracker>.json``);
+    a stored row of the current generator with every method is taken as it is (unless ``rerun``),
+    every row computed is stored. ``datasets``: the datasets to run; the others' rows come only
+    from the store (missing rows are left out)."""
     from tqdm import tqdm
 
     from boatbench.baselines.tracking import TRACKERS
@@ -60,6 +86,11 @@ def run_trackers(data_root, split, methods, runs: Path, progress: bool, reuse: b
     rows = []
     jobs = [(ds, t) for ds in DATASETS for t in TRACKERS]
     for ds, trk in tqdm(jobs, desc="trackers", disable=not progress):
+        name = f"{split}-{ds}-{trk}"
+        row = None if rerun and ds in datasets else _stored(store, "trackers", name, methods)
+        if row is not None or ds not in datasets:
+            rows += [row] if row is not None else []
+            continue
         paths, info = _run(methods, ds, split, "tracking", runs / f"{ds}-{split}-{trk}", data_root, reuse,
                            tracker=trk)
         row = {"dataset": ds, "tracker": TRACKERS[trk].label, "key": trk, "seconds": info.get("total_seconds", 0),
@@ -69,12 +100,15 @@ def run_trackers(data_root, split, methods, runs: Path, progress: bool, reuse: b
             t, y = res["tracking"], res["yaw"]
             row.update({"HOTA": t["HOTA"], "MOTA": t["MOTA"], "IDs": t["IDSW"], "Frag": t["Frag"]})
             row["yaw"][p.stem] = {"acc30": y["acc30"], "median_error": y["median_error"], "n": y["n"]}
+        _keep(store, "trackers", name, row)
         rows.append(row)
     return rows
 
 
-def run_boxes(data_root, split, methods, runs: Path, progress: bool, reuse: bool = False) -> list[dict]:
-    """One row per (dataset, yaw-task boxes): per-method yaw metrics over all labelled boxes."""
+def run_boxes(data_root, split, methods, runs: Path, progress: bool, reuse: bool = False,
+              datasets=DATASETS, store=None, rerun: bool = False) -> list[dict]:
+    """One row per (dataset, yaw-task boxes): per-method yaw metrics over all labelled boxes
+    (``store``, ``datasets``, ``rerun`` as for :func:`run_trackers`, kind ``boxes``)."""
     from tqdm import tqdm
 
     from boatbench.baselines.box_noise import YAW_BOXES
@@ -83,6 +117,11 @@ def run_boxes(data_root, split, methods, runs: Path, progress: bool, reuse: bool
     rows = []
     jobs = [(ds, b) for ds in DATASETS for b in YAW_BOXES]
     for ds, boxes in tqdm(jobs, desc="yaw boxes", disable=not progress):
+        name = f"{split}-{ds}-{boxes}"
+        row = None if rerun and ds in datasets else _stored(store, "boxes", name, methods)
+        if row is not None or ds not in datasets:
+            rows += [row] if row is not None else []
+            continue
         paths, info = _run(methods, ds, split, "yaw", runs / f"{ds}-{split}-yaw-{boxes}", data_root, reuse,
                            boxes=boxes)
         row = {"dataset": ds, "boxes": boxes, "yaw": {}, "noise": info.get("detector_noise"),
@@ -91,6 +130,7 @@ def run_boxes(data_root, split, methods, runs: Path, progress: bool, reuse: bool
             y = evaluate(p, data_root=data_root)["metrics"]["yaw"]
             row["yaw"][p.stem] = {"acc30": y["acc30"], "median_error": y["median_error"], "n": y["n"],
                                   "n_missing": y["n_missing"]}
+        _keep(store, "boxes", name, row)
         rows.append(row)
     return rows
 
@@ -168,10 +208,11 @@ def render(fmt: str, grids) -> str:
     return "\n\n".join(parts) + "\n"
 
 
-def docs_section(split, preset_note, grids, boxes_rows, seconds) -> str:
+def docs_section(split, preset_note, grids, boxes_rows, seconds, missing=()) -> str:
+    """The Markdown section for docs/results.md; ``seconds``: total run time of the submissions;
+    ``missing``: the rows nobody has run yet (named in a line)."""
     from boatbench.dataset.root import generator_version
 
-    """The Markdown section for docs/results.md; ``seconds``: total run time of the submissions."""
     commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True).stdout.strip() or "unknown"
     out = [BEGIN, "", f"## Tracker rows and yaw on detector boxes ({split}; the paper's Table 2, Table 1 vs Table 3)", "",
@@ -185,6 +226,8 @@ def docs_section(split, preset_note, grids, boxes_rows, seconds) -> str:
            "trackers whose rows are identical gave identical tracks. Boxes rows: every labelled box, a "
            "missing prediction (no matched detection) counted as 180° (docs/baselines.md, yaw on detector "
            "boxes).", ""]
+    if missing:
+        out += ["**Rows not run yet** (a later run with `--datasets` adds them): " + ", ".join(missing) + ".", ""]
     for title, (head, body), nf in grids:
         out += [f"### {title}", "", markdown(head, body, nf), ""]
     noise = [r for r in boxes_rows if r.get("noise")]
@@ -222,6 +265,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="write the tables here (default: stdout)")
     ap.add_argument("--docs", help="replace this script's section of a Markdown file (e.g. docs/results.md)")
     ap.add_argument("--reuse", action="store_true", help="score the submissions already in --runs")
+    ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS),
+                    help="run only these datasets' rows (the others come from --store)")
+    ap.add_argument("--store", default=str(REPO / "results"),
+                    help="folder of rows kept between runs ('' for none): stored rows of the current generator "
+                         "are not run again, rows computed now are added")
+    ap.add_argument("--rerun", action="store_true", help="run the rows of --datasets even if stored")
     ap.add_argument("--preset-note", default="synthetic benchmark, small preset, seed 0",
                     help="which benchmark the data root holds, for the docs line")
     args = ap.parse_args(argv)
@@ -229,10 +278,12 @@ def main(argv=None) -> int:
     runs = Path(args.runs)
     grids, boxes_rows, rows = [], [], []
     if "trackers" in args.tables:
-        rows = run_trackers(args.data_root, args.split, args.methods, runs, progress, args.reuse)
+        rows = run_trackers(args.data_root, args.split, args.methods, runs, progress, args.reuse,
+                            args.datasets, args.store or None, args.rerun)
         grids.append(("Trackers on the public detections (the paper's Table 2)", tracker_grid(rows, args.methods), 2))
     if "boxes" in args.tables:
-        boxes_rows = run_boxes(args.data_root, args.split, args.methods, runs, progress, args.reuse)
+        boxes_rows = run_boxes(args.data_root, args.split, args.methods, runs, progress, args.reuse,
+                               args.datasets, args.store or None, args.rerun)
         grids.append(("Yaw task by the boxes it crops", boxes_grid(boxes_rows, args.methods), 2))
     text = render(args.format, grids)
     if args.out:
@@ -240,8 +291,16 @@ def main(argv=None) -> int:
     elif not args.docs:
         sys.stdout.write(text)
     if args.docs:
+        from boatbench.baselines.box_noise import YAW_BOXES
+        from boatbench.baselines.tracking import TRACKERS
+
+        have = {(r["dataset"], r.get("key", r.get("boxes"))) for r in rows + boxes_rows}
+        missing = [f"{ds} {TRACKERS[t].label}" for ds in DATASETS for t in TRACKERS
+                   if "trackers" in args.tables and (ds, t) not in have]
+        missing += [f"{ds} {b} boxes" for ds in DATASETS for b in YAW_BOXES
+                    if "boxes" in args.tables and (ds, b) not in have]
         write_docs(Path(args.docs), docs_section(args.split, args.preset_note, grids, boxes_rows,
-                                                sum(r["seconds"] for r in rows + boxes_rows)))
+                                                sum(r["seconds"] for r in rows + boxes_rows), missing))
     return 0
 
 

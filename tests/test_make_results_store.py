@@ -86,7 +86,9 @@ def test_results_against_two_ground_truths_are_refused(mr):
     mr.check_same_ground_truth(results)
 
 
-def test_store_writes_whole_files(mr, tmp_path):
-    mr.store_group(tmp_path, "synth-uav-val-yaw", {"generator": "x", "methods": {}})
+def test_store_writes_whole_files(tmp_path):
+    from boatbench.baselines.results_store import write_record
+
+    write_record(tmp_path, "synth-uav-val-yaw", {"generator": "x", "methods": {}})
     assert [p.name for p in tmp_path.iterdir()] == ["synth-uav-val-yaw.json"]
     assert json.loads((tmp_path / "synth-uav-val-yaw.json").read_text())["generator"] == "x"
