@@ -33,6 +33,7 @@ import io
 import json
 import os
 import resource
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -200,6 +201,13 @@ def _cache_env(work: Path, cached: bool) -> dict:
     return env
 
 
+def _drop_cold_cache(env: dict) -> None:
+    """Remove a first run's cache folder (tens of MB; a kept ``--case-dir`` would collect them)."""
+    folder = Path(env["BOATBENCH_GT_CACHE"])
+    if folder.name.startswith("gt-cache-cold-"):
+        shutil.rmtree(folder, ignore_errors=True)
+
+
 def _settle(path: Path) -> None:
     """Wait until a just-written file is old enough for the gt cache to keep it."""
     from boatbench.scoring.gt_cache import RACY_SECONDS
@@ -210,8 +218,10 @@ def _settle(path: Path) -> None:
 
 
 def run_child(kind: str, work: Path, workers: int, cached: bool = False) -> dict:
+    env = _cache_env(work, cached)
     out = subprocess.run([sys.executable, __file__, "--measure", kind, "--work", str(work), "--workers", str(workers)],
-                         capture_output=True, text=True, env=_cache_env(work, cached))
+                         capture_output=True, text=True, env=env)
+    _drop_cold_cache(env)
     if out.returncode != 0:
         return {"error": out.stderr.strip().splitlines()[-1] if out.stderr.strip() else f"exit {out.returncode}"}
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -224,8 +234,10 @@ def run_cli(stem: str, work: Path, cached: bool = False) -> dict:
     cmd = launcher + ["evaluate", str(work / f"{stem}_sub.json"), "--gt", str(work / f"{stem}_gt.json"),
                       "--format", "json", "-o", str(work / f"{stem}_result.json")]
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_cache_env(work, cached))
+    env = _cache_env(work, cached)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     _, status, usage = os.wait4(proc.pid, 0)
+    _drop_cold_cache(env)
     seconds = time.perf_counter() - start
     stderr = proc.stderr.read().decode(errors="replace")
     proc.stderr.close()

@@ -571,6 +571,7 @@ static PyObject *decode(PyObject *self, PyObject *args) {
     int ntabs = (int)PyTuple_GET_SIZE(arrays);
     memset(tabs, 0, sizeof tabs);
     if (ntabs > MAX_ARRAYS || (other_keys != Py_None && (!PyTuple_Check(other_keys) || PyTuple_GET_SIZE(other_keys) > 64))) {
+        ntabs = 0;                                   /* nothing to free beyond tabs[] */
         PyErr_SetString(PyExc_ValueError, "too many arrays or keys");
         goto done;
     }
@@ -580,11 +581,11 @@ static PyObject *decode(PyObject *self, PyObject *args) {
         if (!PyArg_ParseTuple(PyTuple_GET_ITEM(arrays, t), "UO!", &tabs[t].key, &PyTuple_Type, &spec)) goto done;
         if (!(tabs[t].name = PyUnicode_AsUTF8AndSize(tabs[t].key, &tabs[t].len))) goto done;
         tabs[t].spec = spec;
-        tabs[t].ncols = (int)PyTuple_GET_SIZE(spec);
-        if (tabs[t].ncols > MAX_KEYS) {
+        if (PyTuple_GET_SIZE(spec) > MAX_KEYS) {     /* checked before ncols is set: free_columns reads it */
             PyErr_SetString(PyExc_ValueError, "too many keys");
             goto done;
         }
+        tabs[t].ncols = (int)PyTuple_GET_SIZE(spec);
         for (int k = 0; k < tabs[t].ncols; k++) {
             column *col = &tabs[t].cols[k];
             PyObject *name;

@@ -984,6 +984,8 @@ def decode_compiled(data: bytes, arrays: tuple, other_keys: tuple | None):
                     parsed = msgspec.json.decode(b"[" + b",".join([view[a:b] for a, b in at[rows].tolist()]) + b"]")
                 except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
                     return None
+                if type(parsed) is not list or len(parsed) != len(rows):    # one value per span, or not taken
+                    return None
                 values = [ABSENT] * n
                 for i, v in zip(rows.tolist(), parsed):
                     values[i] = v

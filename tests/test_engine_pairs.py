@@ -112,3 +112,31 @@ def test_pairs_bit_identical_across_frame_shapes():
             lo, hi = fp.frame_slice(t)
             assert np.array_equal(fp.dense(t, fp.sim, lo, hi), sim)
             assert np.array_equal(fp.dense(t, fp.simiou, lo, hi), want)
+
+
+@pytest.mark.parametrize("values", [
+    [], [5], [3, 3, 3], [7, -2, 7, 0, -2, 11], list(range(1000, 0, -3)),
+    [-(2**63), -(2**63) + 5, -(2**63)], [2**63 - 1, 0, 2**63 - 1],       # extremes: the table or the sort
+    [0, 10**12, 5, 10**12],                                              # wide: the sort
+])
+def test_unique_inverse_equals_numpy(values):
+    """The engine's table-based relabelling gives np.unique's arrays exactly, narrow or wide."""
+    from boatbench.scoring.engine.fast import _unique_counts, _unique_inverse
+
+    x = np.array(values, dtype=np.int64)
+    want_u, want_inv, want_n = np.unique(x, return_inverse=True, return_counts=True)
+    got_u, got_inv = _unique_inverse(x)
+    assert got_u.dtype == np.int64 and np.array_equal(got_u, want_u)
+    assert np.array_equal(got_inv, want_inv.reshape(-1))
+    assert np.array_equal(_unique_counts(x)[1], want_n)
+
+
+def test_unique_inverse_random_ranges():
+    from boatbench.scoring.engine.fast import _unique_inverse
+
+    rng = np.random.default_rng(3)
+    for span in (1, 50, 10**4, 10**9):
+        x = rng.integers(-span, span, size=rng.integers(1, 3000))
+        u, inv = _unique_inverse(x)
+        wu, winv = np.unique(x, return_inverse=True)
+        assert np.array_equal(u, wu) and np.array_equal(inv, winv.reshape(-1))

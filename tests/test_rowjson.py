@@ -280,3 +280,14 @@ def test_mutated_coco_files_decline_or_agree(tmp_path, monkeypatch):
             m.setattr(coco_video, "_decode_compiled", lambda data: ...)
             assert fast == _coco_outcome(path), data
     assert taken > 15
+
+
+def test_too_many_arrays_or_keys_is_an_error_not_a_crash():
+    """More arrays or keys than the decoder's fixed tables hold: a ValueError (the caller's bug), no
+    write or free past the tables."""
+    spec = (("a", 1, False),)
+    with pytest.raises(ValueError, match="too many"):
+        rowjson.decode(b'{"x": []}', tuple((f"x{i}", spec) for i in range(5)), None, ABSENT)
+    with pytest.raises(ValueError, match="too many"):
+        rowjson.decode(b'{"x": []}', (("x", tuple((f"k{i}", 1, False) for i in range(33))),), None, ABSENT)
+    assert rowjson.decode(b'{"x": [{"a": 1.5}]}', (("x", spec),), None, ABSENT) is not None

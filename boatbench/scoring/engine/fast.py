@@ -6,7 +6,7 @@ Same definitions and numbers as TrackEval (the reference engine holds it to 1e-9
    group is one array operation; only overlapping pairs (IoU > 0) are kept, as flat arrays
    ordered by time step.
 2. HOTA's id-pair alignment ``A(g, t) = sum_f IoU_f / (|g| + |t| - sum_f IoU_f)`` over the
-   overlapping pairs only (sparse, ``np.unique`` on pair codes and ``np.bincount`` in time order,
+   overlapping pairs only (sparse, unique pair codes and ``np.bincount`` in time order,
    which repeats TrackEval's floating-point operations exactly).
 3. Per-frame assignment: a frame whose positive scores form a matching (each row and column at
    most one) is matched without search, since every optimal assignment contains all of them;
@@ -37,6 +37,31 @@ _ALPHA_THR = ALPHAS - _EPS          # HOTA: a match counts at alpha when IoU >= 
 _N_ALPHA = len(ALPHAS)
 
 
+def _unique_inverse(values) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(values, return_inverse=True)`` of integers, flat: the sorted distinct values and
+    each value's index among them. Where the values span a range not much larger than their count
+    (ids and id-pair codes of ordinary tracks) a presence table replaces the sort (linear time, the
+    same arrays); otherwise ``np.unique``."""
+    x = np.asarray(values, dtype=np.int64).reshape(-1)
+    if x.size == 0:
+        return x.copy(), np.zeros(0, np.intp)
+    lo, hi = int(x.min()), int(x.max())
+    if hi - lo > 4 * x.size + 65536:           # wide (hostile) ids: a table would not pay
+        uniq, inv = np.unique(x, return_inverse=True)
+        return uniq, inv.reshape(-1)
+    shifted = x - lo
+    present = np.zeros(hi - lo + 1, bool)
+    present[shifted] = True
+    rank = np.cumsum(present, dtype=np.intp) - 1
+    return np.flatnonzero(present) + lo, rank[shifted]
+
+
+def _unique_counts(values) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(values, return_counts=True)`` of integers, by :func:`_unique_inverse`."""
+    uniq, inv = _unique_inverse(values)
+    return uniq, np.bincount(inv, minlength=len(uniq))
+
+
 # --------------------------------------------------------------------------------------------
 # Preparation: sort by time, relabel ids, overlapping pairs
 
@@ -54,8 +79,8 @@ class _Prepared:
                 raise ValueError(f"sequence {seq.name!r}: {exc}") from None
         self.fp = fp
         self.num_frames = fp.num_frames
-        gt_uniq, gt_lab = np.unique(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[fp.g_order], return_inverse=True)
-        tr_uniq, tr_lab = np.unique(np.asarray(seq.tr_id, dtype=np.int64).reshape(-1)[fp.p_order], return_inverse=True)
+        gt_uniq, gt_lab = _unique_inverse(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[fp.g_order])
+        tr_uniq, tr_lab = _unique_inverse(np.asarray(seq.tr_id, dtype=np.int64).reshape(-1)[fp.p_order])
         self.gt_lab, self.tr_lab = gt_lab.reshape(-1), tr_lab.reshape(-1)
         self.G, self.T = len(gt_uniq), len(tr_uniq)
         self.n_gt, self.n_tr = len(self.gt_lab), len(self.tr_lab)
@@ -84,8 +109,7 @@ def _hota(pr: _Prepared) -> dict:
         return res
     # Global alignment of the overlapping id pairs (time-ordered sums, as TrackEval adds them).
     codes = pr.p_g * pr.T + pr.p_t
-    ucode, inv = np.unique(codes, return_inverse=True)
-    inv = inv.reshape(-1)
+    ucode, inv = _unique_inverse(codes)
     pmc = np.bincount(inv, weights=pr.fp.simiou, minlength=len(ucode))
     ug, ut = ucode // pr.T, ucode % pr.T
     align = pmc / (pr.gc[ug] + pr.tc[ut] - pmc)
@@ -129,8 +153,7 @@ def _hota(pr: _Prepared) -> dict:
     res["HOTA_FN"] = n_gt - tp
     res["HOTA_FP"] = n_tr - tp
     # Association: matches per id pair and alpha.
-    mcode, minv = np.unique(m_g * pr.T + m_t, return_inverse=True)
-    minv = minv.reshape(-1)
+    mcode, minv = _unique_inverse(m_g * pr.T + m_t)
     hist = np.bincount(minv * (_N_ALPHA + 1) + passes, minlength=len(mcode) * (_N_ALPHA + 1))
     hist = hist.reshape(len(mcode), _N_ALPHA + 1)
     mc = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:].astype(np.float64)  # (U, 19)
@@ -370,7 +393,7 @@ def _identity(pr: _Prepared) -> dict:
         res["IDFP"] = n_tr
         return res
     hit = pr.fp.sim >= _THRESHOLD
-    ucode, counts = np.unique(pr.p_g[hit] * pr.T + pr.p_t[hit], return_counts=True)
+    ucode, counts = _unique_counts(pr.p_g[hit] * pr.T + pr.p_t[hit])
     idtp = int(round(max_weight_matching(ucode // pr.T, ucode % pr.T, counts)))
     res["IDTP"], res["IDFN"], res["IDFP"] = idtp, n_gt - idtp, n_tr - idtp
     return _identity_final(res)
