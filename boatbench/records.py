@@ -37,6 +37,11 @@ import numpy as np
 
 from boatbench.errors import InputError, ProblemCollector, describe_value, json_pointer
 
+try:            # the compiled row decoder, built at install where a C compiler is present (setup.py)
+    from boatbench import _rowjson
+except ImportError:
+    _rowjson = None
+
 #: The one "key absent from this row" marker of every decoder and checker.
 ABSENT = msgspec.UNSET
 _ABSENT_TYPE = type(ABSENT)
@@ -44,6 +49,8 @@ _ABSENT_TYPE = type(ABSENT)
 _INT_ABSENT = -(1 << 63)
 _TYPED_INT = Annotated[int, msgspec.Meta(ge=_INT_ABSENT + 1, le=(1 << 63) - 1)]
 _NUMBER_TYPES = {int, float}
+#: The compiled row decoder's mark of a ``null`` number (a NaN that no arithmetic makes; ``_rowjson.c``).
+_NULL_NAN_BITS = np.uint64(0x7FF8000000000001)
 
 
 def _is_number(v) -> bool:
@@ -109,6 +116,15 @@ class Kind:
     def array_column(self, arr, present, report: _Report, context: dict):
         """The checks of :meth:`column` that follow the conversion, on an array from :meth:`typed_array`."""
         raise NotImplementedError
+
+    def row_code(self, required: bool) -> int | None:
+        """How the compiled row decoder (``boatbench._rowjson``) reads this kind: 0 an integer into
+        int64 (absent: -2**63, as :meth:`typed_array`), 1 a number into float64 (absent: NaN), 2 a
+        string (absent: ABSENT), 3 four numbers (required keys only), 4 a number or null into float64
+        (absent: NaN, null: the NaN of bits ``_NULL_NAN_BITS``), 6 true / false and 7 true / false /
+        0 / 1 into uint8 (1, 0; absent: 2), 8 any value as its raw JSON (:func:`decode_compiled` parses
+        them all with one msgspec call); None: not at all (a row with the key makes it decline)."""
+        return None
 
 
 def _as_written(values, report: _Report, fits, expected: str):
@@ -218,6 +234,9 @@ class Real(Kind):
     def array_column(self, arr, present, report, context):
         return self._checked(arr, report, arr)
 
+    def row_code(self, required):
+        return None if self.text else 4 if self.nullable else 1
+
 
 @dataclass(frozen=True)
 class Int(Kind):
@@ -264,6 +283,9 @@ class Int(Kind):
         return (_TYPED_INT, _INT_ABSENT, lambda values, n: np.fromiter(values, np.int64, n),
                 lambda arr: arr != _INT_ABSENT)
 
+    def row_code(self, required):
+        return 0
+
     def array_column(self, arr, present, report, context):
         if not present.all():
             arr[~present] = -1
@@ -295,6 +317,12 @@ class Bool(Kind):
                 return None
         return np.fromiter((v is not ABSENT and bool(v) for v in values), bool, count=n)
 
+    def row_code(self, required):
+        return 7 if self.integers else 6
+
+    def array_column(self, arr, present, report, context):
+        return arr == 1          # the compiled decoder's 1 / 0 / 2 (absent): absent = False
+
 
 @dataclass(frozen=True)
 class Str(Kind):
@@ -307,6 +335,9 @@ class Str(Kind):
 
     def annotation(self):
         return str
+
+    def row_code(self, required):
+        return 2
 
     def column(self, values, n, report, context):
         if not report.typed and not set(map(type, values)) <= {str, _ABSENT_TYPE}:
@@ -411,6 +442,9 @@ class Obj(Kind):
         out = self.record.json_schema(closed=False) if self.record else {"type": "object"}
         return {**out, "type": ["object", "null"]} if self.nullable else out
 
+    def row_code(self, required):
+        return 8                 # the value's raw JSON, parsed by msgspec as the typed path does
+
     def column(self, values, n, report, context):
         column = _as_written(values, report, lambda v: type(v) is dict or (self.nullable and v is None),
                              f"an object{' or null' if self.nullable else ''}")
@@ -479,6 +513,9 @@ class Vector(Kind):
                 lambda values, n: np.fromiter(itertools.chain.from_iterable(values), np.float64,
                                               n * length).reshape(n, length),
                 lambda arr: np.ones(arr.shape[0], bool))
+
+    def row_code(self, required):
+        return 3 if required and self.length == 4 else None
 
     def array_column(self, arr, present, report, context):
         # msgspec's floats are finite: only the items' minimums are left to check
@@ -709,9 +746,54 @@ class Record:
             else:
                 v = values[name] = list(map(operator.attrgetter(name), rows))
                 absent[name] = 0 if k.required else operator.countOf(v, ABSENT)
+        return self._typed_columns(values, n, absent, arrays, context)
+
+    def _typed_columns(self, values, n, absent, arrays, context) -> Columns | None:
         pc = ProblemCollector()
         cols = self._columns(values, n, pc, "rows", context or {}, seen=None, typed=True, absent=absent, arrays=arrays)
         return None if pc.problems or pc.total else cols
+
+    @cached_property
+    def row_codes(self) -> tuple:
+        """``((name, code, required), ...)`` of the keys that the compiled row decoder
+        (``boatbench._rowjson``) reads (:meth:`Kind.row_code`); a row with any other key makes it decline."""
+        if any(k.aliases for k in self.keys):
+            return ()
+        return tuple((k.name, code, k.required) for k in self.keys
+                     if (code := k.kind.row_code(k.required)) is not None)
+
+    def buffer_columns(self, n: int, raw: dict, present: dict, *, context: dict | None = None) -> Columns | None:
+        """Columns of rows that the compiled row decoder read: ``raw[name]`` a buffer of the key's
+        numbers (:meth:`Kind.row_code`'s markers where a row lacks it) or a list of strings (ABSENT
+        where absent), ``present[name]`` how many rows carry it; the same checks as
+        :meth:`struct_columns`, or None where the checker finds a problem."""
+        if any(k.aliases for k in self.keys):
+            return None
+        values, absent, arrays = {}, {}, {}
+        for k in self.keys:
+            if k.name not in raw:
+                continue
+            absent[k.name] = n - present[k.name]
+            buf = raw[k.name]
+            if type(buf) is list:
+                values[k.name] = buf
+                continue
+            arr = np.frombuffer(buf, np.int64 if isinstance(k.kind, Int) else np.uint8 if isinstance(k.kind, Bool)
+                                else np.float64)
+            if isinstance(k.kind, Bool):
+                arrays[k.name] = (arr, arr != 2)
+                continue
+            if isinstance(k.kind, Vector):
+                arr = arr.reshape(n, k.kind.length)
+            if isinstance(k.kind, Real) and k.kind.nullable:     # null: its own NaN, read as NaN; present
+                bits = arr.view(np.uint64)
+                null = bits == _NULL_NAN_BITS
+                mask = null | ~np.isnan(arr)
+                arr[null] = np.nan
+            else:
+                mask = k.kind.typed_array(k.required)[3](arr)
+            arrays[k.name] = (arr, mask)
+        return self._typed_columns(values, n, absent, arrays, context)
 
     # -- the checker --
 
@@ -876,6 +958,39 @@ def decode_typed(data: bytes, decoder_of, arrays):
         except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
             return None                 # not JSON (or nested too deep for msgspec): the general path says why
     return None
+
+
+def decode_compiled(data: bytes, arrays: tuple, other_keys: tuple | None):
+    """The compiled row decoder (``boatbench._rowjson``) over a JSON object whose ``arrays``
+    (``((key, record), ...)``, each present) hold flat rows: ``(raw, tables)`` with ``raw[key]`` the
+    raw JSON of each other top-level key (a memoryview, unchecked: the caller parses it) and
+    ``tables[key] = (n, buffers, present)`` for :meth:`Record.buffer_columns`; ``other_keys``: the
+    other keys allowed (None: any). None where it is not built or declines (a byte-order mark,
+    any key, value or form it does not take exactly: the caller reads the file another way)."""
+    if _rowjson is None or data[:3] == b"\xef\xbb\xbf":
+        return None
+    out = _rowjson.decode(data, tuple((key, rec.row_codes) for key, rec in arrays), other_keys, ABSENT)
+    if out is None:
+        return None
+    spans, tables = out
+    view = memoryview(data)
+    for key, rec in arrays:
+        n, raw, present = tables[key]
+        for name, code, _ in rec.row_codes:
+            if code == 8 and name in raw:      # raw JSON per row: one msgspec call over all of them
+                at = np.frombuffer(raw[name], np.int64).reshape(n, 2)
+                rows = np.flatnonzero(at[:, 0] >= 0)
+                try:
+                    parsed = msgspec.json.decode(b"[" + b",".join([view[a:b] for a, b in at[rows].tolist()]) + b"]")
+                except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
+                    return None
+                if type(parsed) is not list or len(parsed) != len(rows):    # one value per span, or not taken
+                    return None
+                values = [ABSENT] * n
+                for i, v in zip(rows.tolist(), parsed):
+                    values[i] = v
+                raw[name] = values
+    return {k: view[a:b] for k, (a, b) in spans.items()}, tables
 
 
 # --- the records of a submission ----------------------------------------------------------------------
