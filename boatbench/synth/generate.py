@@ -74,7 +74,7 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
                                    video_effects=PRESET_VIDEO_EFFECTS["small"]),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 56, "val": 24, "test": 24}, (6, 14),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 56, "val": 30, "test": 30}, (6, 14),
                                    video_effects=PRESET_VIDEO_EFFECTS["default"]),
         "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 78, "val": 60, "test": 60}, (4, 10), 90,
                                    video_effects=PRESET_VIDEO_EFFECTS["default"]),
