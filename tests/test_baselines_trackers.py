@@ -272,7 +272,9 @@ def test_make_tracker_table(synth_root, tmp_path):
     mtt = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mtt)
     runs = tmp_path / "runs"
-    base = ["--data-root", str(synth_root), "--runs", str(runs), "--methods", "trajectory"]
+    # its own store: the rows are kept there, never in the repository's results/
+    base = ["--data-root", str(synth_root), "--runs", str(runs), "--methods", "trajectory",
+            "--store", str(tmp_path / "store")]
     assert mtt.main(base + ["--format", "csv", "--out", str(tmp_path / "t.csv")]) == 0
     rows = list(csv.reader(open(tmp_path / "t.csv")))
     track_rows = [r for r in rows if len(r) == 7 and r[0] in mtt.DATASETS]
