@@ -51,3 +51,14 @@ def write_record(folder, name: str, record: dict) -> Path:
     tmp = folder / f".{name}.json.tmp"
     tmp.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
     return tmp.replace(folder / f"{name}.json")
+
+
+def add_store_arguments(ap, datasets, unit: str) -> None:
+    """``--datasets``, ``--store`` and ``--rerun`` of a script that keeps its ``unit``s (groups,
+    rows) in a store; the store defaults to the repository's ``results/``."""
+    ap.add_argument("--datasets", nargs="+", choices=datasets, default=list(datasets),
+                    help=f"run only these datasets' {unit}s (the others come from --store)")
+    ap.add_argument("--store", default=str(REPO / "results"),
+                    help=f"folder of {unit}s kept between runs, one JSON file each ('' for none): stored {unit}s "
+                         f"of the current generator are not run again, {unit}s computed now are added")
+    ap.add_argument("--rerun", action="store_true", help=f"run the {unit}s of --datasets even if stored")

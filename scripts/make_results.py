@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from boatbench.baselines import results_store
+
 REPO = Path(__file__).resolve().parents[1]
 DATASETS = ("synth-uav", "synth-usv")
 METHODS = ("hyperposepdf", "hyperposepdf-marginal-mode", "implicitpdf", "mode-running-mean",
@@ -551,12 +553,7 @@ def main(argv=None) -> int:
     ap.add_argument("--stage", nargs="+", metavar="METHOD",
                     help="only run these methods into --runs (missing ones; no scoring, no docs): a stage of a "
                          "long regeneration, finished later with --reuse")
-    ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS),
-                    help="run only these datasets' groups (the page takes the others from --store)")
-    ap.add_argument("--store", default=str(REPO / "results"),
-                    help="folder of scored groups, one JSON file each: groups there (current generator, same "
-                         "resamples) are not run again, groups scored now are added ('' for none)")
-    ap.add_argument("--rerun", action="store_true", help="run and score the groups asked for even if stored")
+    results_store.add_store_arguments(ap, DATASETS, "group")
     ap.add_argument("--no-docs", action="store_true", help="run and store the groups; do not write the page")
     args = ap.parse_args(argv)
     runs = Path(args.runs)

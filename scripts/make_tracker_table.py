@@ -32,6 +32,8 @@ import sys
 import time
 from pathlib import Path
 
+from boatbench.baselines import results_store
+
 REPO = Path(__file__).resolve().parents[1]
 DATASETS = ("synth-uav", "synth-usv")
 METHODS = ("hyperposepdf", "mode-running-mean", "distribution-running-mean", "implicitpdf", "trajectory")
@@ -265,12 +267,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="write the tables here (default: stdout)")
     ap.add_argument("--docs", help="replace this script's section of a Markdown file (e.g. docs/results.md)")
     ap.add_argument("--reuse", action="store_true", help="score the submissions already in --runs")
-    ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS),
-                    help="run only these datasets' rows (the others come from --store)")
-    ap.add_argument("--store", default=str(REPO / "results"),
-                    help="folder of rows kept between runs ('' for none): stored rows of the current generator "
-                         "are not run again, rows computed now are added")
-    ap.add_argument("--rerun", action="store_true", help="run the rows of --datasets even if stored")
+    results_store.add_store_arguments(ap, DATASETS, "row")
     ap.add_argument("--preset-note", default="synthetic benchmark, small preset, seed 0",
                     help="which benchmark the data root holds, for the docs line")
     args = ap.parse_args(argv)

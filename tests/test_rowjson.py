@@ -160,15 +160,7 @@ def test_columns_equal_the_msgspec_path_on_a_large_file():
     data = dumps(doc)
     a, b = typed_json.decode_compiled(data), typed_json.decode_msgspec(data)
     assert a is not None and b is not None and a[0] == b[0]
-    ca, cb = a[1], b[1]
-    assert ca.n == cb.n and list(ca.columns) == list(cb.columns) and list(ca.present) == list(cb.present)
-    for k, x in ca.columns.items():
-        y = cb.columns[k]
-        if isinstance(x, np.ndarray):
-            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), k
-        else:
-            assert x == y, k
-        assert np.array_equal(ca.present[k], cb.present[k]), k
+    _same_columns(a[1], b[1])
 
 
 def _decode(data: bytes, record=TRACKING_PREDICTION):
@@ -230,17 +222,22 @@ def _coco_files() -> list[bytes]:
     return [orjson.dumps(plain), orjson.dumps(extra), orjson.dumps(sds_mot_doc())]   # the last: meta objects
 
 
+def _same_columns(ca, cb):
+    """Two readers' columns are equal: keys in order, dtypes, shapes, bytes, presence."""
+    assert ca.n == cb.n and list(ca.columns) == list(cb.columns) and list(ca.present) == list(cb.present)
+    for k, x in ca.columns.items():
+        y = cb.columns[k]
+        if isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), k
+        else:
+            assert x == y, k
+        assert np.array_equal(ca.present[k], cb.present[k]), k
+
+
 def _coco_columns_equal(a, b):
     assert a[0] == b[0] and list(a[0]) == list(b[0])
     for ca, cb in zip(a[1:], b[1:]):
-        assert ca.n == cb.n and list(ca.columns) == list(cb.columns) and list(ca.present) == list(cb.present)
-        for k, x in ca.columns.items():
-            y = cb.columns[k]
-            if isinstance(x, np.ndarray):
-                assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), k
-            else:
-                assert x == y, k
-            assert np.array_equal(ca.present[k], cb.present[k]), k
+        _same_columns(ca, cb)
 
 
 def test_coco_columns_equal_the_msgspec_path():
