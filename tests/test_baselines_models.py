@@ -118,6 +118,16 @@ def test_checkpoint_round_trip(tmp_path):
 
 
 SHIPPED = sorted(CHECKPOINT_DIR.glob("*.pt"))
+#: Training seeds 1 and 2 of every shipped model (docs/results.md's seed spread); not in the wheel.
+SEEDS = sorted((CHECKPOINT_DIR / "seeds").glob("*.pt"))
+
+
+def test_every_shipped_model_has_seeds_1_and_2():
+    names = {p.name for p in SEEDS}
+    assert names == {f"{p.stem}-seed{k}.pt" for p in SHIPPED for k in (1, 2)}
+    for p in SEEDS:
+        side = read_sidecar(p)
+        assert side["config"]["seed"] == int(p.stem[-1]) and "val" in side and "small_val_subset" in side
 
 
 def test_four_checkpoints_are_shipped():
@@ -131,7 +141,7 @@ def test_four_checkpoints_are_shipped():
         assert {"config", "data_version", "val", "train_seconds", "small_val_subset"} <= set(side)
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+@pytest.mark.parametrize("path", SHIPPED + SEEDS, ids=[p.stem for p in SHIPPED + SEEDS])
 def test_shipped_checkpoint_was_trained_with_its_shipped_config(path):
     """`boatbench baseline train --method M --dataset D` reruns exactly the shipped training.
 
@@ -141,12 +151,15 @@ def test_shipped_checkpoint_was_trained_with_its_shipped_config(path):
     from boatbench.baselines.train import complete_config, load_config
 
     side = read_sidecar(path)
-    assert complete_config(side["config"]) == load_config(method=side["method"], dataset=side["dataset"])
+    want = load_config(method=side["method"], dataset=side["dataset"])
+    if path in SEEDS:                         # scripts/train_seeds.py changes the seed alone
+        want["seed"] = int(path.stem.rsplit("seed", 1)[1])
+    assert complete_config(side["config"]) == want
     _, cfg, _ = load_checkpoint(path)
     assert cfg == side["config"]
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+@pytest.mark.parametrize("path", SHIPPED + SEEDS, ids=[p.stem for p in SHIPPED + SEEDS])
 def test_shipped_checkpoint_reproduces_recorded_numbers(path, synth_root):
     from boatbench.baselines.train import evaluate_checkpointless
 
