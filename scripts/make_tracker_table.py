@@ -302,4 +302,10 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from boatbench.errors import InputError
+
+    try:
+        sys.exit(main())
+    except InputError as exc:          # a missing split or a bad data root: one line, exit 2
+        sys.stderr.write(f"error: {exc}\n")
+        sys.exit(2)

@@ -312,3 +312,18 @@ def test_csv_cells_are_not_formulas():
     out = mtt.csv_text(["a", "b"], [["=HYPERLINK(\"x\")", "+1"], ["@SUM(A1)", "-3.5"]])
     rows = list(csv.reader(io.StringIO(out)))
     assert rows[1] == ["'=HYPERLINK(\"x\")", "'+1"] and rows[2] == ["'@SUM(A1)", "-3.5"]   # numbers stay numbers
+
+
+def test_make_tracker_table_reports_a_missing_split_in_one_line(tmp_path):
+    """A data root without the split: one `error:` line, exit 2, no traceback."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "scripts" / "make_tracker_table.py"
+    out = subprocess.run([sys.executable, str(script), "--data-root", str(tmp_path / "empty"), "--datasets",
+                          "synth-uav", "--runs", str(tmp_path / "runs"), "--store", ""],
+                         capture_output=True, text=True)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "not found" in lines[0], out.stderr
