@@ -74,6 +74,19 @@ class InputError(Exception):
         return shown
 
 
+def exit_code_of(main, *args) -> int:
+    """Run a script's ``main(*args)``; an :class:`InputError` (a bad data root, a missing split...)
+    becomes its ``error:`` lines on stderr and exit code 2, as on the command line, not a traceback."""
+    import sys
+
+    try:
+        return int(main(*args) or 0)
+    except InputError as exc:
+        for line in exc.lines():
+            sys.stderr.write(f"error: {line}\n")
+        return 2
+
+
 @dataclass
 class ProblemCollector:
     """Collects problems up to a cap, then raises them together as one :class:`InputError`."""

@@ -107,13 +107,6 @@ def group_methods(ds: str, methods, seed: int) -> list:
             and (m == "distribution-running-mean" and "hyperposepdf" in ckpts or m in ckpts)]
 
 
-def load_store(store: Path | None) -> dict:
-    """``{group name: record}`` of the store's groups scored on the current synthetic generator."""
-    from boatbench.baselines.results_store import load_records
-
-    return load_records(store) if store else {}
-
-
 def _slim(result: dict) -> dict:
     """What the page needs of a scored result: metrics, intervals, the number of videos, the gt hash."""
     return {"metrics": result["metrics"], "intervals": result.get("intervals"),
@@ -136,16 +129,16 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
     the missing methods; ``only``: run just these methods (a stage of a long regeneration);
     ``score=False``: run, do not score; ``run=False``: score only the submissions already in
     ``runs`` (the others are reported as not run); ``datasets``: the datasets to run."""
-    from boatbench.baselines.results_store import stamp, write_record
     from boatbench.baselines.run import run_methods
     from boatbench.scoring.intervals import evaluate_with_intervals
 
-    stored = load_store(store) if store else {}
+    stored = results_store.load_records(store)        # {group name: record} of the current generator
     results, comps, infos, seeds_run = {}, {}, {}, {0}
     for ds, split, (name, task, boxes, _, methods), seed in group_jobs(splits, seeds, datasets):
         methods = group_methods(ds, methods, seed)
         if not methods:
             continue
+        whole = set(methods)                          # a group is stored only when all of these are scored
         if seed:
             seeds_run.add(seed)
         gname = group_name(ds, split, name, seed)
@@ -172,13 +165,13 @@ def run_all(data_root, splits, runs: Path, progress: bool, reuse: bool = False, 
             info_path.write_text(json.dumps(info, indent=2))
         if not score or not methods:
             continue
-        rec = {**stamp(), "resamples": resamples, "run_info": info, "methods": {}, "comparisons": {}}
+        rec = {**results_store.stamp(), "resamples": resamples, "run_info": info, "methods": {}, "comparisons": {}}
         for m in methods:
             p = out / task / f"{m}.json"
             rec["methods"][m] = _slim(evaluate_with_intervals(p, data_root=data_root, resamples=resamples))
         rec["comparisons"] = group_comparisons(out / task, methods, seed, data_root, resamples)
-        if store and not (set(group_methods(ds, dict((t[0], t[4]) for t in TASKS)[name], seed)) - set(methods)):
-            write_record(store, gname, rec)         # only whole groups are stored
+        if store and set(methods) == whole:
+            results_store.write_record(store, gname, rec)
         _take(rec, ds, split, name, seed, results, comps, infos)
     return results, comps, infos, sorted(seeds_run)
 
@@ -590,9 +583,7 @@ def main(argv=None) -> int:
             seq_record.write_text(json.dumps({"sequence": list(seq)}) + "\n")
     elif seq_record and seq_record.is_file():
         seq = tuple(json.loads(seq_record.read_text())["sequence"])       # the figure drawn when it was run
-    from boatbench.baselines.results_store import commit as repo_commit
-
-    commit = repo_commit()
+    commit = results_store.commit()
     import torch
 
     from boatbench.baselines.checkpoint import CHECKPOINT_DIR, read_sidecar
@@ -704,4 +695,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from boatbench.errors import exit_code_of
+
+    sys.exit(exit_code_of(main))

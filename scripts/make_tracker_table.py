@@ -59,17 +59,13 @@ def _run(methods, ds, split, task, out: Path, data_root, reuse: bool, **kw):
 
 def _stored(store, kind: str, name: str, methods):
     """The stored row ``name`` of ``kind`` ("trackers" or "boxes") if it has every method asked for."""
-    from boatbench.baselines.results_store import load_records
-
-    rec = load_records(Path(store) / kind).get(name) if store else None
+    rec = results_store.load_records(Path(store) / kind).get(name) if store else None
     return rec["row"] if rec and set(methods) <= set(rec["row"]["yaw"]) else None
 
 
 def _keep(store, kind: str, name: str, row: dict) -> None:
-    from boatbench.baselines.results_store import stamp, write_record
-
     if store:
-        write_record(Path(store) / kind, name, {**stamp(), "row": row})
+        results_store.write_record(Path(store) / kind, name, {**results_store.stamp(), "row": row})
 
 
 def run_trackers(data_root, split, methods, runs: Path, progress: bool, reuse: bool = False,
@@ -302,10 +298,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from boatbench.errors import InputError
+    from boatbench.errors import exit_code_of
 
-    try:
-        sys.exit(main())
-    except InputError as exc:          # a missing split or a bad data root: one line, exit 2
-        sys.stderr.write(f"error: {exc}\n")
-        sys.exit(2)
+    sys.exit(exit_code_of(main))

@@ -49,10 +49,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from boatbench.errors import InputError
+    from boatbench.errors import exit_code_of
 
-    try:
-        sys.exit(main())
-    except InputError as exc:          # a bad data root or config: one line, exit 2
-        sys.stderr.write(f"error: {exc}\n")
-        sys.exit(2)
+    sys.exit(exit_code_of(main))

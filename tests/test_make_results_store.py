@@ -73,7 +73,7 @@ def test_a_scored_group_is_stored_and_taken_again(mr, synth_root, tmp_path, monk
     assert none == {}
     stored["generator"] = "0.0.0+gen0"
     (store / "synth-uav-val-yaw.json").write_text(json.dumps(stored))
-    assert mr.load_store(store) == {}
+    assert mr.results_store.load_records(store) == {}
 
 
 def test_results_against_two_ground_truths_are_refused(mr):
@@ -92,3 +92,17 @@ def test_store_writes_whole_files(tmp_path):
     write_record(tmp_path, "synth-uav-val-yaw", {"generator": "x", "methods": {}})
     assert [p.name for p in tmp_path.iterdir()] == ["synth-uav-val-yaw.json"]
     assert json.loads((tmp_path / "synth-uav-val-yaw.json").read_text())["generator"] == "x"
+
+
+@pytest.mark.parametrize("script, extra", [("make_results.py", ["--store", "", "--no-docs"]),
+                                           ("train_seeds.py", ["--methods", "hyperposepdf", "--seeds", "9"])])
+def test_a_missing_split_is_one_error_line(script, extra, tmp_path):
+    """The result scripts report a data root without the split as one `error:` line, exit 2."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, str(Path(__file__).parents[1] / "scripts" / script), "--data-root",
+                          str(tmp_path / "empty"), "--datasets", "synth-uav"] + extra,
+                         capture_output=True, text=True, cwd=tmp_path)
+    lines = out.stderr.strip().splitlines()
+    assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and "not found" in lines[0]
