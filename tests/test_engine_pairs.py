@@ -6,11 +6,24 @@ from scipy.optimize import linear_sum_assignment
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from boatbench.scoring.engine import pairs as pairs_module
 from boatbench.scoring.engine.fast import components
 from boatbench.scoring.engine.iou import box_iou
 from boatbench.scoring.engine.pairs import FramePairs, match_per_frame
 
 EPS = np.finfo(float).eps
+COMPILED = pairs_module._boxpairs
+
+
+@pytest.fixture(params=["compiled", "numpy"])
+def pair_path(request, monkeypatch):
+    """Each pair test twice: through the C extension (where built) and through the numpy stacks."""
+    if request.param == "compiled":
+        if COMPILED is None:
+            pytest.skip("boatbench._boxpairs is not built")
+    else:
+        monkeypatch.setattr(pairs_module, "_boxpairs", None)
+    return request.param
 
 
 def random_frames(rng, num_frames, grid):
@@ -38,7 +51,7 @@ def naive_match(g_t, g_box, p_t, p_box, num_frames, threshold=0.5):
 
 
 @pytest.mark.parametrize("grid", [False, True])
-def test_match_per_frame_equals_per_frame_hungarian(grid):
+def test_match_per_frame_equals_per_frame_hungarian(grid, pair_path):
     rng = np.random.default_rng(int(grid))
     for _ in range(60):
         num_frames = int(rng.integers(1, 8))
@@ -47,7 +60,7 @@ def test_match_per_frame_equals_per_frame_hungarian(grid):
         assert list(zip(g.tolist(), p.tolist(), s.tolist())) == naive_match(*args, num_frames)
 
 
-def test_pairs_hold_every_positive_iou():
+def test_pairs_hold_every_positive_iou(pair_path):
     rng = np.random.default_rng(5)
     g_t, g_box, p_t, p_box = random_frames(rng, 4, False)
     fp = FramePairs(g_t, g_box, p_t, p_box, 4, normalised=True)
@@ -79,7 +92,7 @@ def test_components_equal_scipy():
     assert components(chain[1:][::-1], chain[:-1][::-1], 10_000).max() == 0
 
 
-def test_pairs_bit_identical_across_frame_shapes():
+def test_pairs_bit_identical_across_frame_shapes(pair_path):
     """Stacks of frames with different box counts (padded stacks, one-prediction frames with many
     gt boxes, degenerate boxes): IoU and HOTA's similarity equal the per-frame dense formulas bit
     for bit."""
@@ -112,6 +125,57 @@ def test_pairs_bit_identical_across_frame_shapes():
             lo, hi = fp.frame_slice(t)
             assert np.array_equal(fp.dense(t, fp.sim, lo, hi), sim)
             assert np.array_equal(fp.dense(t, fp.simiou, lo, hi), want)
+
+
+def _hard_boxes(rng, n):
+    """Boxes that test the arithmetic: touching edges, identical boxes, zero and sub-eps sizes,
+    negative widths, coordinates from 1e-300 to 1e12."""
+    kind = rng.integers(0, 6, n)
+    b = np.c_[rng.uniform(0, 60, (n, 2)), rng.uniform(0.5, 20, (n, 2))]
+    b[kind == 1] = np.round(b[kind == 1])                       # integer grid: touching edges
+    b[kind == 2, 2:] = rng.choice([0.0, 1e-17, 1e-300], (int((kind == 2).sum()), 2))
+    b[kind == 3, 2] *= -1
+    b[kind == 4] *= 1e10
+    b[kind == 5] = b[0]                                         # copies of one box
+    return b
+
+
+@pytest.mark.skipif(COMPILED is None, reason="boatbench._boxpairs is not built")
+def test_compiled_pairs_equal_numpy_pairs_bit_for_bit(monkeypatch):
+    """The C loop and the numpy stacks give the same pairs, in the same order, with the same bits."""
+    rng = np.random.default_rng(23)
+    for trial in range(40):
+        num_frames = int(rng.integers(1, 40))
+        n_g, n_p = (int(x) for x in rng.integers(0, 400, 2))
+        g_t, p_t = rng.integers(0, num_frames, n_g), rng.integers(0, num_frames, n_p)
+        g_box, p_box = _hard_boxes(rng, n_g), _hard_boxes(rng, n_p)
+        if n_p and n_g and trial % 2:
+            p_box[: n_p // 2] = g_box[rng.integers(0, n_g, n_p // 2)] + rng.normal(0, 1, (n_p // 2, 4))
+        got = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
+        monkeypatch.setattr(pairs_module, "_boxpairs", None)
+        want = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
+        monkeypatch.setattr(pairs_module, "_boxpairs", COMPILED)
+        for name in ("f", "gr", "pr", "sim", "simiou"):
+            a, b = getattr(got, name), getattr(want, name)
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (trial, name)
+
+
+@pytest.mark.skipif(COMPILED is None, reason="boatbench._boxpairs is not built")
+def test_compiled_pairs_refuse_bad_arguments():
+    """Wrong dtypes, lengths or row ranges are Python errors, never a read outside the arrays."""
+    i, d = np.zeros(1, np.int64), np.zeros(1)
+    good = [i, i, np.ones(1, np.int64), i, np.ones(1, np.int64)] + [d] * 10
+    assert [len(np.frombuffer(c)) for c in COMPILED.overlaps(*good)] == [0, 0, 0, 0]
+    with pytest.raises(TypeError):
+        COMPILED.overlaps(*good[:-1])
+    with pytest.raises(TypeError):
+        COMPILED.overlaps(*([d] + good[1:]))                    # float frames
+    with pytest.raises(ValueError):
+        COMPILED.overlaps(*([np.array([1], np.int64)] + good[1:]))        # time step out of range
+    with pytest.raises(ValueError):
+        COMPILED.overlaps(*(good[:2] + [np.array([2], np.int64)] + good[3:]))    # rows past the end
+    with pytest.raises(ValueError):
+        COMPILED.overlaps(*(good[:5] + [np.zeros(2)] + good[6:]))          # gt columns differ
 
 
 @pytest.mark.parametrize("values", [

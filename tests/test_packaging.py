@@ -45,13 +45,14 @@ def test_wheel_contents(tmp_path):
     assert any(n.startswith("boatbench/baselines/checkpoints/") and n.endswith(".pt") for n in names)
     assert any(n.startswith("boatbench/leaderboard/templates/") for n in names)
     if shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc"):
-        # the compiled row decoder (setup.py) where a C compiler is present
-        assert any(n.startswith("boatbench/_rowjson.") and n.endswith((".so", ".pyd")) for n in names)
+        # the compiled fast paths (setup.py) where a C compiler is present
+        for ext in ("_rowjson", "_boxpairs"):
+            assert any(n.startswith(f"boatbench/{ext}.") and n.endswith((".so", ".pyd")) for n in names), ext
 
 
 def test_wheel_builds_without_a_compiler(tmp_path):
-    """The row decoder is optional: without a compiler the wheel is built without it (the readers
-    then take the msgspec path)."""
+    """The C extensions are optional: without a compiler the wheel is built without them (the
+    readers then take the msgspec path, the engine its numpy stacks)."""
     src = tmp_path / "src"              # the sources alone: no build folder or built extension to reuse
     shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "build", "dist", "*.so", "runs",
                                                              "data", "tmp", "__pycache__", "*.egg-info"))
@@ -60,5 +61,5 @@ def test_wheel_builds_without_a_compiler(tmp_path):
                     "-w", str(tmp_path), str(src)], check=True, cwd=tmp_path, env=env, capture_output=True)
     (wheel,) = tmp_path.glob("boatbench-*.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    assert not any(n.startswith("boatbench/_rowjson.") and n.endswith(".so") for n in names)
+    assert not any(n.startswith(("boatbench/_rowjson.", "boatbench/_boxpairs.")) and n.endswith(".so") for n in names)
     assert "boatbench/records.py" in names
