@@ -187,7 +187,8 @@ class FramePairs:
         denom = col_sum[pr] + row_sum[gr] - sim
         crowded = (np.bincount(gr, minlength=len(self.g_t)) >= 3)[gr] | (np.bincount(pr, minlength=len(self.p_t)) >= 3)[pr]
         if crowded.any():
-            frames = np.unique(self.f[crowded])
+            fr = self.f[crowded]                                         # sorted: unique by neighbours
+            frames = fr[np.r_[True, fr[1:] != fr[:-1]]]
             na, nb = self.ng[frames], self.np_[frames]
             for fr, a, b in _stacks(frames, na, nb, na, nb):          # exact sizes: no padding
                 lo = np.searchsorted(self.f, fr, "left")
