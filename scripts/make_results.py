@@ -212,6 +212,100 @@ def group_comparisons(folder: Path, methods, seed: int, data_root, resamples: in
     return out
 
 
+def pooled_name(ds: str, split: str, task_name: str) -> str:
+    """The store record of a (dataset, split, task)'s comparisons over all training seeds pooled."""
+    return group_name(ds, split, task_name) + "-seeds-pooled"
+
+
+def pooled_seed_comparisons(runs: Path, data_root, split: str, seeds, datasets=DATASETS, store=None,
+                            resamples: int = RESAMPLES, rerun: bool = False) -> dict:
+    """``{(dataset, task name, a, b): {"seeds": [...], "acc30": comparison, "median_error": ...}}``:
+    each pair of :data:`SEED_PAIRS` compared with every seed's run of each method pooled per video
+    (``boatbench.scoring.intervals.pool_runs``: one bootstrap draw of videos for all seeds, the
+    methods swapped within a video for all seeds at once), so the training seed's noise is
+    averaged out and the video stays the unit. Computed for ``datasets`` where every seed's
+    submissions are in ``runs`` (and stored), else taken from ``store``."""
+    stored = results_store.load_records(store)
+    out = {}
+    for ds in DATASETS:
+        for name, _, _, _, _ in TASKS:
+            rec = stored.get(pooled_name(ds, split, name))
+            kept = (rec is not None and rec.get("resamples") == resamples and rec.get("seeds") == list(seeds)
+                    and not (rerun and ds in datasets))
+            if not kept:
+                rec = _pool_seeds(runs, data_root, ds, split, name, seeds, resamples) if ds in datasets else None
+                if rec is None:
+                    continue
+                if store:
+                    results_store.write_record(store, pooled_name(ds, split, name), rec)
+            for pair, c in rec["comparisons"].items():
+                a, b = pair.split("|")
+                out[(ds, name, a, b)] = {"seeds": rec["seeds"], **c}
+    return out
+
+
+def _pool_seeds(runs: Path, data_root, ds: str, split: str, name: str, seeds, resamples: int) -> dict | None:
+    """The store record of :func:`pooled_seed_comparisons` for one (dataset, task), or None where
+    some seed's submission of every pair is missing from ``runs``."""
+    from boatbench.scoring.intervals import paired_comparison, pool_runs, video_scores
+    from boatbench.scoring.scorer import evaluate
+
+    rec = {**results_store.stamp(), "resamples": resamples, "seeds": list(seeds), "comparisons": {}}
+    pooled: dict = {}
+    for a, b in SEED_PAIRS:
+        paths = {m: [submission_path(runs, ds, split, name, m, sd) for sd in seeds] for m in (a, b)}
+        if not all(p.is_file() for ps in paths.values() for p in ps):
+            continue
+        for m, ps in paths.items():
+            if m not in pooled:
+                scored = []
+                for p in ps:
+                    details: dict = {}
+                    res = evaluate(p, data_root=data_root, details=details, breakdowns=False)
+                    scored.append(video_scores(res, details, name=m))
+                pooled[m] = pool_runs(scored, m)
+        rows = paired_comparison(pooled[a], pooled[b], metrics=["acc30", "median_error"], resamples=resamples)
+        rec["comparisons"][f"{a}|{b}"] = {r["metric"]: r for r in rows}
+    return rec if rec["comparisons"] else None
+
+
+def pooled_table(pooled: dict) -> str:
+    """The paired differences over all seeds pooled (:func:`pooled_seed_comparisons`)."""
+    lines = ["| Dataset | Task | b − a | seeds | Δacc30 [95% CI] | p | ΔME ° [95% CI] | p | verdict (acc30) |",
+             "|---|---|---|---|--:|--:|--:|--:|---|"]
+    for ds in DATASETS:
+        for task in TASK_NAMES:
+            for a, b in SEED_PAIRS:
+                c = pooled.get((ds, task, a, b))
+                if c is None:
+                    continue
+                acc, me = c["acc30"], c["median_error"]
+                lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {', '.join(map(str, c['seeds']))} | "
+                             f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
+                             f"{acc['p_value']:.4f} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
+                             f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict(acc)} |")
+    return "\n".join(lines)
+
+
+def pooled_statement(pooled: dict, split: str) -> str:
+    """The plain sentence over all seeds: is the DRM's gain over the single image significant?"""
+    parts = []
+    for ds in DATASETS:
+        for task in TASK_NAMES:
+            c = pooled.get((ds, task, "hyperposepdf", "distribution-running-mean"))
+            if c is None:
+                parts.append(f"{ds}, {task}: not every seed run")
+                continue
+            acc = c["acc30"]
+            parts.append(f"{ds}, {task}: {acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, "
+                         f"{acc['interval'][1]:+.1f}], p = {acc['p_value']:.3f}, "
+                         + ("significant" if acc["p_value"] < 0.05 else "**not significant**"))
+    return ("Over all training seeds pooled (" + split + "; each video's boxes of every seed's run together, "
+            "videos resampled and the two methods swapped within a video for all seeds at once; "
+            "docs/metrics.md), the distribution running mean's acc30 gain over the single image: "
+            + "; ".join(parts) + ".")
+
+
 def fmt_ci(result, key, family="yaw"):
     """``value [lo, hi]`` with the 95 % interval over videos."""
     v = result["metrics"][family].get(key)
@@ -565,6 +659,10 @@ def main(argv=None) -> int:
             datasets=[d for d in DATASETS if d not in args.datasets], store=store, score=True)
         all_results, all_comps = {**stored_results, **all_results}, {**stored_comps, **all_comps}
         infos, seeds = {**stored_infos, **infos}, sorted(set(seeds) | set(stored_seeds))
+    pooled = {}
+    if len(seeds) > 1:
+        pooled = pooled_seed_comparisons(runs, args.data_root, args.splits[0], seeds, args.datasets, store,
+                                         args.resamples, args.rerun)
     if args.no_docs:
         return 0
     check_same_ground_truth(all_results)
@@ -633,6 +731,9 @@ def main(argv=None) -> int:
                significance_table(comps, results, split), ""]
     md += [f"## Training seeds ({args.splits[0]})", "", seed_summary(all_results, all_comps, args.splits[0], seeds), "",
            seed_table(all_results, all_comps, args.splits[0], seeds), ""]
+    if pooled:
+        md += [f"### All seeds pooled ({args.splits[0]})", "", pooled_statement(pooled, args.splits[0]), "",
+               pooled_table(pooled), ""]
     for split in args.splits:
         md += [f"## Yaw from detector boxes ({split})", "", table_detector_boxes(results, split), ""]
     for split in args.splits:

@@ -76,6 +76,40 @@ def test_a_scored_group_is_stored_and_taken_again(mr, synth_root, tmp_path, monk
     assert mr.results_store.load_records(store) == {}
 
 
+def test_seeds_pooled_comparison_is_stored_and_taken_again(mr, synth_root, tmp_path, monkeypatch):
+    """Two seeds of each method: the pooled difference is the mean of the seeds' differences (the
+    same boxes in every run), it is stored, and taken from the store once the submissions are gone."""
+    from boatbench.dataset.registry import load_split
+    from boatbench.scoring.intervals import compare_submissions
+
+    monkeypatch.setattr(mr, "DATASETS", ("synth-uav",))
+    monkeypatch.setattr(mr, "TASKS", (mr.TASKS[0],))
+    monkeypatch.setattr(mr, "SEED_PAIRS", (("hyperposepdf", "distribution-running-mean"),))
+    gt = load_split("synth-uav", "val", data_root=synth_root)
+    runs, store = tmp_path / "runs", tmp_path / "store"
+    flips = {("hyperposepdf", 0): 4, ("hyperposepdf", 1): 3, ("distribution-running-mean", 0): 7,
+             ("distribution-running-mean", 1): 5}
+    for (m, sd), every in flips.items():
+        _write_yaw_submission(mr.submission_path(runs, "synth-uav", "val", "yaw", m, sd), gt, m,
+                              lambda v, k, every=every: 180.0 * (k % every == 0))
+    pooled = mr.pooled_seed_comparisons(runs, synth_root, "val", [0, 1], store=store, resamples=200)
+    c = pooled[("synth-uav", "yaw", "hyperposepdf", "distribution-running-mean")]
+    assert c["seeds"] == [0, 1] and c["acc30"]["interval"][0] <= c["acc30"]["difference"] <= c["acc30"]["interval"][1]
+    per_seed = [compare_submissions([mr.submission_path(runs, "synth-uav", "val", "yaw", m, sd)
+                                     for m in ("hyperposepdf", "distribution-running-mean")],
+                                    metrics=["acc30"], data_root=synth_root, resamples=200)["comparisons"][0]["difference"]
+                for sd in (0, 1)]
+    assert c["acc30"]["difference"] == pytest.approx(np.mean(per_seed), abs=1e-9)
+    assert (store / "synth-uav-val-yaw-seeds-pooled.json").is_file()
+    for p in runs.rglob("*.json"):
+        p.unlink()
+    again = mr.pooled_seed_comparisons(runs, synth_root, "val", [0, 1], store=store, resamples=200)
+    assert again.keys() == pooled.keys()
+    assert all(json.loads(json.dumps(again[k])) == json.loads(json.dumps(pooled[k])) for k in pooled)
+    # other seeds than stored, and no submissions: nothing to show
+    assert mr.pooled_seed_comparisons(runs, synth_root, "val", [0, 1, 2], store=store, resamples=200) == {}
+
+
 def test_results_against_two_ground_truths_are_refused(mr):
     results = {("synth-uav", "val", "yaw", "a", 0): {"gt_sha256": "1" * 64},
                ("synth-uav", "val", "tracking", "b", 0): {"gt_sha256": "2" * 64},

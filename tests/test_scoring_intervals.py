@@ -386,3 +386,74 @@ def test_both_tracking_engines_give_the_same_intervals(files):
     for fam in fast:
         for key, interval in ref[fam].items():
             assert fast[fam][key] == pytest.approx(interval, abs=1e-9), key
+
+
+# --- runs pooled (training seeds) ------------------------------------------------------------------
+
+def _pooled_values(videos, preds, picks, runs, swap=None) -> dict:
+    """The yaw metrics of every run's predictions of the picked videos in one submission: each pick
+    becomes one copy per run (``runs``: the prediction key per run; ``swap[i]``: video ``i`` takes
+    the other method's key in every run)."""
+    expanded = [i for i in picks for _ in runs]
+    items = []
+    for k, i in enumerate(expanded):
+        key = runs[k % len(runs)]
+        if swap is not None and swap[i]:
+            key = {"a": "b", "b": "a", "a2": "b2", "b2": "a2"}[key]
+        items += [{"video": f"copy{k:03d}", "frame": p["frame"], "track_id": p["track_id"], "yaw": p[f"yaw_{key}"]}
+                  for p in preds[videos[i].name] if not p["skip"]]
+    doc = dumps({"dataset": "synth-uav", "split": "val", "task": "yaw", "method": {"name": "pooled"},
+                 "predictions": items})
+    return evaluate(doc, gt=_copies(videos, expanded), breakdowns=False)["metrics"]["yaw"]
+
+
+def test_pooled_runs_comparison_equals_independent_loops():
+    """Two training runs per method pooled: the observed difference, the paired bootstrap interval
+    and the exact permutation p-value equal loops that score each resample's videos, once per run,
+    as one submission."""
+    videos, preds = _world(5, seed=4)
+    rng = np.random.default_rng(2)
+    for plist in preds.values():
+        for p in plist:          # a second run of each method: other noise
+            p["yaw_a2"] = p["yaw_a"] + rng.normal(0, 25)
+            p["yaw_b2"] = p["yaw_b"] + rng.normal(0, 10)
+    picks = list(range(len(videos)))
+    runs = {}
+    for key in ("a", "a2", "b", "b2"):
+        items = [{"video": f"copy{k:03d}", "frame": p["frame"], "track_id": p["track_id"], "yaw": p[f"yaw_{key}"]}
+                 for k, i in enumerate(picks) for p in preds[videos[i].name] if not p["skip"]]
+        doc = dumps({"dataset": "synth-uav", "split": "val", "task": "yaw", "method": {"name": key},
+                     "predictions": items})
+        details = {}
+        res = evaluate(doc, gt=_copies(videos, picks), details=details)
+        runs[key] = iv.video_scores(res, details)
+    a, b = iv.pool_runs([runs["a"], runs["a2"]], "A"), iv.pool_runs([runs["b"], runs["b2"]], "B")
+    resamples = 40       # >= 2^5: every swap pattern
+    rows = iv.paired_comparison(a, b, metrics=["acc30", "median_error", "mean_error"], resamples=resamples, seed=SEED)
+    full_a, full_b = _pooled_values(videos, preds, picks, ["a", "a2"]), _pooled_values(videos, preds, picks, ["b", "b2"])
+    draws = np.random.default_rng(SEED).integers(0, len(videos), size=(resamples, len(videos)))
+    boot = [(_pooled_values(videos, preds, list(r), ["a", "a2"]), _pooled_values(videos, preds, list(r), ["b", "b2"]))
+            for r in draws]
+    perms = [(_pooled_values(videos, preds, picks, ["a", "a2"], swap=pat),
+              _pooled_values(videos, preds, picks, ["b", "b2"], swap=pat))
+             for pat in product((False, True), repeat=len(videos))]
+    for row in rows:
+        k = row["metric"]
+        d = full_b[k] - full_a[k]
+        assert (row["a"], row["b"]) == ("A", "B")
+        assert row["difference"] == pytest.approx(d, abs=1e-9)
+        assert row["interval"] == pytest.approx(_independent_interval([rb[k] - ra[k] for ra, rb in boot]), abs=1e-9)
+        dstar = np.array([pb[k] - pa[k] for pa, pb in perms])
+        assert row["p_value"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9), abs=1e-12), k
+    # with the same boxes in both runs, the pooled acc30 is the mean of the runs' acc30
+    assert full_a["acc30"] == pytest.approx((runs["a"].metrics["yaw"]["acc30"] + runs["a2"].metrics["yaw"]["acc30"]) / 2)
+
+
+def test_pooling_runs_of_other_videos_is_an_input_error():
+    videos, preds = _world(4, seed=3)
+    _, a = _scores(videos, preds, "a")
+    _, small = _scores(videos[:3], preds, "a")
+    with pytest.raises(iv.InputError, match="same task and videos"):
+        iv.pool_runs([a, small])
+    with pytest.raises(iv.InputError):
+        iv.pool_runs([])

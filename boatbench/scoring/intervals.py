@@ -41,6 +41,7 @@ import numpy as np
 from boatbench.errors import InputError
 from boatbench.scoring.engine.fields import ALPHAS, HOTA_FIELDS
 from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY
+from boatbench.scoring.yaw_metrics import combine
 
 DEFAULT_RESAMPLES = 10_000
 DEFAULT_SEED = 0
@@ -394,6 +395,28 @@ def paired_comparison(a: VideoScores, b: VideoScores, *, metrics=None, resamples
             row["p_value"] = float(min(1.0, p))
         out.append(row)
     return out
+
+
+def pool_runs(runs: list, name: str = "") -> VideoScores:
+    """Several runs of one method on the same videos (its training seeds, say) as one score: per
+    video, the boxes of every run pooled.
+
+    A :func:`paired_comparison` of two pooled methods then resamples videos (the same draw for every
+    run) and swaps the methods within a video for all runs at once: it compares the methods' rates
+    over all their runs (with the same boxes in every run, the mean of the runs' rates) and the median
+    of all runs' errors, with the video, not the run, as the unit. Yaw metrics only (tracking
+    statistics are not pooled). The runs must be of one task, scored on the same videos."""
+    if not runs:
+        raise InputError("pool_runs needs at least one run")
+    first = runs[0]
+    for r in runs[1:]:
+        if r.task != first.task or list(r.names) != list(first.names) or r.count_missing != first.count_missing:
+            raise InputError("the runs to pool were not scored on the same task and videos", file=r.name or None)
+    yaw_keys = [k for k in (first.metrics.get("yaw") or {}) if all(k in (r.metrics.get("yaw") or {}) for r in runs)]
+    return VideoScores(name=name or first.name, task=first.task, names=list(first.names),
+                       yaw={n: combine([r.yaw[n] for r in runs]) for n in first.names},
+                       count_missing=first.count_missing, tracking=None,
+                       metrics={"yaw": {k: first.metrics["yaw"][k] for k in yaw_keys}})
 
 
 class _JointScores:
