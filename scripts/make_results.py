@@ -306,6 +306,37 @@ def pooled_statement(pooled: dict, split: str) -> str:
             + "; ".join(parts) + ".")
 
 
+def summary(comps, pooled, splits, all_results) -> str:
+    """Where the DRM's gain over the single image is significant (p < 0.05) and where not, in one
+    paragraph: per split with the shipped checkpoints, and over all seeds pooled."""
+    def listed(cells):
+        yes = [f"{ds} {task} ({c['acc30']['difference']:+.1f})" for ds, task, c in cells if c["acc30"]["p_value"] < 0.05]
+        no = [f"{ds} {task} ({c['acc30']['difference']:+.1f} [{c['acc30']['interval'][0]:+.1f}, "
+              f"{c['acc30']['interval'][1]:+.1f}])" for ds, task, c in cells if c["acc30"]["p_value"] >= 0.05]
+        return ("significant on " + (", ".join(yes) or "none")
+                + ("; **not significant** on " + ", ".join(no) if no else ""))
+
+    pair = ("hyperposepdf", "distribution-running-mean")
+    parts = []
+    for split in splits:
+        cells = [(ds, t, comps[(ds, split, t) + pair]) for ds in DATASETS for t in TASK_NAMES
+                 if (ds, split, t) + pair in comps]
+        if cells:
+            parts.append(f"with the shipped checkpoints on {split}, {listed(cells)}")
+    cells = [(ds, t, pooled[(ds, t) + pair]) for ds in DATASETS for t in TASK_NAMES if (ds, t) + pair in pooled]
+    if cells:
+        parts.append(f"over the {len(cells[0][2]['seeds'])} training seeds pooled ({splits[0]}), {listed(cells)}")
+    spread = [max(v) - min(v) for v in (
+        [r["metrics"]["yaw"]["acc30"] for (d, sp, t, m, _), r in all_results.items()
+         if (d, sp, t, m) == (ds, splits[0], task, "hyperposepdf")] for ds in DATASETS for task in TASK_NAMES) if len(v) > 1]
+    seeds_note = (f" (HyperPosePDF's seeds differ by up to {max(spread):.1f} acc30 points on {splits[0]})"
+                  if spread else "")
+    return ("**Summary.** The distribution running mean's acc30 gain over the single image (HyperPosePDF, "
+            "paired over videos, permutation p < 0.05): " + "; ".join(parts) + ". One training run is a "
+            f"noisy sample of a method{seeds_note}; the pooled comparison averages that out, and the test "
+            "split checks the shipped models once.")
+
+
 def fmt_ci(result, key, family="yaw"):
     """``value [lo, hi]`` with the 95 % interval over videos."""
     v = result["metrics"][family].get(key)
@@ -726,6 +757,7 @@ def main(argv=None) -> int:
         md += ["**Not run yet** (shown as \"not run\"; a later `make_results.py` run of their group adds them to "
                "`results/`): "
                + "; ".join(missing) + ".", ""]
+    md += [summary(comps, pooled, args.splits, all_results), ""]
     for split in args.splits:
         md += [f"## Does time help? Paired differences ({split})", "", drm_statement(comps, split), "",
                significance_table(comps, results, split), ""]
