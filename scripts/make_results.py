@@ -279,11 +279,7 @@ def pooled_table(pooled: dict) -> str:
                 c = pooled.get((ds, task, a, b))
                 if c is None:
                     continue
-                acc, me = c["acc30"], c["median_error"]
-                lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {', '.join(map(str, c['seeds']))} | "
-                             f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
-                             f"{acc['p_value']:.4f} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
-                             f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict(acc)} |")
+                lines.append(comparison_row(ds, task, a, b, ", ".join(map(str, c["seeds"])), c))
     return "\n".join(lines)
 
 
@@ -352,14 +348,19 @@ def significance_table(comps, results, split):
             for a, b in PAIRS:
                 if (ds, split, task, a, b) not in comps:
                     continue
-                n_videos = results[(ds, split, task, a)]["videos"]
-                c = comps[(ds, split, task, a, b)]
-                acc, me = c["acc30"], c["median_error"]
-                lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {n_videos} | "
-                             f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
-                             f"{acc['p_value']:.4f} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
-                             f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict(acc)} |")
+                lines.append(comparison_row(ds, task, a, b, results[(ds, split, task, a)]["videos"],
+                                            comps[(ds, split, task, a, b)]))
     return "\n".join(lines)
+
+
+def comparison_row(ds, task, a, b, column, c) -> str:
+    """One Markdown row: dataset, task, ``b − a``, ``column`` (videos or seeds), Δacc30 and ΔME with
+    intervals and p-values, the acc30 verdict."""
+    acc, me = c["acc30"], c["median_error"]
+    return (f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {column} | "
+            f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
+            f"{acc['p_value']:.4f} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
+            f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict(acc)} |")
 
 
 def verdict(comparison) -> str:
