@@ -206,6 +206,14 @@ def render(fmt: str, grids) -> str:
     return "\n\n".join(parts) + "\n"
 
 
+def benchmark_note(data_root, split: str) -> str:
+    """``synthetic benchmark, <preset> preset, seed <seed>`` as the data root's split records it."""
+    from boatbench.dataset.registry import load_split
+
+    info = load_split(DATASETS[0], split, data_root=data_root).info or {}
+    return f"synthetic benchmark, {info.get('preset', 'unknown')} preset, seed {info.get('seed', '?')}"
+
+
 def docs_section(split, preset_note, grids, boxes_rows, seconds, missing=()) -> str:
     """The Markdown section for docs/results.md; ``seconds``: total run time of the submissions;
     ``missing``: the rows nobody has run yet (named in a line)."""
@@ -264,8 +272,9 @@ def main(argv=None) -> int:
     ap.add_argument("--docs", help="replace this script's section of a Markdown file (e.g. docs/results.md)")
     ap.add_argument("--reuse", action="store_true", help="score the submissions already in --runs")
     results_store.add_store_arguments(ap, DATASETS, "row")
-    ap.add_argument("--preset-note", default="synthetic benchmark, small preset, seed 0",
-                    help="which benchmark the data root holds, for the docs line")
+    ap.add_argument("--preset-note", default=None,
+                    help="which benchmark the data root holds, for the docs line (default: read from the "
+                         "data root's split)")
     args = ap.parse_args(argv)
     progress = sys.stderr.isatty()
     runs = Path(args.runs)
@@ -292,7 +301,8 @@ def main(argv=None) -> int:
                    if "trackers" in args.tables and (ds, t) not in have]
         missing += [f"{ds} {b} boxes" for ds in DATASETS for b in YAW_BOXES
                     if "boxes" in args.tables and (ds, b) not in have]
-        write_docs(Path(args.docs), docs_section(args.split, args.preset_note, grids, boxes_rows,
+        write_docs(Path(args.docs), docs_section(args.split, args.preset_note or benchmark_note(args.data_root, args.split),
+                                                grids, boxes_rows,
                                                 sum(r["seconds"] for r in rows + boxes_rows), missing))
     return 0
 
