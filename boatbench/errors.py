@@ -7,6 +7,7 @@ into lines ``error: <where>: <what>`` and exit code 2; anything else is a bug (e
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
 MAX_REPORTED_PROBLEMS = 20
@@ -77,8 +78,6 @@ class InputError(Exception):
 def exit_code_of(main, *args) -> int:
     """Run a script's ``main(*args)``; an :class:`InputError` (a bad data root, a missing split...)
     becomes its ``error:`` lines on stderr and exit code 2, as on the command line, not a traceback."""
-    import sys
-
     try:
         return int(main(*args) or 0)
     except InputError as exc:

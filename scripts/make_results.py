@@ -285,17 +285,8 @@ def pooled_table(pooled: dict) -> str:
 
 def pooled_statement(pooled: dict, split: str) -> str:
     """The plain sentence over all seeds: is the DRM's gain over the single image significant?"""
-    parts = []
-    for ds in DATASETS:
-        for task in TASK_NAMES:
-            c = pooled.get((ds, task, "hyperposepdf", "distribution-running-mean"))
-            if c is None:
-                parts.append(f"{ds}, {task}: not every seed run")
-                continue
-            acc = c["acc30"]
-            parts.append(f"{ds}, {task}: {acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, "
-                         f"{acc['interval'][1]:+.1f}], p = {acc['p_value']:.3f}, "
-                         + ("significant" if acc["p_value"] < 0.05 else "**not significant**"))
+    parts = _gain_parts(lambda ds, task: pooled.get((ds, task, "hyperposepdf", "distribution-running-mean")),
+                        "not every seed run")
     return ("Over all training seeds pooled (" + split + "; each video's boxes of every seed's run together, "
             "videos resampled and the two methods swapped within a video for all seeds at once; "
             "docs/metrics.md), the distribution running mean's acc30 gain over the single image: "
@@ -322,9 +313,11 @@ def summary(comps, pooled, splits, all_results) -> str:
     cells = [(ds, t, pooled[(ds, t) + pair]) for ds in DATASETS for t in TASK_NAMES if (ds, t) + pair in pooled]
     if cells:
         parts.append(f"over the {len(cells[0][2]['seeds'])} training seeds pooled ({splits[0]}), {listed(cells)}")
-    spread = [max(v) - min(v) for v in (
-        [r["metrics"]["yaw"]["acc30"] for (d, sp, t, m, _), r in all_results.items()
-         if (d, sp, t, m) == (ds, splits[0], task, "hyperposepdf")] for ds in DATASETS for task in TASK_NAMES) if len(v) > 1]
+    by_cell: dict = {}          # (dataset, task) -> HyperPosePDF's acc30 per seed on the first split
+    for (ds, split, task, m, _), r in all_results.items():
+        if split == splits[0] and m == "hyperposepdf":
+            by_cell.setdefault((ds, task), []).append(r["metrics"]["yaw"]["acc30"])
+    spread = [max(v) - min(v) for v in by_cell.values() if len(v) > 1]
     seeds_note = (f" (HyperPosePDF's seeds differ by up to {max(spread):.1f} acc30 points on {splits[0]})"
                   if spread else "")
     return ("**Summary.** The distribution running mean's acc30 gain over the single image (HyperPosePDF, "
@@ -370,20 +363,27 @@ def verdict(comparison) -> str:
 
 def drm_statement(comps, split) -> str:
     """The plain sentence: is the DRM's gain over the single image significant, per dataset and task?"""
+    parts = _gain_parts(lambda ds, task: comps.get((ds, split, task, "hyperposepdf", "distribution-running-mean")),
+                        "not run")
+    return ("On " + split + ", the distribution running mean's gain over the single image (HyperPosePDF), "
+            "shipped checkpoints: " + "; ".join(parts) + ".")
+
+
+def _gain_parts(comparison_of, absent: str) -> list:
+    """``"<dataset>, <task>: +x acc30 points [lo, hi], p = ..., significant"`` per dataset and task;
+    ``comparison_of(ds, task)`` gives the comparison or None (then ``absent`` is said)."""
     parts = []
     for ds in DATASETS:
         for task in TASK_NAMES:
-            c = comps.get((ds, split, task, "hyperposepdf", "distribution-running-mean"))
+            c = comparison_of(ds, task)
             if c is None:
-                parts.append(f"{ds}, {task}: not run")
+                parts.append(f"{ds}, {task}: {absent}")
                 continue
             acc = c["acc30"]
-            sig = acc["p_value"] < 0.05
             parts.append(f"{ds}, {task}: {acc['difference']:+.1f} acc30 points "
                          f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], p = {acc['p_value']:.3f}, "
-                         + ("significant" if sig else "**not significant**"))
-    return ("On " + split + ", the distribution running mean's gain over the single image (HyperPosePDF), "
-            "shipped checkpoints: " + "; ".join(parts) + ".")
+                         + ("significant" if acc["p_value"] < 0.05 else "**not significant**"))
+    return parts
 
 
 def seed_summary(results, comps, split, seeds) -> str:

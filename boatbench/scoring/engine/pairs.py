@@ -90,27 +90,22 @@ class FramePairs:
 
     def _collect(self, normalised: bool):
         frames = self.active_frames
-        parts = []
-        if frames.size and _boxpairs is not None:
-            parts.append(self._pairs_compiled(frames))
-        elif frames.size:
+        if not frames.size:
+            z = np.zeros(0, np.int64)
+            self.f, self.gr, self.pr = z, z, z
+            self.sim = np.zeros(0)
+        elif _boxpairs is not None:
+            self.f, self.gr, self.pr, self.sim = self._pairs_compiled(frames)     # already in time-step order
+        else:
             # Frames are stacked by box counts rounded up (about 20 % apart), padded with masked
             # rows and columns: the IoU is elementwise, so padding cannot change it.
             na, nb = self.ng[frames], self.np_[frames]
             ladder = _ladder(int(max(na.max(), nb.max())))
             ba, bb = ladder[np.searchsorted(ladder, na)], ladder[np.searchsorted(ladder, nb)]
-            for chunk, a, b in _stacks(frames, na, nb, ba, bb):
-                parts.append(self._pairs_of(chunk, a, b))
-        if frames.size and _boxpairs is not None:
-            self.f, self.gr, self.pr, self.sim = parts[0]           # already in time-step order
-        elif parts:
+            parts = [self._pairs_of(chunk, a, b) for chunk, a, b in _stacks(frames, na, nb, ba, bb)]
             cols = [np.concatenate(c) for c in zip(*parts)]
             order = np.argsort(cols[0], kind="stable")
             self.f, self.gr, self.pr, self.sim = (c[order] for c in cols)
-        else:
-            z = np.zeros(0, np.int64)
-            self.f, self.gr, self.pr = z, z, z
-            self.sim = np.zeros(0)
         self.simiou = self._normalised() if normalised else np.zeros(len(self.sim))
 
     def _pairs_compiled(self, frames):
