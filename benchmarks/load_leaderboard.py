@@ -477,6 +477,8 @@ def run(args, tmp: Path, procs: Procs, deadline: float, notice) -> dict:
                 list(pool.map(upload, range(args.uploads)))
             upload_wall = time.monotonic() - t_start
             uploading.clear()
+            if time.monotonic() > deadline:     # uploads cut off by the client's deadline timeout
+                raise TimeoutError(f"the uploads were not all answered within --timeout {args.timeout:g} s")
             with tqdm(total=len(sent), desc="scored", unit="sub", file=sys.stderr, leave=False) as bar:
                 while (left := queue_left(engine)) > 0:
                     bar.update(len(sent) - left - bar.n)
