@@ -455,7 +455,7 @@ def test_hostile_files_and_phases_json(data, tmp_path, capsys):
     link.symlink_to(data / "instances_test.json")
     cases = [
         ("[]", "non-empty"),
-        ("{", "not JSON"),
+        ("{", "not valid JSON"),
         (json.dumps([dict(ok, evil=1)]), "unknown keys"),
         (json.dumps([dict(ok, gt=str(odd))]), "file name"),
         (json.dumps([dict(ok, gt=str(link))]), "symbolic link"),
@@ -489,7 +489,7 @@ def test_hostile_files_and_phases_json(data, tmp_path, capsys):
     big = tmp_path / "big.json"
     big.write_text(json.dumps([dict(ok, description="x" * 1_100_000)]))
     rc, out, err = export(["--to", "evalai", "--out", tmp_path / "o_big", "--phases", big, "--title", "T"], capsys)
-    assert rc == 2 and "larger than" in one_error_line(err)
+    assert rc == 2 and "more than the limit of 1000000" in one_error_line(err)
     # a binary description file
     bin_md = tmp_path / "d.md"
     bin_md.write_bytes(b"\xff\xfe\x00")

@@ -206,24 +206,42 @@ def test_bad_rows_name_file_and_pointer(tmp_path, change, message):
     assert ei.value.lines()[0] == message
 
 
-def test_non_finite_numbers_are_reported(tmp_path):
+def test_non_finite_numbers_are_refused_as_in_submissions(tmp_path):
+    """NaN / Infinity tokens (what Python's json.dump writes) are not JSON: ground truth and
+    submissions refuse them by the same rule and message, with line and column."""
+    from boatbench.scoring.submission import load_submission
+
     doc = sds_mot_doc()
-    text = json.dumps(doc).replace('"yaw": 350.0', '"yaw": NaN')   # what Python's json.dump writes
+    text = json.dumps(doc).replace('"yaw": 350.0', '"yaw": NaN')
+    column = text.index("NaN") + 1
     with pytest.raises(InputError) as ei:
         load_coco_video(write(tmp_path, None, raw=text.encode()))
-    assert ei.value.lines()[0] == "instances_val.json: /annotations/0/yaw: expected a finite number, got nan"
+    assert ei.value.lines()[0] == (f"instances_val.json: not valid JSON: unexpected character, expected a JSON value: "
+                                   f"line 1 column {column} (char {column - 1}) (NaN, Infinity and trailing commas "
+                                   f"are not JSON)")
+    sub = b'{"dataset": "d", "split": "val", "task": "yaw", "predictions": [{"annotation_id": 1, "yaw": NaN}]}'
+    with pytest.raises(InputError) as ei:
+        load_submission(sub, name="sub.json")
+    column = sub.index(b"NaN") + 1
+    assert ei.value.lines()[0] == (f"sub.json: not valid JSON: unexpected character, expected a JSON value: "
+                                   f"line 1 column {column} (char {column - 1}) (NaN, Infinity and trailing commas "
+                                   f"are not JSON)")
 
 
 def test_invalid_json_and_top_level(tmp_path):
     with pytest.raises(InputError) as ei:
         load_coco_video(write(tmp_path, None, raw=b'{"images": [}'))
-    assert ei.value.lines()[0].startswith("instances_val.json: line 1 column 13: invalid JSON")
+    assert ei.value.lines()[0].startswith("instances_val.json: not valid JSON: unexpected character, expected a "
+                                          "JSON value: line 1 column 13")
     with pytest.raises(InputError) as ei:
         load_coco_video(write(tmp_path, None, raw=b"[1, 2]"))
     assert ei.value.lines()[0] == "instances_val.json: expected a JSON object at the top level, got an array of 2"
     with pytest.raises(InputError) as ei:
         load_coco_video(tmp_path / "nope.json")
     assert "no such file" in ei.value.lines()[0]
+    with pytest.raises(InputError) as ei:
+        load_coco_video(tmp_path)
+    assert ei.value.lines()[0] == f"{tmp_path}: is a folder, expected a JSON file"
 
 
 def test_many_problems_are_reported_together(tmp_path):

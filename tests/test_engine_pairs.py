@@ -6,24 +6,11 @@ from scipy.optimize import linear_sum_assignment
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from boatbench.scoring.engine import pairs as pairs_module
 from boatbench.scoring.engine.fast import components
 from boatbench.scoring.engine.iou import box_iou
 from boatbench.scoring.engine.pairs import FramePairs, match_per_frame
 
 EPS = np.finfo(float).eps
-COMPILED = pairs_module._boxpairs
-
-
-@pytest.fixture(params=["compiled", "numpy"])
-def pair_path(request, monkeypatch):
-    """Each pair test twice: through the C extension (where built) and through the numpy stacks."""
-    if request.param == "compiled":
-        if COMPILED is None:
-            pytest.skip("boatbench._boxpairs is not built")
-    else:
-        monkeypatch.setattr(pairs_module, "_boxpairs", None)
-    return request.param
 
 
 def random_frames(rng, num_frames, grid):
@@ -51,7 +38,7 @@ def naive_match(g_t, g_box, p_t, p_box, num_frames, threshold=0.5):
 
 
 @pytest.mark.parametrize("grid", [False, True])
-def test_match_per_frame_equals_per_frame_hungarian(grid, pair_path):
+def test_match_per_frame_equals_per_frame_hungarian(grid):
     rng = np.random.default_rng(int(grid))
     for _ in range(60):
         num_frames = int(rng.integers(1, 8))
@@ -60,7 +47,7 @@ def test_match_per_frame_equals_per_frame_hungarian(grid, pair_path):
         assert list(zip(g.tolist(), p.tolist(), s.tolist())) == naive_match(*args, num_frames)
 
 
-def test_pairs_hold_every_positive_iou(pair_path):
+def test_pairs_hold_every_positive_iou():
     rng = np.random.default_rng(5)
     g_t, g_box, p_t, p_box = random_frames(rng, 4, False)
     fp = FramePairs(g_t, g_box, p_t, p_box, 4, normalised=True)
@@ -92,7 +79,7 @@ def test_components_equal_scipy():
     assert components(chain[1:][::-1], chain[:-1][::-1], 10_000).max() == 0
 
 
-def test_pairs_bit_identical_across_frame_shapes(pair_path):
+def test_pairs_bit_identical_across_frame_shapes():
     """Stacks of frames with different box counts (padded stacks, one-prediction frames with many
     gt boxes, degenerate boxes): IoU and HOTA's similarity equal the per-frame dense formulas bit
     for bit."""
@@ -140,9 +127,9 @@ def _hard_boxes(rng, n):
     return b
 
 
-@pytest.mark.skipif(COMPILED is None, reason="boatbench._boxpairs is not built")
-def test_compiled_pairs_equal_numpy_pairs_bit_for_bit(monkeypatch):
-    """The C loop and the numpy stacks give the same pairs, in the same order, with the same bits."""
+def test_pairs_equal_the_dense_iou_on_hard_boxes():
+    """Touching, identical, zero-size, sub-eps, negative and 1e10-scaled boxes: the pairs are the
+    dense per-frame IoU's positive cells, bit for bit, in time order."""
     rng = np.random.default_rng(23)
     for trial in range(40):
         num_frames = int(rng.integers(1, 40))
@@ -151,31 +138,14 @@ def test_compiled_pairs_equal_numpy_pairs_bit_for_bit(monkeypatch):
         g_box, p_box = _hard_boxes(rng, n_g), _hard_boxes(rng, n_p)
         if n_p and n_g and trial % 2:
             p_box[: n_p // 2] = g_box[rng.integers(0, n_g, n_p // 2)] + rng.normal(0, 1, (n_p // 2, 4))
-        got = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
-        monkeypatch.setattr(pairs_module, "_boxpairs", None)
-        want = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
-        monkeypatch.setattr(pairs_module, "_boxpairs", COMPILED)
-        for name in ("f", "gr", "pr", "sim", "simiou"):
-            a, b = getattr(got, name), getattr(want, name)
-            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (trial, name)
-
-
-@pytest.mark.skipif(COMPILED is None, reason="boatbench._boxpairs is not built")
-def test_compiled_pairs_refuse_bad_arguments():
-    """Wrong dtypes, lengths or row ranges are Python errors, never a read outside the arrays."""
-    i, d = np.zeros(1, np.int64), np.zeros(1)
-    good = [i, i, np.ones(1, np.int64), i, np.ones(1, np.int64)] + [d] * 10
-    assert [len(np.frombuffer(c)) for c in COMPILED.overlaps(*good)] == [0, 0, 0, 0]
-    with pytest.raises(TypeError):
-        COMPILED.overlaps(*good[:-1])
-    with pytest.raises(TypeError):
-        COMPILED.overlaps(*([d] + good[1:]))                    # float frames
-    with pytest.raises(ValueError):
-        COMPILED.overlaps(*([np.array([1], np.int64)] + good[1:]))        # time step out of range
-    with pytest.raises(ValueError):
-        COMPILED.overlaps(*(good[:2] + [np.array([2], np.int64)] + good[3:]))    # rows past the end
-    with pytest.raises(ValueError):
-        COMPILED.overlaps(*(good[:5] + [np.zeros(2)] + good[6:]))          # gt columns differ
+        fp = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+            dense = box_iou(g_box, p_box) * (g_t[:, None] == p_t[None, :])
+        dense[~(dense > 0)] = 0
+        gi, pi = fp.g_order[fp.gr], fp.p_order[fp.pr]
+        assert len(gi) == np.count_nonzero(dense), trial
+        assert dense[gi, pi].tobytes() == fp.sim.tobytes(), trial
+        assert np.all(np.diff(fp.f) >= 0)
 
 
 @pytest.mark.parametrize("values", [

@@ -44,22 +44,19 @@ def test_wheel_contents(tmp_path):
     assert {"submission.schema.json", "results.schema.json", "annotations.schema.json"} <= schemas
     assert any(n.startswith("boatbench/baselines/checkpoints/") and n.endswith(".pt") for n in names)
     assert any(n.startswith("boatbench/leaderboard/templates/") for n in names)
-    if shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc"):
-        # the compiled fast paths (setup.py) where a C compiler is present
-        for ext in ("_rowjson", "_boxpairs"):
-            assert any(n.startswith(f"boatbench/{ext}.") and n.endswith((".so", ".pyd")) for n in names), ext
+    assert "boatbench/records/__init__.py" in names
 
 
-def test_wheel_builds_without_a_compiler(tmp_path):
-    """The C extensions are optional: without a compiler the wheel is built without them (the
-    readers then take the msgspec path, the engine its numpy stacks)."""
-    src = tmp_path / "src"              # the sources alone: no build folder or built extension to reuse
-    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "build", "dist", "*.so", "runs",
+def test_wheel_is_pure_python(tmp_path):
+    """No compiled module: the wheel is built without a C compiler (CC=false) and is for any platform."""
+    src = tmp_path / "src"              # the sources alone: no build folder to reuse
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(".git", ".venv*", "build", "dist", "runs",
                                                              "data", "tmp", "__pycache__", "*.egg-info"))
     env = dict(os.environ, CC="false")
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
                     "-w", str(tmp_path), str(src)], check=True, cwd=tmp_path, env=env, capture_output=True)
     (wheel,) = tmp_path.glob("boatbench-*.whl")
+    assert wheel.name.endswith("-py3-none-any.whl")
     names = zipfile.ZipFile(wheel).namelist()
-    assert not any(n.startswith(("boatbench/_rowjson.", "boatbench/_boxpairs.")) and n.endswith(".so") for n in names)
-    assert "boatbench/records.py" in names
+    assert not any(n.endswith((".so", ".pyd", ".c")) for n in names)
+    assert not list(REPO.glob("boatbench/*.c")) and not (REPO / "setup.py").exists()

@@ -16,7 +16,6 @@ the file and a JSON pointer.
 
 from __future__ import annotations
 
-import json
 import math
 from functools import lru_cache
 from pathlib import Path, PurePosixPath
@@ -31,8 +30,8 @@ from boatbench.dataset.meta_keys import HEMISPHERE, META_COLUMN, WRITE_KEYS
 from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.errors import InputError, Problem, ProblemCollector, describe_value, json_pointer
 from boatbench.records import (COCO_ANNOTATION, COCO_BOX_NUMBERS, COCO_CATEGORY, COCO_DOCUMENT, COCO_IMAGE, COCO_META,
-                               COCO_VIDEO, Columns, check_envelope, decode_compiled, decode_typed, load_schema,
-                               repeated_rows)
+                               COCO_VIDEO, Columns, check_envelope, decode_typed, load_schema, repeated_rows)
+from boatbench.userfile import parse_json, read_bytes
 
 PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
 #: Without info.gimbal_pitch_convention, a file whose pitches are all <= 0 and reach below -10 deg
@@ -68,29 +67,10 @@ def _typed_decoder(structs: tuple):
 _TOP_KEYS = ("info", "videos", "categories")
 
 
-def _decode_compiled(data: bytes):
-    """The typed path by the compiled row decoder (images[] and annotations[] straight into column
-    buffers, the other top-level values by msgspec as :func:`_decode_msgspec` reads them):
-    ``(top, images, annotations)``, None where the file is not taken; ``...`` where the decoder does
-    not take the file (the msgspec path then tries it)."""
-    out = decode_compiled(data, (("images", COCO_IMAGE), ("annotations", COCO_ANNOTATION)), None)
-    if out is None:
-        return ...
-    raw, tables = out
-    try:
-        parsed = {k: msgspec.json.decode(v) for k, v in raw.items()}     # unknown keys too: they must be JSON
-    except (msgspec.MsgspecError, RecursionError, OverflowError, ValueError):
-        return ...
-    im = COCO_IMAGE.buffer_columns(*tables["images"])
-    if im is None or not (im.present["video_id"].all() and im.present["frame_index"].all()):
-        return None
-    an = COCO_ANNOTATION.buffer_columns(*tables["annotations"])
-    if an is None:
-        return None
-    return {k: parsed[k] for k in _TOP_KEYS if k in parsed}, im, an
-
-
-def _decode_msgspec(data: bytes):
+def _decode_typed(data: bytes, label: str):
+    """The typed path: (top level without the rows, image columns, annotation columns), or None where
+    msgspec does not take the file exactly or a rule needs the rows as JSON objects (derived video
+    ids or frame indices); the general path then reads it."""
     doc = decode_typed(data, _typed_decoder, ((COCO_IMAGE, b'"images"'), (COCO_ANNOTATION, b'"annotations"')))
     if doc is None:
         return None
@@ -101,52 +81,11 @@ def _decode_msgspec(data: bytes):
     if an is None:
         return None
     top = {k: getattr(doc, k) for k in _TOP_KEYS if getattr(doc, k) is not msgspec.UNSET}
-    return top, im, an
-
-
-def _decode_typed(data: bytes, label: str):
-    """The typed path: (top level without the rows, image columns, annotation columns), or None where
-    the typed decoders do not take the file exactly or a rule needs the rows as JSON objects (derived
-    video ids or frame indices); the general path then reads it. The compiled row decoder is tried
-    first (where it reads the file, msgspec would give the same columns), then msgspec."""
-    got = _decode_compiled(data)
-    if got is ...:
-        got = _decode_msgspec(data)
-    if got is None:
-        return None
-    top, im, an = got
     check_envelope({**top, "images": [], "annotations": []}, COCO_DOCUMENT, label)
     return top, im, an
 
 
 # --- reading --------------------------------------------------------------------------------------
-
-def _read_bytes(path: Path) -> bytes:
-    try:
-        return path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("no such file", file=str(path)) from None
-    except IsADirectoryError:
-        raise InputError("expected a JSON file, got a directory", file=str(path)) from None
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror}", file=str(path)) from None
-
-
-def read_json(path: Path, label: str, data: bytes | None = None):
-    """Parse a JSON file with orjson (falling back to the stdlib for NaN/Infinity literals)."""
-    if data is None:
-        data = _read_bytes(path)
-    try:
-        return orjson.loads(data)
-    except orjson.JSONDecodeError:
-        pass
-    try:
-        return json.loads(data)
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        where = f"line {exc.lineno} column {exc.colno}" if hasattr(exc, "lineno") else ""
-        msg = exc.msg if hasattr(exc, "msg") else str(exc)
-        raise InputError(f"{where}: invalid JSON: {msg}" if where else f"invalid JSON: {msg}", file=label) from None
-
 
 def load_coco_video(path, dataset_id: str | None = None, split: str | None = None, *,
                     categories: str = "boats", strict: bool = False, carry: bool = False,
@@ -170,10 +109,11 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
                          pointer="--categories")
     path = Path(path)
     label = path.name
-    data = _read_bytes(path)
+    data = read_bytes(path, what="a JSON file")
     typed = None if carry else _decode_typed(data, label)      # carrying needs the rows as JSON objects
+    parse_notes: list[str] = []
     if typed is None:
-        doc, im, an = read_json(path, label, data), None, None
+        doc, im, an = parse_json(data, label, parse_notes), None, None
         _check_top_level(doc, label)
         images, anns = doc["images"], doc.get("annotations")
     else:
@@ -181,7 +121,7 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
         images = anns = None
     del data
     pc = ProblemCollector(file=label)
-    warnings: list[str] = []
+    warnings: list[str] = parse_notes
     if anns is None and an is None:             # a split released without labels (a test split)
         anns = []
         warnings.append(f'{label}: no "annotations": a split without labels, read without boxes')

@@ -41,6 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
+from boatbench import userfile
 from boatbench.dataset.model import BoxTable
 from boatbench.errors import InputError, ProblemCollector
 
@@ -87,15 +88,8 @@ def parse_gt_columns(text: str, where: str, label: str) -> tuple[str, ...]:
 
 
 def read_text(path: Path, label: str | None = None) -> str:
-    label = label or path.name
-    try:
-        return path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InputError("no such file", file=str(path)) from None
-    except UnicodeDecodeError:
-        raise InputError("expected a UTF-8 text file", file=label) from None
-    except OSError as exc:
-        raise InputError(f"cannot read: {exc.strerror}", file=str(path)) from None
+    """A MOTChallenge text file's text (UTF-8, a byte-order mark dropped); InputError naming ``label``."""
+    return userfile.read_text(path, label=label or str(path))
 
 
 def read_header(text: str, label: str) -> dict:

@@ -13,8 +13,8 @@ sha256 of:
   change time, which no program can set back),
 * the dataset id and split it is loaded as,
 * the boatbench version and the source code of the dataset loaders and of the records they
-  check rows by (``boatbench/records.py``; a changed loader never reads an old entry), and the
-  compiled row decoder's file where it is built.
+  check rows by (``boatbench/records/``, ``boatbench/userfile.py``; a changed loader never reads
+  an old entry).
 
 The entry also keeps the sha256 of the file's bytes (the results' ``gt_sha256``), computed while
 the file was first parsed, so a cached load reads nothing of the file itself. File times are
@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 import boatbench.dataset
-from boatbench import __version__, records
+from boatbench import __version__, records, userfile
 from boatbench.camera import Intrinsics
 from boatbench.dataset.model import BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.dataset.registry import DATASETS, coco_split_file, dataset_dir, load_path, load_split
@@ -93,12 +93,11 @@ def gt_source_file(dataset: str, split: str, data_root=None, gt_file=None) -> Pa
 
 @lru_cache(maxsize=1)
 def _code_fingerprint() -> str:
-    """sha256 over the dataset loaders' source files, the records they check rows by, this module's and
-    the compiled row decoder where built (the loaders read by it first)."""
+    """sha256 over the dataset loaders' source files, the records they check rows by, the file reader
+    and this module's."""
     h = hashlib.sha256(f"{__version__}\0{FORMAT}\0".encode())
-    files = sorted(Path(boatbench.dataset.__file__).parent.glob("*.py")) + [Path(records.__file__), Path(__file__)]
-    if records._rowjson is not None:
-        files.append(Path(records._rowjson.__file__))
+    files = (sorted(Path(boatbench.dataset.__file__).parent.glob("*.py"))
+             + sorted(Path(records.__file__).parent.glob("*.py")) + [Path(userfile.__file__), Path(__file__)])
     for f in files:
         try:
             h.update(f.name.encode() + b"\0" + f.read_bytes())

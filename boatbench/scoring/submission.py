@@ -19,14 +19,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import orjson
 
+from boatbench import userfile
 from boatbench.errors import InputError, describe_value
 from boatbench.hashing import Hasher, sha256_hex
 from boatbench.records import PREDICTION, SUBMISSION, TASKS, Columns, check_envelope
 from boatbench.scoring import typed_json
 from boatbench.scoring.mot_zip import read_mot_zip
 from boatbench.scoring.submission_model import Submission
+from boatbench.userfile import parse_json
 
 DEFAULT_MAX_BYTES = 1 << 30
 __all__ = ["DEFAULT_MAX_BYTES", "TASKS", "Submission", "columns_from_rows", "load_submission", "parse_json",
@@ -43,44 +44,12 @@ def read_bytes(source, *, max_bytes: int = DEFAULT_MAX_BYTES, name: str | None =
     else:
         path = Path(source)
         name = name or path.name
-        try:
-            size = path.stat().st_size
-            if path.is_dir():
-                raise InputError("is a folder, expected a submission file (.json or .zip)", file=str(path))
-            if size > max_bytes:
-                raise InputError(f"file is {size} bytes, more than the limit of {max_bytes} "
-                                 "(--max-bytes)", file=name)
-            data = path.read_bytes()
-        except FileNotFoundError:
-            raise InputError("no such file", file=str(path)) from None
-        except PermissionError:
-            raise InputError("permission denied", file=str(path)) from None
-        except IsADirectoryError:
-            raise InputError("is a folder, expected a submission file", file=str(path)) from None
+        data = userfile.read_bytes(path, what="a submission file (.json or .zip)", max_bytes=max_bytes,
+                                   limit_hint=" (--max-bytes)")
     if len(data) > max_bytes:
         raise InputError(f"submission is {len(data)} bytes, more than the limit of {max_bytes} (--max-bytes)",
                          file=name)
     return data, name
-
-
-def parse_json(data: bytes, name: str, warnings: list[str] | None = None):
-    """Strict JSON (see module docstring) with messages that give line and column."""
-    if not data or data.isspace():          # (as ``not data.strip()``, without copying the file)
-        raise InputError("empty file, expected a JSON object", file=name)
-    if data[:4] in (b"\x00\x00\xfe\xff", b"\xff\xfe\x00\x00") or data[:2] in (b"\xfe\xff", b"\xff\xfe"):
-        raise InputError("file is UTF-16/UTF-32 encoded, expected UTF-8 (save it as UTF-8)", file=name)
-    if data[:3] == b"\xef\xbb\xbf":
-        data = data[3:]
-        if warnings is not None:
-            warnings.append(f"{name}: UTF-8 byte-order mark ignored")
-    try:
-        return orjson.loads(data)
-    except orjson.JSONDecodeError as exc:
-        msg = str(exc)
-        if "recursion" in msg or "depth" in msg:
-            raise InputError("not valid JSON: nested deeper than 1024 levels", file=name) from None
-        raise InputError(f"not valid JSON: {msg} (NaN, Infinity and trailing commas are not JSON)"
-                         if "expected a JSON value" in msg else f"not valid JSON: {msg}", file=name) from None
 
 
 def load_submission(source, *, max_bytes: int = DEFAULT_MAX_BYTES, dataset: str | None = None,

@@ -1,4 +1,4 @@
-"""Typed decoding of a well-formed submission JSON straight into columns (compiled, else msgspec).
+"""Typed decoding of a well-formed submission JSON straight into columns (msgspec).
 
 Turning half a million prediction objects into Python dicts and then into columns costs about a
 second. msgspec decodes the whole document in one pass: the envelope's keys as raw JSON (each then
@@ -13,12 +13,6 @@ number out of range, a syntax error...) makes :func:`decode` return None; the ge
 (orjson, the same records and checker, :mod:`boatbench.scoring.submission`) then reads the file
 and reports it.
 
-Before msgspec, the compiled row decoder (``boatbench._rowjson``, built at install where a C
-compiler is present; :func:`decode_compiled`) tries the file: it writes the rows' numbers straight
-into column buffers and takes only the plainest well-formed files (no escapes, no ``null``, no
-unknown or repeated key, numbers that are normal doubles, integers within int64), declining
-everything else to msgspec; its columns equal msgspec's bit for bit (``tests/test_rowjson.py``).
-
 msgspec's JSON grammar is the same strict RFC 8259 as orjson's (NaN/Infinity, trailing commas,
 invalid UTF-8, lone surrogates and control characters are refused by both; for duplicate keys
 the last one wins in both), and both parse numbers correctly rounded.
@@ -32,8 +26,7 @@ import msgspec
 import orjson
 
 from boatbench.errors import InputError
-from boatbench.records import (ABSENT, PREDICTION, SUBMISSION, TASKS, Columns, check_envelope, decode_compiled as
-                               decode_rows_compiled, decode_typed)
+from boatbench.records import ABSENT, PREDICTION, SUBMISSION, TASKS, Columns, check_envelope, decode_typed
 
 #: The envelope's keys other than predictions, each kept as raw JSON.
 _ENVELOPE_KEYS = tuple(k.name for k in SUBMISSION.keys if k.name != "predictions")
@@ -61,39 +54,12 @@ def _envelope(raw: dict) -> dict | None:
     return envelope
 
 
-def decode_compiled(data: bytes) -> tuple[dict, Columns] | None:
-    """:func:`decode` by the compiled row decoder (``boatbench._rowjson``: the rows' numbers straight
-    into column buffers, no Python object per row or number); None where it is not built or declines."""
-    for task in _task_order(data):
-        record = PREDICTION[task]
-        out = decode_rows_compiled(data, (("predictions", record),), _ENVELOPE_KEYS)
-        if out is None:
-            continue
-        top, tables = out
-        n, raw, present = tables["predictions"]
-        envelope = _envelope(top)
-        if envelope is None:
-            return None
-        if envelope["task"] != task:
-            continue
-        cols = record.buffer_columns(n, raw, present, context={"yaw_bins": envelope.get("yaw_bins")})
-        return None if cols is None else (envelope, cols)
-    return None
-
-
 def decode(data: bytes) -> tuple[dict, Columns] | None:
     """``(envelope, columns)`` of a well-formed submission, or None (the general path reads it).
 
     ``envelope``: the top-level keys other than predictions, as orjson reads them; ``columns``: the
-    prediction record's checked columns, exactly as the general path builds them. The compiled row
-    decoder is tried first (:func:`decode_compiled`), then msgspec (:func:`decode_msgspec`).
+    prediction record's checked columns, exactly as the general path builds them.
     """
-    out = decode_compiled(data)
-    return out if out is not None else decode_msgspec(data)
-
-
-def decode_msgspec(data: bytes) -> tuple[dict, Columns] | None:
-    """:func:`decode` by msgspec: the rows into typed structs, then their columns."""
     if data[:3] == b"\xef\xbb\xbf":
         return None
     for task in _task_order(data):

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import yaml
 
+from boatbench import userfile
 from boatbench.errors import InputError
 from boatbench.scoring.registry import HEADLINE, METRICS, RANKING
 
@@ -625,14 +626,7 @@ _PHASE_KEYS = {"name", "dataset", "split", "task", "start", "end", "max_submissi
 def phases_from_json(path) -> list[Phase]:
     """Read a phases file: a JSON list of objects with :class:`Phase`'s keys (``gt`` relative to the file)."""
     path = Path(path)
-    try:
-        if path.stat().st_size > _TEXT_LIMIT:
-            raise InputError(f"larger than {_TEXT_LIMIT} bytes", file=str(path))
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"cannot read ({exc.strerror})", file=str(path)) from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"not JSON ({str(exc)[:80]})", file=str(path)) from None
+    data = userfile.parse_json(userfile.read_bytes(path, what="a JSON file", max_bytes=_TEXT_LIMIT), str(path))
     if not isinstance(data, list) or not data:
         raise InputError("expected a non-empty JSON list of phase objects", file=str(path))
     phases = []
@@ -658,11 +652,4 @@ def phases_from_json(path) -> list[Phase]:
 def read_text_file(path, where: str) -> str:
     """A Markdown text file (UTF-8, at most 1 MB)."""
     p = Path(path)
-    try:
-        if p.stat().st_size > _TEXT_LIMIT:
-            raise InputError(f"larger than {_TEXT_LIMIT} bytes", file=str(p))
-        return p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read ({exc.strerror})", file=f"{where} {p}") from None
-    except UnicodeDecodeError:
-        raise InputError("not UTF-8 text", file=f"{where} {p}") from None
+    return userfile.read_text(p, what="a Markdown file", max_bytes=_TEXT_LIMIT, label=f"{where} {p}")

@@ -3,9 +3,7 @@
 Frames with the same (gt count, prediction count) are stacked and their IoU matrices computed
 in one array operation; only pairs with IoU > 0 are kept, as flat arrays ordered by time step
 (within a frame: gt row, then prediction row, each in input order). Memory grows with the
-overlapping pairs, not with frames x boxes squared. Where the optional C extension
-``boatbench._boxpairs`` is built, it computes the same pairs (bit-identical IoU, same order) in
-one loop over the frames instead of the stacks.
+overlapping pairs, not with frames x boxes squared.
 """
 
 from __future__ import annotations
@@ -13,11 +11,6 @@ from __future__ import annotations
 import numpy as np
 
 from .lsa import linear_sum_assignment
-
-try:
-    from boatbench import _boxpairs
-except ImportError:                 # built without a C compiler: the numpy stacks below
-    _boxpairs = None
 
 _EPS = np.finfo("float").eps
 _CHUNK = 1 << 18                    # IoU cells per stacked batch
@@ -94,8 +87,6 @@ class FramePairs:
             z = np.zeros(0, np.int64)
             self.f, self.gr, self.pr = z, z, z
             self.sim = np.zeros(0)
-        elif _boxpairs is not None:
-            self.f, self.gr, self.pr, self.sim = self._pairs_compiled(frames)     # already in time-step order
         else:
             # Frames are stacked by box counts rounded up (about 20 % apart), padded with masked
             # rows and columns: the IoU is elementwise, so padding cannot change it.
@@ -107,14 +98,6 @@ class FramePairs:
             order = np.argsort(cols[0], kind="stable")
             self.f, self.gr, self.pr, self.sim = (c[order] for c in cols)
         self.simiou = self._normalised() if normalised else np.zeros(len(self.sim))
-
-    def _pairs_compiled(self, frames):
-        """:meth:`_pairs_of` over all ``frames`` at once, by ``boatbench._boxpairs`` (same pairs, order, bits)."""
-        (gx0, gy0, gx1, gy1), (px0, py0, px1, py1) = self._g_corners, self._p_corners
-        out = _boxpairs.overlaps(np.ascontiguousarray(frames, dtype=np.int64), self.gs, self.ng, self.ps,
-                                 self.np_, gx0, gy0, gx1, gy1, self._g_area, px0, py0, px1, py1, self._p_area)
-        f, gr, pr = (np.frombuffer(col, dtype=np.int64) for col in out[:3])
-        return f, gr, pr, np.frombuffer(out[3], dtype=np.float64)
 
     def _pairs_of(self, frames, a, b):
         """Pairs with IoU > 0 of a stack of frames with at most ``a`` gt and ``b`` prediction boxes.
