@@ -19,6 +19,11 @@ within one track. A track's history restarts when the track starts and after a g
   prediction from the last ``k`` transitions of the *observed* distributions (the network's
   ``P(R_l|Z_l)``), an observation farther than ``reject_deg`` from it rejected and replaced by the
   prediction, otherwise reported as it is (no fusion, no re-initialisation, no pooling).
+* ``flip-vote``: the single-image yaw, turned by 180 degrees when most of the last ``window``
+  single-image yaws of the track are more than ``far_deg`` away from it (causal);
+  ``flip-vote-offline``: the same vote over all other frames of the track segment.
+* ``hmm-filter`` / ``hmm-smoother``: the causal forward filter and the offline forward-backward
+  smoother of a yaw-bin HMM (:mod:`boatbench.baselines.hmm`).
 
 Numpy only; no torch.
 """
@@ -31,7 +36,10 @@ import numpy as np
 
 from boatbench.angles import circular_mean_deg, wrap_deg, yaw_error_deg
 
-METHODS = ("mode-running-mean", "distribution-running-mean", "distribution-running-mean-paper")
+METHODS = ("mode-running-mean", "distribution-running-mean", "distribution-running-mean-paper", "flip-vote",
+           "flip-vote-offline", "hmm-filter", "hmm-smoother")
+#: Methods that look at later frames of a track (not usable online).
+OFFLINE_METHODS = ("flip-vote-offline", "hmm-smoother")
 
 
 @dataclass(frozen=True)
@@ -47,6 +55,14 @@ class DRMParams:
     memory: float = 0.7          # fuse="product": prediction ** memory (< 1 forgets old evidence, follows turns)
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
     pool: bool = True            # fuse="product": report the normalised log-linear pool (see below)
+
+
+@dataclass(frozen=True)
+class FlipVoteParams:
+    """Parameters of the flip votes."""
+
+    window: int = 5              # flip-vote: the previous single-image yaws that vote
+    far_deg: float = 90.0        # a vote against the current yaw: farther than this from it
 
 
 def distribution_mode_deg(probs: np.ndarray) -> np.ndarray:
@@ -166,6 +182,24 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
     return out, modes
 
 
+def flip_vote(yaw_deg: np.ndarray, params: FlipVoteParams = FlipVoteParams(), offline: bool = False) -> np.ndarray:
+    """Which yaws of one track segment (T,) degrees to turn by 180 degrees: (T,) bool.
+
+    Causal: yaw t is flipped when more than ``window / 2`` of the ``window`` yaws before it are
+    farther than ``far_deg`` from it (so nothing flips before ``window // 2 + 1`` earlier frames
+    exist). Offline: when more than half of the segment's other yaws are.
+    """
+    y = np.asarray(yaw_deg, dtype=np.float64)
+    far = yaw_error_deg(y[:, None], y[None, :]) > params.far_deg            # (T, T): far[t, s]
+    if offline:
+        return far.sum(axis=1) > (y.size - 1) / 2.0
+    out = np.zeros(y.size, bool)
+    for t in range(y.size):
+        votes = far[t, max(0, t - params.window):t]
+        out[t] = votes.sum() > params.window / 2.0
+    return out
+
+
 def paper_window_weights(n: int, t: int = 0) -> np.ndarray:
     """The paper's ``omega_l`` over ``n`` transitions: 0 for ``l < t``, ``1 / (n - t)`` for ``l >= t``."""
     t = min(max(int(t), 0), n - 1)
@@ -214,10 +248,12 @@ def paper_running_mean(probs: np.ndarray, *, k: int = 3, t: int = 0, reject_deg:
 
 
 def aggregate_track(frames, probs=None, modes=None, method: str = "distribution-running-mean", *,
-                    k: int = 3, max_gap: int | None = 5, params: DRMParams | None = None):
+                    k: int = 3, max_gap: int | None = 5, params=None):
     """Aggregate one track (rows sorted by frame) -> (probs or None, yaw degrees (T,)).
 
-    ``mode-running-mean`` needs ``modes``; ``distribution-running-mean`` needs ``probs``.
+    ``mode-running-mean`` and the flip votes need ``modes``; the others need ``probs``.
+    ``params``: the method's parameters (``DRMParams``, ``FlipVoteParams`` or
+    ``hmm.HMMParams``; default: their defaults).
     """
     frames = np.asarray(frames)
     order_ok = np.all(np.diff(frames) > 0) if frames.size > 1 else True
@@ -239,13 +275,27 @@ def aggregate_track(frames, probs=None, modes=None, method: str = "distribution-
             p, m = paper_running_mean(np.asarray(probs)[seg], k=k, reject_deg=(params or DRMParams()).reject_deg)
             out_p[seg] = p
             yaw[seg] = m
+        elif method in ("flip-vote", "flip-vote-offline"):
+            m = np.asarray(modes, dtype=np.float64)[seg]
+            flip = flip_vote(m, params or FlipVoteParams(), offline=method == "flip-vote-offline")
+            yaw[seg] = np.where(flip, m + 180.0, m)
+            if out_p is not None:
+                p = np.asarray(probs, dtype=np.float64)[seg]
+                out_p[seg] = np.where(flip[:, None], np.roll(p, p.shape[1] // 2, axis=1), p)
+        elif method in ("hmm-filter", "hmm-smoother"):
+            from boatbench.baselines import hmm
+
+            run = hmm.hmm_smoother if method == "hmm-smoother" else hmm.hmm_filter
+            p, m = run(np.asarray(probs)[seg], params or hmm.HMMParams(), frames=frames[seg])
+            out_p[seg] = p
+            yaw[seg] = m
         else:
             raise ValueError(f"unknown aggregation {method!r}; expected one of {METHODS}")
     return out_p, wrap_deg(yaw)
 
 
 def aggregate_boxes(frame, track_id, probs, modes, method: str, *, k: int = 3, max_gap: int | None = 5,
-                    params: DRMParams | None = None):
+                    params=None):
     """Aggregate all boxes of one video: rows in any order, grouped by ``track_id``, ordered by frame.
 
     Returns (probs (N, B) or None for mode-running-mean, yaw (N,) degrees), aligned with the input rows.

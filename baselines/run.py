@@ -15,9 +15,11 @@
 Methods: ``hyperposepdf`` and ``implicitpdf`` (single image; ``hyperposepdf-marginal-mode``: the
 yaw marginal's mode instead of the refined SO(3) mode), ``mode-running-mean``,
 ``distribution-running-mean`` and ``distribution-running-mean-paper`` (HyperPosePDF + temporal
-aggregation along each track: the shipped filter, and the paper's equations alone), and
-``trajectory`` (heading from the track's motion on the sea plane). Timings of the run go to
-``out_dir/run_info.json``.
+aggregation along each track: the shipped filter, and the paper's equations alone), ``flip-vote``,
+``flip-vote-offline``, ``hmm-filter`` and ``hmm-smoother`` (:mod:`boatbench.baselines.aggregate`,
+:mod:`boatbench.baselines.hmm`), and ``trajectory`` (heading from the track's motion on the sea
+plane). Timings of the run go to ``out_dir/run_info.json``, with, on the yaw task, each temporal
+method's fixed and broken boxes against ``hyperposepdf`` (:mod:`boatbench.baselines.temporal_gain`).
 """
 
 from __future__ import annotations
@@ -54,10 +56,25 @@ METHODS = {
                                         "transitions of the network's distributions, an observation more than "
                                         "90 deg from the prediction rejected (the prediction reported instead); "
                                         "no fusion, no re-initialisation, no pooling."},
+    "flip-vote": {"model": "hyperposepdf", "description":
+                  "HyperPosePDF refined yaw, turned by 180 deg when more than half of the last 5 single-image "
+                  "yaws of the track are more than 90 deg away from it (causal)."},
+    "flip-vote-offline": {"model": "hyperposepdf", "description":
+                          "HyperPosePDF refined yaw, turned by 180 deg when more than half of the track's other "
+                          "single-image yaws are more than 90 deg away from it (offline: uses later frames)."},
+    "hmm-filter": {"model": "hyperposepdf", "description":
+                   "Causal forward filter of an HMM over the 72 yaw bins: emissions the tempered HyperPosePDF "
+                   "distributions, transitions drift, turns and rare 180 deg changes."},
+    "hmm-smoother": {"model": "hyperposepdf", "description":
+                     "Offline forward-backward smoother of the yaw-bin HMM of hmm-filter (uses later frames)."},
     "trajectory": {"model": None, "description":
                    "Heading from constant-velocity motion of the box bottom centre on the sea plane "
                    "(last 3 positions), converted to camera-relative yaw."},
 }
+
+
+#: Methods that read one image per box (the others aggregate along the track).
+SINGLE_IMAGE = ("hyperposepdf", "implicitpdf", "hyperposepdf-marginal-mode")
 
 
 def _platform_checkpoint(model_name: str, dataset: str) -> Path:
@@ -139,14 +156,37 @@ def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, dr
         return aggregate.distribution_mode_deg(pred["yaw_probs"]), pred["yaw_probs"]
     yaw = pred["yaw"].copy()
     probs = pred["yaw_probs"].copy()
+    params = drm_params if method.startswith("distribution-running-mean") else temporal_params(method, models)[0]
     for name in np.unique(cs.video):
         rows = np.flatnonzero(cs.video == name)
         p, y = aggregate.aggregate_boxes(cs.frame[rows], cs.track_id[rows], pred["yaw_probs"][rows],
-                                         pred["yaw"][rows], method, params=drm_params)
+                                         pred["yaw"][rows], method, params=params)
         yaw[rows] = y
         if p is not None:
             probs[rows] = p
     return yaw, (None if method == "mode-running-mean" else probs)
+
+
+def temporal_params(method: str, models: "_Models"):
+    """(parameters, where they come from) of a flip vote or HMM method; (None, "") for the others."""
+    if method.startswith("hmm-"):
+        from boatbench.baselines.hmm import load_fitted
+
+        return load_fitted(METHODS[method]["model"], models.dataset, method)
+    return None, ""
+
+
+def _gains(cs, outputs: dict, models: "_Models", key: str) -> dict:
+    """Fixed / broken labelled boxes of each temporal method against ``hyperposepdf`` (the yaw task)."""
+    from boatbench.baselines.temporal_gain import gain_against_single_image
+
+    lab = np.flatnonzero(cs.labelled)
+    temporal = [m for m in outputs if METHODS[m]["model"] == "hyperposepdf" and m not in SINGLE_IMAGE]
+    if not temporal or not len(lab):
+        return {}
+    single = models.predict("hyperposepdf", key, cs.crops, cs.view)["yaw"]
+    track = np.char.add(cs.video[lab].astype(str), np.char.add("/", cs.track_id[lab].astype(str)))
+    return {m: gain_against_single_image(cs.yaw[lab], single[lab], outputs[m][lab], track) for m in temporal}
 
 
 def _submission(ds, task: str, method: str, cs, yaw, probs, yaw_bins: int, scores=None, note: str = "") -> dict:
@@ -238,15 +278,23 @@ def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root
             scores = np.concatenate([tracked[n].extra.get("score", np.ones(len(tracked[n])))
                                      for n in ds.videos if len(tracked[n])]) if len(cs) else np.zeros(0)
         (out_dir / t).mkdir(parents=True, exist_ok=True)
+        yaws = {}
         for m in methods:
             tm = time.time()
             yaw, probs = _method_outputs(m, cs, ds.videos, models, t, drm_params)
+            yaws[m] = yaw
+            source = temporal_params(m, models)[1]
+            if source:
+                note_m = f" Parameters: {source}."
+                info.setdefault("parameters", {})[m] = source
             bins = probs.shape[1] if probs is not None else 72
-            sub = _submission(ds, t, m, cs, yaw, probs, bins, scores, note)
+            sub = _submission(ds, t, m, cs, yaw, probs, bins, scores, note + (note_m if source else ""))
             path = out_dir / t / f"{m}.json"
             path.write_bytes(orjson.dumps(sub))
             written.append(path)
             info["methods"][f"{t}/{m}"] = round(time.time() - tm, 2)
+        if t == "yaw":
+            info.setdefault("against_single_image", {}).update(_gains(cs, yaws, models, t))
     info["model_seconds"] = {f"{k[1]}/{k[0]}": round(v, 2) for k, v in models.seconds.items()}
     info["total_seconds"] = round(time.time() - t0, 2)
     (out_dir / "run_info.json").write_text(orjson.dumps(info, option=orjson.OPT_INDENT_2).decode())

@@ -122,3 +122,39 @@ def test_marginal_mode_and_paper_aggregation_methods(synth_root, tmp_path, capsy
     paper = np.array([e["yaw_probs"] for e in subs["distribution-running-mean-paper"]["predictions"]])
     same = np.all(np.abs(paper - single) <= 1e-6, axis=1)
     assert same.mean() > 0.5
+
+
+def test_temporal_methods_and_their_fixed_and_broken_boxes(synth_root, tmp_path, capsys):
+    from boatbench.angles import yaw_error_deg
+    from boatbench.dataset.registry import load_split
+    from boatbench.scoring import evaluate, validate
+
+    out = tmp_path / "runs"
+    methods = ("hyperposepdf", "flip-vote", "flip-vote-offline", "hmm-filter", "hmm-smoother")
+    rc = main(["baseline", "run", *sum((["--method", m] for m in methods), []), "--dataset", "synth-uav",
+               "--split", "val", "--task", "yaw", "--out", str(out), "--data-root", str(synth_root), "--no-progress"])
+    assert rc == 0
+    err = capsys.readouterr().err
+    subs = {m: json.loads((out / "yaw" / f"{m}.json").read_text()) for m in methods}
+    for m in methods:
+        validate(out / "yaw" / f"{m}.json", data_root=synth_root)
+    single = np.array([e["yaw"] for e in subs["hyperposepdf"]["predictions"]])
+    # a flip vote only ever turns the single-image yaw by 180 degrees
+    for m in ("flip-vote", "flip-vote-offline"):
+        d = yaw_error_deg(np.array([e["yaw"] for e in subs[m]["predictions"]]), single)
+        assert np.all((d < 0.002) | (d > 179.998))
+    # the fixed / broken count of run_info, recomputed from the written files and the ground truth
+    truth = {int(a): y for v in load_split("synth-uav", "val", data_root=synth_root)
+             for a, y in zip(v.boxes.ann_id, v.boxes.yaw)}
+    gains = json.loads((out / "run_info.json").read_text())["against_single_image"]
+    assert sorted(gains) == sorted(methods[1:])
+    for m in methods[1:]:
+        ids = [e["annotation_id"] for e in subs[m]["predictions"]]
+        t = np.array([truth[i] for i in ids])
+        ok1 = yaw_error_deg(single, t) <= 30
+        ok2 = yaw_error_deg(np.array([e["yaw"] for e in subs[m]["predictions"]]), t) <= 30
+        g = gains[m]
+        assert (g["fixed"], g["broken"], g["single_right"]) == (int((ok2 & ~ok1).sum()), int((ok1 & ~ok2).sum()),
+                                                                 int(ok1.sum()))
+        assert abs(g["acc30"] - evaluate(out / "yaw" / f"{m}.json", data_root=synth_root)["metrics"]["yaw"]["acc30"]) < 1e-3
+        assert f"  {m} " in err

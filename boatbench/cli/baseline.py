@@ -47,7 +47,8 @@ def register(subparsers) -> None:
     run.add_argument("--method", action="append", metavar="M",
                      help="method (repeatable; default all): hyperposepdf, hyperposepdf-marginal-mode, "
                           "implicitpdf, mode-running-mean, distribution-running-mean, "
-                          "distribution-running-mean-paper, trajectory")
+                          "distribution-running-mean-paper, flip-vote, flip-vote-offline, hmm-filter, "
+                          "hmm-smoother, trajectory")
     run.add_argument("--dataset", default="synth-uav")
     run.add_argument("--split", default="val")
     run.add_argument("--task", default="all", choices=(*TASKS, "all"))
@@ -139,11 +140,20 @@ def cmd_run(args) -> int:
     checkpoints = {}
     for c in args.checkpoint or []:
         checkpoints[_checkpoint_method(c)] = c
+    info: dict = {}
     paths = run_methods(args.method, args.dataset, args.split, args.task, args.out, data_root=args.data_root,
                         progress=_progress(args), checkpoints=checkpoints, det_dir=args.detections,
-                        tracker=args.tracker, boxes=args.boxes)
+                        tracker=args.tracker, boxes=args.boxes, info=info)
     for p in paths:
         sys.stdout.write(f"{p}\n")
+    gains = info.get("against_single_image") or {}
+    if gains:                 # stderr: stdout lists the written files, one a line
+        sys.stderr.write("task yaw, labelled boxes, against hyperposepdf (right = error <= 30 deg):\n")
+        for m, g in gains.items():
+            share = "-" if g["share_of_ceiling"] is None else f"{g['share_of_ceiling']:.0f} %"
+            sys.stderr.write(f"  {m:<32} fixed {g['fixed']:>5}  broken {g['broken']:>5} "
+                             f"({g['broken_share']:.1f} % of {g['single_right']} right)  acc30 {g['acc30']:.1f} "
+                             f"(single image {g['acc30_single']:.1f}, consensus ceiling {g['ceiling']:.1f}; gain {share} of the ceiling's)\n")
     return 0
 
 

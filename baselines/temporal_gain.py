@@ -1,0 +1,57 @@
+"""What a temporal method changes against the single image, box by box, and against what time can give.
+
+On one set of labelled boxes (the yaw task: ground-truth track ids), with ``right`` = yaw error at
+most 30 degrees (acc30's rule):
+
+* ``fixed``: boxes the single image had wrong and the method has right; ``broken``: the reverse;
+  ``broken_share`` = broken / boxes the single image had right (%), ``fixed_share`` = fixed /
+  boxes it had wrong (%);
+* ``ceiling`` (the consensus ceiling of the single image, acc30 %): every box of a track whose
+  labelled boxes the single image has mostly (more than half) right counted right, the boxes of
+  the other tracks as the single image has them;
+* ``share_of_ceiling`` (%): ``(acc30_method - acc30_single) / (ceiling - acc30_single)``, the
+  part of what a perfect per-track consensus could add that the method adds (None when the
+  ceiling equals the single image).
+
+Pure numpy over row-aligned arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from boatbench.angles import yaw_error_deg
+
+RIGHT_DEG = 30.0
+
+
+def consensus_ceiling(right: np.ndarray, track_key: np.ndarray) -> float:
+    """acc30 (%) if every box of a mostly-right track were right; ``track_key`` (N,) identifies the track."""
+    right = np.asarray(right, dtype=bool)
+    if right.size == 0:
+        return float("nan")
+    _, inverse = np.unique(np.asarray(track_key), return_inverse=True)
+    n = np.bincount(inverse)
+    k = np.bincount(inverse, weights=right.astype(np.float64))
+    mostly = k > n / 2.0
+    return float(100.0 * (n[mostly].sum() + k[~mostly].sum()) / right.size)
+
+
+def gain_against_single_image(truth_deg, single_deg, method_deg, track_key) -> dict:
+    """Fixed / broken boxes and the share of the consensus ceiling of one method (arrays (N,), degrees)."""
+    truth = np.asarray(truth_deg, dtype=np.float64)
+    ok_single = yaw_error_deg(np.asarray(single_deg, dtype=np.float64), truth) <= RIGHT_DEG
+    ok_method = yaw_error_deg(np.asarray(method_deg, dtype=np.float64), truth) <= RIGHT_DEG
+    n = int(truth.size)
+    fixed = int((ok_method & ~ok_single).sum())
+    broken = int((ok_single & ~ok_method).sum())
+    n_right = int(ok_single.sum())
+    acc_single = 100.0 * n_right / n if n else float("nan")
+    acc_method = 100.0 * int(ok_method.sum()) / n if n else float("nan")
+    ceiling = consensus_ceiling(ok_single, track_key)
+    room = ceiling - acc_single
+    return {"boxes": n, "single_right": n_right, "fixed": fixed, "broken": broken,
+            "fixed_share": round(100.0 * fixed / max(n - n_right, 1), 2),
+            "broken_share": round(100.0 * broken / max(n_right, 1), 2),
+            "acc30_single": round(acc_single, 3), "acc30": round(acc_method, 3), "ceiling": round(ceiling, 3),
+            "share_of_ceiling": round(100.0 * (acc_method - acc_single) / room, 1) if room > 1e-9 else None}
