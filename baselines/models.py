@@ -59,6 +59,23 @@ def flushed_denormals():
         torch.set_flush_denormal(False)
 
 
+@contextlib.contextmanager
+def deterministic_inference(threads: int = 1):
+    """Inside the block torch computes bit-reproducibly on the CPU: ``threads`` intra-op threads
+    (a float32 matrix product's reduction order depends on the thread count: 1 and 2 threads give
+    different last bits, and the refinement can turn those into yaws 0.1 degrees apart), torch's
+    deterministic algorithms, denormals flushed (:func:`flushed_denormals`). Restored on exit."""
+    prev_threads, prev_det = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    torch.set_num_threads(int(threads))
+    torch.use_deterministic_algorithms(True)
+    try:
+        with flushed_denormals():
+            yield
+    finally:
+        torch.use_deterministic_algorithms(prev_det)
+        torch.set_num_threads(prev_threads)
+
+
 # --- rotation encoding ---------------------------------------------------------------------------
 
 def encode_rotations(R: torch.Tensor, n_freq: int) -> torch.Tensor:
@@ -337,10 +354,28 @@ def _marginal_matrix(level: int, yaw_bins: int) -> torch.Tensor:
     return torch.from_numpy(M.astype(np.float32))
 
 
+#: Crops per forward pass of :func:`predict`. A batch's last bits depend on its size and on each
+#: crop's place in it, so every batch is padded to this size: a crop's prediction depends only on
+#: the crops of its batch, and parts of a crop set split at multiples of it (:func:`batch_bounds`)
+#: predict exactly what the whole set predicts.
+PREDICT_BATCH = 64
+
+
+def batch_bounds(n: int, parts: int, batch: int = PREDICT_BATCH) -> list[tuple[int, int]]:
+    """Split ``range(n)`` into at most ``parts`` consecutive (start, stop) pieces at multiples of
+    ``batch``, as even as whole batches allow (empty pieces left out): the pieces that worker
+    processes may predict so that the result is byte-identical to one :func:`predict` call."""
+    n_batches = -(-int(n) // batch)
+    parts = max(1, min(int(parts), n_batches))
+    cuts = [round(i * n_batches / parts) * batch for i in range(parts + 1)]
+    return [(a, min(b, n)) for a, b in zip(cuts[:-1], cuts[1:]) if a < min(b, n)]
+
+
 def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarray | None = None,
-            yaw_bins: int = 72, batch: int = 64, level: int | None = None, refine_steps: int = 10,
+            yaw_bins: int = 72, batch: int = PREDICT_BATCH, level: int | None = None, refine_steps: int = 10,
             progress=None) -> dict:
-    """Run a model on uint8 crops (N, H, W, 3).
+    """Run a model on uint8 crops (N, H, W, 3), bit-reproducibly (:func:`deterministic_inference`,
+    1 thread; every batch padded to ``batch`` crops, see :data:`PREDICT_BATCH`).
 
     ``views`` (N, 3, 3): each crop's view ``W`` (:func:`boatbench.baselines.viewpoint.view_rotations`);
     the yaws are then camera-relative (``viewpoint.yaw_of``). Without views a crop is taken as
@@ -366,11 +401,16 @@ def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarra
     probs_out = np.zeros((n, yaw_bins), np.float64)
     rot_out = np.zeros((n, 3, 3), np.float64)
     for i in range(0, n, batch):
-        x = torch.from_numpy(np.ascontiguousarray(crops[i:i + batch])).to(device)
-        with flushed_denormals():
+        m = min(batch, n - i)
+        block = np.ascontiguousarray(crops[i:i + batch])
+        if m < batch:                         # pad with copies of the last crop, dropped below
+            block = np.concatenate([block, np.repeat(block[-1:], batch - m, axis=0)])
+        x = torch.from_numpy(block).to(device)
+        with deterministic_inference():
             p, feat = model.grid_probs(x, level)
             R0 = G[p.argmax(dim=1)]
             R = model.refine(feat, R0, steps=refine_steps) if refine_steps > 0 else R0
+        p, R = p[:m], R[:m]
         if views is None:
             probs_out[i:i + batch] = (p.cpu() @ M).double().numpy()
         else:
@@ -379,7 +419,7 @@ def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarra
                                                              yaw_bins, spacing)
         rot_out[i:i + batch] = R.double().cpu().numpy()
         if progress is not None:
-            progress.update(x.shape[0])
+            progress.update(m)
     probs_out /= probs_out.sum(axis=1, keepdims=True)
     if views is None:
         yaw, _, _ = rotation_to_viewpoint(rot_out)
