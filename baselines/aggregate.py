@@ -52,6 +52,7 @@ class DRMParams:
     obs_weight: float = 0.5      # weight of the observation in fuse="mean"
     delta_scale: float = 1.0 / 3.0   # multiplies the weighted mean transition: the paper's 1/k in front of the sum
     max_rejections: int = 3      # after so many rejections in a row the next far observation restarts (0: never)
+    adaptive_restart: bool = False   # restart after min(max_rejections, accepted frames since the last start)
     memory: float = 0.7          # fuse="product": prediction ** memory (< 1 forgets old evidence, follows turns)
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
     pool: bool = True            # fuse="product": report the normalised log-linear pool (see below)
@@ -112,10 +113,18 @@ def _normalise(p: np.ndarray) -> np.ndarray:
 
 
 def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams(),
-                              return_rejected: bool = False):
+                              return_rejected: bool = False, return_restarts: bool = False):
     """Aggregate one track segment of distributions (T, B) -> (distributions (T, B), modes (T,) degrees).
 
-    With ``return_rejected`` also a (T,) bool array: which observations were rejected.
+    With ``return_rejected`` also a (T,) bool array: which observations were rejected; with
+    ``return_restarts`` (after it) a (T,) bool array: where the filter (re)started from the
+    observation alone (the first frame and every re-initialisation).
+
+    Re-initialisation: after ``max_rejections`` far observations in a row the next far one
+    restarts the filter. With ``adaptive_restart`` the count is ``min(max_rejections, n)``, ``n``
+    the observations accepted since the last (re)start: a hypothesis that one image set up (a
+    track's first frame, or a re-initialisation onto a wrong image) is given up at the second
+    image in a row that contradicts it, instead of lagging ``max_rejections`` frames behind.
 
     The filter's posterior after n fused frames is about ``prod_i obs_i ** w_i`` with weights
     ``w_i = memory ** age`` summing to ``S = 1 + memory + ... `` (up to ``1 / (1 - memory)``):
@@ -131,13 +140,17 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
     post = np.zeros_like(P)
     weight = np.ones(T)                  # S: total weight of the observations fused into post[t]
     rejected = np.zeros(T, bool)
+    restarted = np.zeros(T, bool)
     hist: list[np.ndarray] = []          # posteriors of this segment
     run = 0
+    support = 0                          # observations accepted since the last (re)start
     for t in range(T):
         obs = _normalise(np.clip(P[t], 0.0, None))
         if not hist:
             post[t] = obs
             hist.append(obs)
+            restarted[t] = True
+            support = 1
             continue
         S = weight[t - 1]
         pred = hist[-1]
@@ -149,7 +162,8 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
         far = yaw_error_deg(distribution_mode_deg(obs), distribution_mode_deg(pred)) > params.reject_deg
         if far:
             run += 1
-        if far and (params.max_rejections <= 0 or run <= params.max_rejections):
+        limit = min(params.max_rejections, support) if params.adaptive_restart else params.max_rejections
+        if far and (params.max_rejections <= 0 or run <= limit):
             rejected[t] = True
             new = pred
         elif far:
@@ -158,8 +172,11 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
             hist = []
             new = obs
             S = 1.0
+            restarted[t] = True
+            support = 1
         else:
             run = 0
+            support += 1
             if params.fuse == "mean":
                 new = (1.0 - params.obs_weight) * pred + params.obs_weight * obs
             elif params.fuse == "product":
@@ -177,9 +194,8 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
     if params.pool and params.fuse == "product":
         out = post ** (1.0 / weight[:, None])
         out = out / out.sum(axis=1, keepdims=True)
-    if return_rejected:
-        return out, modes, rejected
-    return out, modes
+    extra = ((rejected,) if return_rejected else ()) + ((restarted,) if return_restarts else ())
+    return (out, modes, *extra) if extra else (out, modes)
 
 
 def flip_vote(yaw_deg: np.ndarray, params: FlipVoteParams = FlipVoteParams(), offline: bool = False) -> np.ndarray:

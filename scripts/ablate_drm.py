@@ -18,8 +18,10 @@ Steps (each adds one thing to the row above):
 5. ``+ re-initialisation``: after 3 rejections in a row;
 6. ``+ pooling``: the reported log-linear pool = the shipped ``distribution-running-mean``.
 
-Prints Markdown: per run and task, acc30 / median error / loglik / coverage90 of each step, and
-the paired difference to the step above (acc30 and loglik) with interval and p-value.
+Stores one record per run and task, ``results/ablation/<split>-<dataset>-<task>.json`` (``--store``;
+stamped with the generator version): acc30 with its interval, median error, loglik and coverage90
+of each step, and the paired differences to the step above (acc30, loglik) and to the single
+image. docs/baselines.md's ablation table is made from them (``scripts/docs_tables.py``).
 """
 
 from __future__ import annotations
@@ -70,10 +72,40 @@ def variants(sub: dict, keys) -> list[dict]:
     return out
 
 
-def main(argv=None) -> int:
-    from sweep_drm import _track_keys, read_hyperposepdf_runs
+def ablation_record(sub: dict, task: str, data_root, resamples: int, seed: int) -> dict:
+    """The stored record of one single-image submission's ablation (see the module docstring)."""
+    from sweep_drm import _track_keys
 
+    from boatbench.baselines.results_store import stamp
     from boatbench.scoring.intervals import compare_submissions, evaluate_with_intervals
+
+    docs = [orjson.dumps(d) for d in variants(sub, _track_keys(sub, data_root))]
+    res = [evaluate_with_intervals(d, data_root=data_root, resamples=resamples, seed=seed) for d in docs]
+    report = compare_submissions(docs, names=list(STEPS), metrics=["acc30", "loglik"], all_pairs=True,
+                                 data_root=data_root, resamples=resamples, seed=seed)
+    pairs = {(c["a"], c["b"], c["metric"]): {k: c[k] for k in ("difference", "interval", "p_value")}
+             for c in report["comparisons"]}
+    steps = []
+    for i, (step, r) in enumerate(zip(STEPS, res)):
+        y, ci = r["metrics"]["yaw"], r["intervals"]["yaw"]
+        row = {"step": step, "acc30": y["acc30"], "acc30_interval": list(ci["acc30"]),
+               "median_error": y["median_error"], "loglik": y["loglik"], "coverage90": y["coverage90"]}
+        if i:
+            row["acc30_vs_above"] = pairs[(STEPS[i - 1], step, "acc30")]
+            row["loglik_vs_above"] = pairs[(STEPS[i - 1], step, "loglik")]
+            row["acc30_vs_single_image"] = pairs[(STEPS[0], step, "acc30")]
+            if i > 1:
+                row["acc30_vs_marginal_mode"] = pairs[(STEPS[1], step, "acc30")]
+        steps.append(row)
+    return {**stamp(), "dataset": sub["dataset"], "split": sub["split"], "task": task,
+            "videos": len(res[0]["per_video"]), "boxes": res[0]["metrics"]["yaw"]["n"], "resamples": resamples,
+            "seed": seed, "gt_sha256": res[0].get("gt_sha256"), "steps": steps}
+
+
+def main(argv=None) -> int:
+    from sweep_drm import read_hyperposepdf_runs
+
+    from boatbench.baselines import results_store
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path, help="folders written by `boatbench baseline run`")
@@ -81,6 +113,8 @@ def main(argv=None) -> int:
     ap.add_argument("--tasks", nargs="+", default=["yaw", "tracking"])
     ap.add_argument("--resamples", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--store", default=str(Path(__file__).resolve().parents[1] / "results"),
+                    help="folder of stored records (this script's go to <store>/ablation/)")
     args = ap.parse_args(argv)
     try:
         found = read_hyperposepdf_runs(args.runs, args.tasks)
@@ -88,32 +122,9 @@ def main(argv=None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     for _path, task, sub in found:
-        docs = [orjson.dumps(d) for d in variants(sub, _track_keys(sub, args.data_root))]
-        res = [evaluate_with_intervals(d, data_root=args.data_root, resamples=args.resamples, seed=args.seed)
-               for d in docs]
-        report = compare_submissions(docs, names=list(STEPS), metrics=["acc30", "loglik"], all_pairs=True,
-                                     data_root=args.data_root, resamples=args.resamples, seed=args.seed)
-        step_pairs = {(c["a"], c["b"], c["metric"]): c for c in report["comparisons"]}
-        print(f"\n{sub['dataset']} {sub['split']}, task {task}: {len(res[0]['per_video'])} videos, "
-              f"{res[0]['metrics']['yaw']['n']} scored boxes\n")
-        print("| step | acc30 % [95% CI] | ME ° | loglik | cov90 % | Δacc30 vs above [95% CI], p | "
-              "Δloglik vs above [95% CI], p |")
-        print("|---|--:|--:|--:|--:|--:|--:|")
-        for i, (step, r) in enumerate(zip(STEPS, res)):
-            y, ci = r["metrics"]["yaw"], r["intervals"]["yaw"]
-            cells = [f"{y['acc30']:.1f} [{ci['acc30'][0]:.1f}, {ci['acc30'][1]:.1f}]", f"{y['median_error']:.1f}",
-                     f"{y['loglik']:.2f}", f"{y['coverage90']:.1f}"]
-            for key, nd in (("acc30", 1), ("loglik", 2)):
-                c = step_pairs.get((STEPS[i - 1], step, key)) if i else None
-                cells.append("" if c is None else f"{c['difference']:+.{nd}f} [{c['interval'][0]:+.{nd}f}, "
-                             f"{c['interval'][1]:+.{nd}f}], p = {c['p_value']:.3f}")
-            print(f"| {step} | " + " | ".join(cells) + " |")
-        print()
-        for a, what in ((STEPS[0], "the single image (refined mode)"), (STEPS[1], "the marginal mode")):
-            for b in (STEPS[2], STEPS[-1]):
-                c = step_pairs[(a, b, "acc30")]
-                print(f"* {b} vs {what}: {c['difference']:+.1f} acc30 [{c['interval'][0]:+.1f}, "
-                      f"{c['interval'][1]:+.1f}], p = {c['p_value']:.4f}", flush=True)
+        rec = ablation_record(sub, task, args.data_root, args.resamples, args.seed)
+        out = results_store.write_record(Path(args.store) / "ablation", f"{sub['split']}-{sub['dataset']}-{task}", rec)
+        print(f"{out}: " + ", ".join(f"{s['step']} {s['acc30']:.1f}" for s in rec["steps"]), flush=True)
     return 0
 
 

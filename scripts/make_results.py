@@ -40,7 +40,8 @@ METHODS = ("hyperposepdf", "hyperposepdf-marginal-mode", "implicitpdf", "mode-ru
 LABEL = {"implicitpdf": "ImplicitPDF", "hyperposepdf": "HyperPosePDF",
          "hyperposepdf-marginal-mode": "HyperPosePDF (marginal mode)", "mode-running-mean": "+Mode Running Mean",
          "distribution-running-mean-paper": "+Distribution Running Mean (paper's equations only)",
-         "distribution-running-mean": "+Distribution Running Mean", "trajectory": "Trajectory-based"}
+         "distribution-running-mean": "+Distribution Running Mean (extended: fusion, re-init, pooling)",
+         "trajectory": "Trajectory-based"}
 #: Paired comparisons reported (a, b): b - a on the same videos.
 PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf-marginal-mode", "distribution-running-mean"),
          ("hyperposepdf-marginal-mode", "distribution-running-mean-paper"), ("hyperposepdf", "implicitpdf"))
@@ -446,14 +447,13 @@ def fmt(v, nd=1):
 def table1(results, split):
     lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | flip rate ↓ | loglik ↑ |", "|---|---|--:|--:|--:|--:|--:|"]
     for ds in DATASETS:
-        for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean"):
+        for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean-paper", "distribution-running-mean"):
             r = results.get((ds, split, "yaw", m))
             if r is None:
                 lines.append(f"| {LABEL[m]} | {ds} | not run | | | | |")
                 continue
             y = r["metrics"]["yaw"]
-            name = "**+Run. Mean**" if m == "distribution-running-mean" else LABEL[m]
-            lines.append(f"| {name} | {ds} | {fmt_ci(r, 'acc30')} | {fmt_ci(r, 'median_error')} | {fmt(y['acc15'])} | "
+            lines.append(f"| {LABEL[m]} | {ds} | {fmt_ci(r, 'acc30')} | {fmt_ci(r, 'median_error')} | {fmt(y['acc15'])} | "
                          f"{fmt(y.get('flip_rate'))} | {fmt(y.get('loglik'), 2)} |")
     return "\n".join(lines)
 

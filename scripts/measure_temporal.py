@@ -21,7 +21,9 @@ Usage::
     # first render a sample: val only, 6 synth-uav and 8 synth-usv videos of the default preset
     python scripts/measure_temporal.py --data-root DIR --render 6 8 [--video-effects]
 
-Prints JSON. Reuses ``<runs>/<dataset>-<split>/yaw/hyperposepdf.json`` when present.
+Prints JSON and stores it per dataset as ``results/frame_to_frame/<split>-<dataset>.json``
+(``--store``; stamped with the generator version; docs/synthetic.md's table, ``scripts/docs_tables.py``).
+Reuses ``<runs>/<dataset>-<split>/yaw/hyperposepdf.json`` when present.
 """
 
 from __future__ import annotations
@@ -137,10 +139,19 @@ def main(argv=None) -> int:
     ap.add_argument("--render", nargs=2, type=int, metavar=("UAV", "USV"),
                     help="first write a val split of that many videos per dataset (default preset) to --data-root")
     ap.add_argument("--video-effects", action="store_true", help="with --render: the video effects on")
+    ap.add_argument("--store", default=str(Path(__file__).resolve().parents[1] / "results"),
+                    help="folder of stored records (this script's go to <store>/frame_to_frame/; '' for none; "
+                         "a --render sample is never stored)")
     args = ap.parse_args(argv)
+    from boatbench.baselines import results_store
+
     if args.render:
         render_sample(args.data_root, dict(zip(DATASETS, args.render)), args.video_effects)
     out = {ds: measure(args.data_root, ds, args.split, Path(args.runs), sys.stderr.isatty()) for ds in args.datasets}
+    for ds, m in out.items():
+        if args.store and not args.render:
+            results_store.write_record(Path(args.store) / "frame_to_frame", f"{args.split}-{ds}",
+                                       {**results_store.stamp(), "dataset": ds, "split": args.split, "measured": m})
     sys.stdout.write(json.dumps(out, indent=1) + "\n")
     return 0
 

@@ -19,7 +19,9 @@ Usage::
 
     python scripts/power_splits.py --data-root DIR [--split val] [--runs runs/power] [--delta 2]
 
-Prints a JSON summary (per dataset and pair: D, s, N for 80 % power, simulated power at N).
+Prints a JSON summary (per dataset and pair: D, s, N for 80 % power, simulated power at N) and
+stores it per dataset as ``results/power/<split>-<dataset>.json`` (``--store``; stamped with the
+generator version), from which docs/synthetic.md's table is made (``scripts/docs_tables.py``).
 """
 
 from __future__ import annotations
@@ -120,11 +122,19 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", default="runs/power")
     ap.add_argument("--delta", type=float, default=2.0, help="acc30 difference to detect, points")
     ap.add_argument("--datasets", nargs="+", default=list(DATASETS))
+    ap.add_argument("--store", default=str(Path(__file__).resolve().parents[1] / "results"),
+                    help="folder of stored records (this script's go to <store>/power/; '' for none)")
     args = ap.parse_args(argv)
+    from boatbench.baselines import results_store
+
     summary = {"delta": args.delta, "alpha": 0.05, "power": 0.8, "split": args.split}
     for ds in args.datasets:
         acc = per_video_acc30(args.data_root, ds, args.split, Path(args.runs), sys.stderr.isatty())
         summary[ds] = analyse(acc, args.delta)
+        if args.store:
+            results_store.write_record(Path(args.store) / "power", f"{args.split}-{ds}",
+                                       {**results_store.stamp(), "dataset": ds, "split": args.split,
+                                        "delta": args.delta, "alpha": 0.05, "power": 0.8, "pairs": summary[ds]})
     sys.stdout.write(json.dumps(summary, indent=1) + "\n")
     return 0
 

@@ -8,13 +8,16 @@ Usage::
     boatbench baseline run --method hyperposepdf --dataset synth-uav --split val --task all --out runs/uav
     python scripts/sweep_drm.py --data-root DIR runs/uav runs/usv [--reject 90 150] [--memory 0.7 0.85]
 
-Prints one Markdown row per combination: acc30 % / median error degrees per run and task, the
-single-image row first. Never run it on a test split: that is choosing on the test data.
+Stores one record per run and task, ``results/sweep/<split>-<dataset>-<task>.json`` (``--store``;
+stamped with the generator version): acc30 % and median error of every combination, the
+single-image row first (docs/baselines.md's sweep table, ``scripts/docs_tables.py``). Never run it
+on a test split: that is choosing on the test data.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import os
@@ -97,6 +100,8 @@ def main(argv=None) -> int:
     ap.add_argument("--reject", nargs="+", type=float, default=[90.0, 150.0])
     ap.add_argument("--max-rejections", nargs="+", type=int, default=[1, 3])
     ap.add_argument("--memory", nargs="+", type=float, default=[0.7, 0.85])
+    ap.add_argument("--store", default=str(Path(__file__).resolve().parents[1] / "results"),
+                    help="folder of stored records (this script's go to <store>/sweep/)")
     args = ap.parse_args(argv)
 
     subs = []
@@ -110,13 +115,22 @@ def main(argv=None) -> int:
             print(f"error: {path}: a test split; choose parameters on val", file=sys.stderr)
             return 2
         subs.append((f"{sub['dataset']} {task}", sub, _track_keys(sub, args.data_root)))
-    print("| variant | " + " | ".join(name for name, _, _ in subs) + " |")
-    print("|---|" + "--:|" * len(subs))
-    print("| single image | " + " | ".join("%.1f / %.1f" % score(s, args.data_root) for _, s, _ in subs) + " |")
-    for rej, mr, mem in itertools.product(args.reject, args.max_rejections, args.memory):
-        params = DRMParams(reject_deg=rej, max_rejections=mr, memory=mem)
-        cells = ["%.1f / %.1f" % score(reaggregate(s, keys, params), args.data_root) for _, s, keys in subs]
-        print(f"| reject {rej:g}°, re-init after {mr}, memory {mem:g} | " + " | ".join(cells) + " |", flush=True)
+    from boatbench.baselines import results_store
+
+    grid = [DRMParams(reject_deg=rej, max_rejections=mr, memory=mem)
+            for rej, mr, mem in itertools.product(args.reject, args.max_rejections, args.memory)]
+    for (_name, s, keys), (_, task, _) in zip(subs, found):
+        rows = []
+        acc, med = score(s, args.data_root)
+        rows.append({"variant": "single image", "params": None, "acc30": acc, "median_error": med})
+        for params in grid:
+            acc, med = score(reaggregate(s, keys, params), args.data_root)
+            rows.append({"variant": f"reject {params.reject_deg:g}°, re-init after {params.max_rejections}, "
+                                    f"memory {params.memory:g}", "params": dataclasses.asdict(params),
+                         "acc30": acc, "median_error": med})
+        rec = {**results_store.stamp(), "dataset": s["dataset"], "split": s["split"], "task": task, "rows": rows}
+        out = results_store.write_record(Path(args.store) / "sweep", f"{s['split']}-{s['dataset']}-{task}", rec)
+        print(f"{out}: {len(rows)} rows", flush=True)
     return 0
 
 

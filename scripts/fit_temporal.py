@@ -1,0 +1,278 @@
+"""Fit the temporal baselines on train, measure them against the single image, store both.
+
+Per dataset (the shipped HyperPosePDF checkpoint's single-image predictions, yaw task,
+ground-truth boxes, from ``boatbench.baselines.run.run_methods``):
+
+1. **fit** (train split): the HMM's motion (``drift_deg``, ``turn_prob``, ``turn_deg``) by maximum
+   likelihood on the ground-truth yaw changes of consecutive labelled frames
+   (:func:`boatbench.baselines.hmm.fit_motion`); its emission ``temperature``, ``floor`` and
+   ``flip_prob`` by a grid (:data:`GRID`), separately for ``hmm-smoother`` and ``hmm-filter``: the
+   highest train acc30 among the points that break at most :data:`MAX_BROKEN` % of the boxes the
+   single image has right (the lowest broken share if none does). Written to
+   ``baselines/checkpoints/temporal-hyperposepdf-<dataset>.json`` with the whole grid, the data
+   and the checkpoint it was fitted on;
+2. **measure** (``--splits``, default val and test): every temporal method of ``baseline run``
+   against ``hyperposepdf`` (:mod:`boatbench.baselines.temporal_gain`: fixed / broken boxes,
+   consensus ceiling, share of it reached), and where the distribution running mean breaks boxes
+   (:func:`drm_lag`), stored as ``results/temporal/<split>-<dataset>.json`` (stamped with the
+   generator version; ``results_store``);
+3. **docs**: with ``--docs``, every stored-record table of the docs regenerated
+   (``scripts/docs_tables.py``; this script's is ``temporal`` in docs/baselines.md).
+
+Usage (the whole thing, both datasets; train, val and test must be on disk)::
+
+    python scripts/fit_temporal.py --data-root DIR --docs
+    python scripts/fit_temporal.py --data-root DIR --datasets synth-uav --splits val --docs
+    python scripts/fit_temporal.py --no-fit --no-measure --docs       # the tables from the store
+
+Test is never used for fitting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import itertools
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "scripts"))
+
+DATASETS = ("synth-uav", "synth-usv")
+MODEL = "hyperposepdf"
+#: The temporal methods measured, in table order; ``hyperposepdf`` is the reference.
+METHODS = ("mode-running-mean", "distribution-running-mean-paper", "distribution-running-mean", "flip-vote",
+           "hmm-filter", "flip-vote-offline", "hmm-smoother")
+#: Emission and flip grid of the fit.
+GRID = {"temperature": (0.25, 0.4, 0.6, 0.8, 1.0), "floor": (0.01, 0.05, 0.15, 0.3),
+        "flip_prob": (1e-4, 1e-3, 1e-2, 0.05)}
+MAX_BROKEN = 2.0
+LAG_FRAMES = 4
+
+
+def single_image_split(dataset: str, split: str, data_root, runs: Path) -> dict:
+    """The split's labelled yaw-task boxes with the single image's predictions: arrays ``video``,
+    ``frame``, ``track``, ``truth`` (degrees), ``yaw`` (refined mode), ``probs`` (N, B), sorted by
+    (video, track, frame). Runs ``hyperposepdf`` unless ``runs/<dataset>-<split>/yaw/hyperposepdf.json`` exists."""
+    from boatbench.baselines.run import run_methods
+    from boatbench.dataset.registry import load_split
+
+    path = runs / f"{dataset}-{split}" / "yaw" / f"{MODEL}.json"
+    if not path.exists():
+        run_methods([MODEL], dataset, split, "yaw", path.parent.parent, data_root=data_root)
+    sub = json.loads(path.read_text())
+    by_ann = {int(p["annotation_id"]): p for p in sub["predictions"]}
+    rows = []
+    for v in load_split(dataset, split, data_root=data_root):
+        b = v.boxes
+        for a, f, t, y, ign in zip(b.ann_id, b.frame, b.track_id, b.yaw, b.ignore):
+            if np.isfinite(y) and not ign and int(a) in by_ann:
+                rows.append((v.name, int(t), int(f), float(y), by_ann[int(a)]))
+    rows.sort(key=lambda r: r[:3])
+    return {"video": np.array([r[0] for r in rows]), "track": np.array([r[1] for r in rows]),
+            "frame": np.array([r[2] for r in rows], dtype=np.int64), "truth": np.array([r[3] for r in rows]),
+            "yaw": np.array([r[4]["yaw"] for r in rows], dtype=np.float64),
+            "probs": np.array([r[4]["yaw_probs"] for r in rows], dtype=np.float64),
+            "submission_sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+
+
+def _track_key(d: dict) -> np.ndarray:
+    return np.char.add(d["video"].astype(str), np.char.add("/", d["track"].astype(str)))
+
+
+def aggregated(d: dict, method: str, params=None) -> np.ndarray:
+    """The method's yaw (degrees) on every box of ``d`` (per video, as ``baseline run`` does)."""
+    from boatbench.baselines.aggregate import aggregate_boxes
+
+    yaw = d["yaw"].copy()
+    for name in np.unique(d["video"]):
+        rows = np.flatnonzero(d["video"] == name)
+        _, yaw[rows] = aggregate_boxes(d["frame"][rows], d["track"][rows], d["probs"][rows], d["yaw"][rows], method,
+                                       params=params)
+    return yaw
+
+
+def gain(d: dict, yaw: np.ndarray) -> dict:
+    from boatbench.baselines.temporal_gain import gain_against_single_image
+
+    return gain_against_single_image(d["truth"], d["yaw"], yaw, _track_key(d))
+
+
+def motion_steps(d: dict) -> np.ndarray:
+    """Ground-truth yaw changes (degrees) between labelled frames one apart in the same track."""
+    same = (d["video"][1:] == d["video"][:-1]) & (d["track"][1:] == d["track"][:-1]) & (np.diff(d["frame"]) == 1)
+    return ((d["truth"][1:] - d["truth"][:-1] + 180.0) % 360.0 - 180.0)[same]
+
+
+def fit(dataset: str, d: dict, data_root) -> dict:
+    """The record of the fit on train (motion by maximum likelihood, the emission grid per method)."""
+    from boatbench.baselines import hmm
+    from boatbench.baselines.checkpoint import default_checkpoint
+    from boatbench.baselines.results_store import stamp
+
+    motion = hmm.fit_motion(motion_steps(d))
+    base = {k: motion[k] for k in ("drift_deg", "turn_prob", "turn_deg")}
+    methods = {}
+    for method in ("hmm-smoother", "hmm-filter"):
+        grid = []
+        for t, f, p in itertools.product(GRID["temperature"], GRID["floor"], GRID["flip_prob"]):
+            params = hmm.HMMParams(**base, temperature=t, floor=f, flip_prob=p)
+            g = gain(d, aggregated(d, method, params))
+            grid.append({"temperature": t, "floor": f, "flip_prob": p, "acc30": g["acc30"],
+                         "broken_share": g["broken_share"], "fixed": g["fixed"], "broken": g["broken"]})
+        ok = [r for r in grid if r["broken_share"] <= MAX_BROKEN]
+        best = (max(ok, key=lambda r: (r["acc30"], -r["broken_share"])) if ok
+                else min(grid, key=lambda r: (r["broken_share"], -r["acc30"])))
+        params = hmm.HMMParams(**base, **{k: best[k] for k in GRID})
+        methods[method] = {"params": params.as_dict(), "train": best, "grid": grid}
+    ckpt = default_checkpoint(MODEL, dataset)
+    return {"format": hmm.FITTED_FORMAT, "model": MODEL, "dataset": dataset, **stamp(),
+            "checkpoint": ckpt.name, "checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(),
+            "fitted_on": {"split": "train", "videos": int(len(np.unique(d["video"]))), "boxes": int(d["truth"].size),
+                          "predictions_sha256": d["submission_sha256"]},
+            "how": (f"motion: maximum likelihood on {motion['steps']} ground-truth yaw changes of consecutive "
+                    "labelled frames (hmm.fit_motion); temperature, floor, flip_prob: the grid point of highest "
+                    f"train acc30 that breaks at most {MAX_BROKEN:g} % of the boxes the single image has right "
+                    "(scripts/fit_temporal.py)"),
+            "motion": motion, "methods": methods}
+
+
+def drm_lag(d: dict) -> dict:
+    """Where the distribution running mean breaks boxes: within :data:`LAG_FRAMES` frames after a
+    (re)start from a wrong single image (the lag behind its own wrong start), elsewhere; with
+    the shipped parameters and with ``adaptive_restart``."""
+    from boatbench.angles import yaw_error_deg
+    from boatbench.baselines.aggregate import DRMParams, distribution_running_mean, segments
+
+    out = {}
+    for name, params in (("shipped", DRMParams()), ("adaptive restart", DRMParams(adaptive_restart=True))):
+        key = _track_key(d)
+        broken = lag = fixed = 0
+        for k in np.unique(key):
+            rows = np.flatnonzero(key == k)
+            for seg in segments(d["frame"][rows], 5):
+                r = rows[seg]
+                _, modes, restarts = distribution_running_mean(d["probs"][r], params, return_restarts=True)
+                ok1 = yaw_error_deg(d["yaw"][r], d["truth"][r]) <= 30.0
+                ok2 = yaw_error_deg(modes, d["truth"][r]) <= 30.0
+                wrong_start = np.flatnonzero(restarts & ~ok1)
+                near = np.zeros(r.size, bool)
+                for s in wrong_start:
+                    near[s + 1:s + 1 + LAG_FRAMES] = True
+                b = ok1 & ~ok2
+                broken += int(b.sum())
+                lag += int((b & near).sum())
+                fixed += int((ok2 & ~ok1).sum())
+        out[name] = {"fixed": fixed, "broken": broken, "broken_after_wrong_start": lag,
+                     "share_after_wrong_start": round(100.0 * lag / max(broken, 1), 1)}
+    return out
+
+
+def measure(dataset: str, split: str, d: dict) -> dict:
+    """The record of one split: each method's gain against the single image, and the DRM's lag."""
+    from boatbench.baselines.hmm import load_fitted
+    from boatbench.baselines.results_store import stamp
+
+    rows = {}
+    for m in METHODS:
+        params, source = load_fitted(MODEL, dataset, m) if m.startswith("hmm-") else (None, "")
+        rows[m] = {**gain(d, aggregated(d, m, params)), **({"parameters": source} if source else {})}
+    return {**stamp(), "dataset": dataset, "split": split, "reference": MODEL,
+            "videos": int(len(np.unique(d["video"]))), "predictions_sha256": d["submission_sha256"],
+            "methods": rows, "drm_lag": drm_lag(d)}
+
+
+# --- docs ----------------------------------------------------------------------------------------
+
+LABELS = {"mode-running-mean": "`mode-running-mean`", "distribution-running-mean-paper":
+          "`distribution-running-mean-paper`", "distribution-running-mean": "`distribution-running-mean`",
+          "flip-vote": "`flip-vote` (causal)", "hmm-filter": "`hmm-filter` (causal)",
+          "flip-vote-offline": "`flip-vote-offline`", "hmm-smoother": "`hmm-smoother`"}
+
+
+def docs_block(store) -> str:
+    """The Markdown between the markers: one table per stored split and dataset, then the fits."""
+    from boatbench.baselines import results_store
+
+    recs = results_store.load_records(Path(store) / "temporal")
+    if not recs:
+        from docs_tables import _missing
+
+        return _missing("temporal", "python scripts/fit_temporal.py --data-root DIR --docs")
+    parts = []
+    for name in sorted(recs, key=lambda n: (recs[n]["dataset"], ("val", "test").index(recs[n]["split"])
+                                              if recs[n]["split"] in ("val", "test") else 9, n)):
+        r = recs[name]
+        first = next(iter(r["methods"].values()))
+        parts.append(f"{r['dataset']} {r['split']} (generator {r['generator']}, {r['videos']} videos, "
+                     f"{first['boxes']} labelled boxes; `results/temporal/{name}.json`): single image "
+                     f"{first['acc30_single']:.1f}, consensus ceiling {first['ceiling']:.1f} acc30 %.\n")
+        parts.append("| method | acc30 % | fixed | broken (% of the single image's right boxes) | "
+                     "share of the ceiling's gain |")
+        parts.append("|---|--:|--:|--:|--:|")
+        for m, g in r["methods"].items():
+            share = "–" if g["share_of_ceiling"] is None else f"{g['share_of_ceiling']:.0f} %"
+            parts.append(f"| {LABELS.get(m, m)} | {g['acc30']:.1f} | {g['fixed']} | {g['broken']} "
+                         f"({g['broken_share']:.1f} %) | {share} |")
+        lag = r["drm_lag"]
+        parts.append("")
+        parts.append("Distribution running mean, broken boxes within " f"{LAG_FRAMES} frames after a (re)start "
+                     "from a wrong single image: " + "; ".join(
+                         f"{k} {v['broken_after_wrong_start']} of {v['broken']} ({v['share_after_wrong_start']:.0f} %), "
+                         f"fixed {v['fixed']}" for k, v in lag.items()) + ".\n")
+    from boatbench.baselines.checkpoint import CHECKPOINT_DIR
+
+    for f in sorted(CHECKPOINT_DIR.glob(f"temporal-{MODEL}-*.json")):
+        rec = json.loads(f.read_text())
+        mo = rec["motion"]
+        parts.append(f"`{f.name}` (generator {rec['generator']}, fitted on {rec['fitted_on']['videos']} "
+                     f"{rec['fitted_on']['split']} videos, {rec['fitted_on']['boxes']} boxes): motion drift "
+                     f"{mo['drift_deg']:.2f}°, turns {100 * mo['turn_prob']:.1f} % of steps at {mo['turn_deg']:.1f}°; "
+                     + "; ".join(f"`{m}` temperature {v['params']['temperature']:g}, floor {v['params']['floor']:g}, "
+                                 f"flip {v['params']['flip_prob']:g} (train acc30 {v['train']['acc30']:.1f}, broken "
+                                 f"{v['train']['broken_share']:.1f} %)" for m, v in rec["methods"].items()) + ".\n")
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def main(argv=None) -> int:
+    from boatbench.baselines import hmm, results_store
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data-root")
+    ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS))
+    ap.add_argument("--splits", nargs="+", choices=("val", "test"), default=["val", "test"])
+    ap.add_argument("--runs", type=Path, default=Path("runs/temporal"),
+                    help="single-image submissions (written here once, reused)")
+    ap.add_argument("--store", default=str(REPO / "results"))
+    ap.add_argument("--no-fit", action="store_true", help="keep the fitted files as they are")
+    ap.add_argument("--no-measure", action="store_true")
+    ap.add_argument("--docs", action="store_true", help="regenerate the docs tables from the store (docs_tables.py)")
+    args = ap.parse_args(argv)
+    if (not args.no_fit or not args.no_measure) and not args.data_root:
+        print("error: --data-root: needed to fit or measure", file=sys.stderr)
+        return 2
+    for ds in args.datasets:
+        if not args.no_fit:
+            rec = fit(ds, single_image_split(ds, "train", args.data_root, args.runs), args.data_root)
+            hmm.fitted_path(MODEL, ds).write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+            print(f"{hmm.fitted_path(MODEL, ds)}: " + ", ".join(
+                f"{m} {v['params']}" for m, v in rec["methods"].items()), flush=True)
+        if not args.no_measure:
+            for split in args.splits:
+                rec = measure(ds, split, single_image_split(ds, split, args.data_root, args.runs))
+                path = results_store.write_record(Path(args.store) / "temporal", f"{split}-{ds}", rec)
+                print(f"{path}: " + ", ".join(f"{m} {g['acc30']:.1f} (+{g['fixed']}/-{g['broken']})"
+                                             for m, g in rec["methods"].items()), flush=True)
+    if args.docs:
+        import docs_tables
+
+        docs_tables.regenerate(args.store)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
