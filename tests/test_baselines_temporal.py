@@ -167,3 +167,26 @@ def test_gain_against_single_image_counts_boxes():
     assert g["share_of_ceiling"] == 100.0                  # (62.5 - 50) / (62.5 - 50)
     assert g["broken_share"] == 25.0 and g["fixed_share"] == 50.0
     assert consensus_ceiling(np.array([True, False]), np.array([1, 1])) == 50.0   # a tie is not "mostly"
+
+
+# --- the distribution running mean's re-initialisation lag -----------------------------------------
+
+def test_adaptive_restart_ends_the_lag_after_a_wrong_first_frame():
+    truth = np.full(10, 30.0)
+    obs = np.array([peak(t) for t in truth])
+    obs[0] = peak(210.0)                                     # the track starts on a flipped image
+    _, shipped, rej, restarts = A.distribution_running_mean(obs, return_rejected=True, return_restarts=True)
+    # shipped: frames 1-3 (right images) rejected in favour of the wrong start, restart at frame 4
+    assert rej.tolist() == [False, True, True, True] + [False] * 6
+    assert np.flatnonzero(restarts).tolist() == [0, 4]
+    assert (yaw_error_deg(shipped[1:4], truth[1:4]) > 170).all()
+    # adaptive: the start had one image behind it; the second contradicting image restarts
+    _, adaptive, rej, restarts = A.distribution_running_mean(obs, A.DRMParams(adaptive_restart=True),
+                                                             return_rejected=True, return_restarts=True)
+    assert rej.tolist() == [False, True] + [False] * 8 and np.flatnonzero(restarts).tolist() == [0, 2]
+    assert yaw_error_deg(adaptive[2:], truth[2:]).max() < 1.0
+    # a single flip inside an established track is still rejected
+    obs = np.array([peak(t) for t in truth])
+    obs[6] = peak(210.0)
+    _, modes, rej = A.distribution_running_mean(obs, A.DRMParams(adaptive_restart=True), return_rejected=True)
+    assert rej.tolist() == [i == 6 for i in range(10)] and yaw_error_deg(modes, truth).max() < 1.0
