@@ -19,7 +19,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from boatbench.rotations import rotation_to_viewpoint
+from boatbench.rotations import rotation_about_y, rotation_about_z, rotation_to_viewpoint
 
 SO3_VOLUME = np.pi ** 2
 
@@ -64,18 +64,6 @@ def healpix_ring_vectors(nside: int) -> np.ndarray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], -1)
 
 
-def _rz(a):
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
-def _ry(a):
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
-
-
 @lru_cache(maxsize=8)
 def _grid_cached(level: int) -> np.ndarray:
     nside = 2 ** level
@@ -86,7 +74,7 @@ def _grid_cached(level: int) -> np.ndarray:
     a = np.repeat(alpha[None], len(tilts), 0).reshape(-1)
     b = np.repeat(beta[None], len(tilts), 0).reshape(-1)
     g = np.repeat(tilts[:, None], len(alpha), 1).reshape(-1)
-    R = _rz(a) @ _ry(b) @ _rz(g)
+    R = rotation_about_z(a) @ rotation_about_y(b) @ rotation_about_z(g)
     R.setflags(write=False)
     return R
 

@@ -538,20 +538,3 @@ def _generator_version():
         return GENERATOR_VERSION
     except ImportError:  # pragma: no cover
         return None
-
-
-def rerecord_subset(path, subset_root) -> dict:
-    """Re-record a checkpoint's ``small_val_subset`` (after a change of the synthetic generator).
-
-    Loads the shipped weights, predicts the first labelled val crops of the small preset in
-    ``subset_root`` and rewrites the sidecar; the weights are not touched.
-    """
-    from boatbench.baselines.checkpoint import load_checkpoint, read_sidecar, sidecar_path
-
-    model, cfg, _ = load_checkpoint(path)
-    side = read_sidecar(path) or {}
-    side["subset_generator_version"] = _generator_version()
-    side["small_val_subset"] = evaluate_checkpointless(model, cfg, subset_root, False, max_crops=VAL_SUBSET,
-                                                       keep_yaw=True)["metrics"]
-    sidecar_path(path).write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")
-    return side["small_val_subset"]

@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from boatbench.camera import Intrinsics, camera_axes
+from boatbench.rotations import rotation_about_z
 
 #: OpenCV camera axes (x right, y down, z forward) -> OpenGL (x right, y up, z backward).
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0])
@@ -41,16 +42,10 @@ BOW = np.array([0.0, -1.0, 0.0])
 MIRROR = np.diag([-1.0, 1.0, 1.0])
 
 
-def _rz(a_rad: np.ndarray) -> np.ndarray:
-    c, s = np.cos(a_rad), np.sin(a_rad)
-    z, o = np.zeros_like(a_rad), np.ones_like(a_rad)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
 def boat_rotation(yaw_deg) -> np.ndarray:
     """Level boat with camera-relative ``yaw`` -> rotation (..., 3, 3) boat axes -> level frame."""
     heading = np.deg2rad(np.asarray(yaw_deg, dtype=np.float64) + 180.0)
-    return _rz(-heading) @ BOAT_AXES
+    return rotation_about_z(-heading) @ BOAT_AXES
 
 
 def ray_turn(d_cam: np.ndarray) -> np.ndarray:

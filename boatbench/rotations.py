@@ -11,23 +11,36 @@ from __future__ import annotations
 import numpy as np
 
 
-def _rz(a: np.ndarray) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+def _stacked(rows) -> np.ndarray:
+    return np.stack([np.stack(r, -1) for r in rows], -2)
 
 
-def _rx(a: np.ndarray) -> np.ndarray:
-    c, s = np.cos(a), np.sin(a)
-    z, o = np.zeros_like(a), np.ones_like(a)
-    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+def rotation_about_x(angle_rad) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about the x axis by ``angle_rad`` (radians, counter-clockwise)."""
+    a = np.asarray(angle_rad, dtype=np.float64)
+    c, s, z, o = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
+    return _stacked([[o, z, z], [z, c, -s], [z, s, c]])
+
+
+def rotation_about_y(angle_rad) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about the y axis by ``angle_rad`` (radians, counter-clockwise)."""
+    a = np.asarray(angle_rad, dtype=np.float64)
+    c, s, z, o = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
+    return _stacked([[c, z, s], [z, o, z], [-s, z, c]])
+
+
+def rotation_about_z(angle_rad) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) about the z axis by ``angle_rad`` (radians, counter-clockwise)."""
+    a = np.asarray(angle_rad, dtype=np.float64)
+    c, s, z, o = np.cos(a), np.sin(a), np.zeros_like(a), np.ones_like(a)
+    return _stacked([[c, -s, z], [s, c, z], [z, z, o]])
 
 
 def viewpoint_to_rotation(azimuth_deg, elevation_deg, theta_deg=0.0) -> np.ndarray:
     """PASCAL3D+ (azimuth, elevation, theta) in degrees -> rotation matrices (..., 3, 3)."""
     az, el, th = np.broadcast_arrays(*(np.deg2rad(np.asarray(v, dtype=np.float64))
                                        for v in (azimuth_deg, elevation_deg, theta_deg)))
-    return _rz(th) @ _rx(el - np.pi / 2.0) @ _rz(-az)
+    return rotation_about_z(th) @ rotation_about_x(el - np.pi / 2.0) @ rotation_about_z(-az)
 
 
 def rotation_to_viewpoint(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

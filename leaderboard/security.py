@@ -23,8 +23,6 @@ from boatbench.scoring.mot_zip import MAX_RATIO as MAX_ZIP_RATIO
 
 TOKEN_PREFIX = "bbt_"
 MAX_ZIP_UNCOMPRESSED = 1 << 30
-# CSV cells starting with one of these are formulas to spreadsheets (OWASP "CSV injection").
-_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
 
 
 class UploadRejected(ValueError):
@@ -66,11 +64,6 @@ def check_json_start(head: bytes) -> None:
     if not text.startswith(b"{"):
         raise UploadRejected("not a submission: expected a JSON object (starting with '{') "
                              "or a zip of MOT text files")
-
-
-def neutralise_cell(value: str) -> str:
-    """A CSV text cell that spreadsheets show as text, never run as a formula (prefix ``'``)."""
-    return "'" + value if value.startswith(_FORMULA_START) else value
 
 
 def check_zip(data: bytes | BinaryIO, max_uncompressed: int = MAX_ZIP_UNCOMPRESSED) -> None:

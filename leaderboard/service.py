@@ -770,12 +770,6 @@ class Board:
         return who is not None and (who.admin or who.team_id == sub.team_id) and sub.file_deleted_at is None
 
     @staticmethod
-    def shows_ground_truth(who: Principal | None, ph) -> bool:
-        """May ``who`` see what is drawn from the phase's ground truth (the tracks plot)? Only the
-        hosts, unless the phase's ground truth is public."""
-        return bool(ph.gt_public) or (who is not None and who.admin)
-
-    @staticmethod
     def shows_per_video(who: Principal | None, ph) -> bool:
         """May ``who`` see a submission's per-video scores (table, ``per_video`` of the results, the
         per-video plot)? Per-video scores of hidden ground truth help probe it one video at a time,

@@ -24,14 +24,13 @@ with the Markdown tables; ``--out`` writes them in ``--format``, else they go to
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import platform
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from boatbench import tables
 from boatbench.baselines import results_store
 
 REPO = Path(__file__).resolve().parents[1]
@@ -158,51 +157,19 @@ def boxes_grid(rows, methods) -> tuple[list[str], list[list[str]]]:
     return head, body
 
 
-def markdown(head, body, numeric_from: int) -> str:
-    align = ["---"] * numeric_from + ["--:"] * (len(head) - numeric_from)
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(align) + "|"]
-    lines += ["| " + " | ".join(r) + " |" for r in body]
-    return "\n".join(lines)
-
-
-def _tex(s: str) -> str:
-    for a, b in (("\\", r"\textbackslash{}"), ("&", r"\&"), ("%", r"\%"), ("_", r"\_"), ("#", r"\#"),
-                 ("↑", r"$\uparrow$"), ("↓", r"$\downarrow$"), ("≥", r"$\geq$")):
-        s = s.replace(a, b)
-    return s
-
-
-def latex(head, body, numeric_from: int) -> str:
-    cols = "l" * numeric_from + "r" * (len(head) - numeric_from)
-    lines = [rf"\begin{{tabular}}{{{cols}}}", r"\toprule", " & ".join(_tex(h) for h in head) + r" \\", r"\midrule"]
-    prev = None
-    for r in body:
-        if prev is not None and r[0] != prev:
-            lines.append(r"\midrule")
-        prev = r[0]
-        lines.append(" & ".join(_tex(c) for c in r) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}"]
-    return "\n".join(lines)
-
-
-def csv_text(head, body) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(head)
-    for r in body:   # a cell a spreadsheet would read as a formula is quoted as text ("-" kept: negative MOTA)
-        w.writerow([("'" + c) if c[:1] in ("=", "+", "@") else c for c in r])
-    return buf.getvalue()
+def _align(head, numeric_from: int) -> str:
+    return "l" * numeric_from + "r" * (len(head) - numeric_from)
 
 
 def render(fmt: str, grids) -> str:
     parts = []
     for title, (head, body), nf in grids:
         if fmt == "markdown":
-            parts.append(f"### {title}\n\n" + markdown(head, body, nf))
+            parts.append(f"### {title}\n\n" + tables.markdown(head, body, _align(head, nf)).rstrip("\n"))
         elif fmt == "latex":
-            parts.append(f"% {title}\n" + latex(head, body, nf))
+            parts.append(f"% {title}\n" + tables.latex(head, body, _align(head, nf), rule_between_groups=True).rstrip("\n"))
         else:
-            parts.append(csv_text(head, body))
+            parts.append(tables.csv_text(head, body))
     return "\n\n".join(parts) + "\n"
 
 
@@ -235,7 +202,7 @@ def docs_section(split, preset_note, grids, boxes_rows, seconds, missing=()) -> 
     if missing:
         out += ["**Rows not run yet** (a later run with `--datasets` adds them): " + ", ".join(missing) + ".", ""]
     for title, (head, body), nf in grids:
-        out += [f"### {title}", "", markdown(head, body, nf), ""]
+        out += [f"### {title}", "", tables.markdown(head, body, _align(head, nf)).rstrip("\n"), ""]
     noise = [r for r in boxes_rows if r.get("noise")]
     if noise:
         out.append("Detector noise measured on the train split's public detections (per x, y, w, h: "

@@ -167,8 +167,8 @@ def test_shipped_checkpoint_reproduces_recorded_numbers(path, synth_root):
 
     side = read_sidecar(path)
     assert side.get("subset_generator_version") == GENERATOR_VERSION, (
-        "the synthetic generator changed since this checkpoint's subset was recorded: retrain, or "
-        "re-record with boatbench.baselines.train.rerecord_subset(path, small_preset_root)")
+        "the synthetic generator changed since this checkpoint's subset was recorded: retrain it "
+        "(boatbench baseline train), which records the subset again")
     rec = side["small_val_subset"]
     model, cfg, _ = load_checkpoint(path)
     got = evaluate_checkpointless(model, cfg, synth_root, max_crops=rec["n"], keep_yaw=True)["metrics"]

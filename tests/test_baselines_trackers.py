@@ -309,7 +309,7 @@ def test_csv_cells_are_not_formulas():
     import csv
     import io
 
-    out = mtt.csv_text(["a", "b"], [["=HYPERLINK(\"x\")", "+1"], ["@SUM(A1)", "-3.5"]])
+    out = mtt.render("csv", [("t", (["a", "b"], [["=HYPERLINK(\"x\")", "+1"], ["@SUM(A1)", "-3.5"]]), 1)])
     rows = list(csv.reader(io.StringIO(out)))
     assert rows[1] == ["'=HYPERLINK(\"x\")", "'+1"] and rows[2] == ["'@SUM(A1)", "-3.5"]   # numbers stay numbers
 

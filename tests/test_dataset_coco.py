@@ -11,7 +11,8 @@ import numpy as np
 import orjson
 import pytest
 
-from boatbench.dataset.coco_video import annotation_schema, coco_video_document, load_coco_video, save_coco_video
+from boatbench.records import load_schema
+from boatbench.dataset.coco_video import coco_video_document, load_coco_video, save_coco_video
 from boatbench.errors import InputError
 
 
@@ -139,14 +140,14 @@ def test_round_trip_is_lossless(tmp_path):
         assert va.frames.file_name == vb.frames.file_name
         np.testing.assert_array_equal(va.frames.image_id, vb.frames.image_id)
     # what we write validates against the full published schema
-    jsonschema.Draft202012Validator(annotation_schema()).validate(json.loads(out.read_text()))
+    jsonschema.Draft202012Validator(load_schema("annotations")).validate(json.loads(out.read_text()))
 
 
 def test_schema_is_valid_draft_2020_12():
-    jsonschema.Draft202012Validator.check_schema(annotation_schema())
-    assert annotation_schema()["$schema"].endswith("2020-12/schema")
+    jsonschema.Draft202012Validator.check_schema(load_schema("annotations"))
+    assert load_schema("annotations")["$schema"].endswith("2020-12/schema")
     # the real-shape file is valid under the full schema too
-    jsonschema.Draft202012Validator(annotation_schema()).validate(sds_mot_doc())
+    jsonschema.Draft202012Validator(load_schema("annotations")).validate(sds_mot_doc())
 
 
 def test_writer_assigns_missing_ids(tmp_path):

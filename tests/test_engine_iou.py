@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from trackeval.datasets._base_dataset import _BaseDataset
 
-from boatbench.scoring.engine.iou import box_iou, box_iou_batched, box_iou_pairs
+from boatbench.scoring.engine.iou import box_iou
 
 
 def test_hand_made_values():
@@ -34,17 +34,6 @@ def test_bit_identical_to_trackeval():
         b = np.round(rng.uniform(0, 40, (rng.integers(0, 12), 4)), int(rng.integers(0, 3)))
         want = _BaseDataset._calculate_box_ious(a.copy(), b.copy(), box_format="xywh")
         assert np.array_equal(box_iou(a, b), want)
-
-
-def test_batched_and_pairs_equal_single():
-    rng = np.random.default_rng(1)
-    a = rng.uniform(0, 30, (7, 5, 4))
-    b = rng.uniform(0, 30, (7, 3, 4))
-    batched = box_iou_batched(a, b)
-    for k in range(7):
-        assert np.array_equal(batched[k], box_iou(a[k], b[k]))
-    pairs = box_iou_pairs(a[0], np.repeat(b[0][:1], 5, axis=0))
-    assert np.array_equal(pairs, box_iou(a[0], b[0][:1])[:, 0])
 
 
 @pytest.mark.parametrize("box", [[0, 0, 10, 10], [3.5, 1.25, 7.0, 2.0]])

@@ -218,7 +218,7 @@ def test_csv_cells_are_never_formulas(site, data_root):
     pid = b.add_phase("csvinj", "p", dataset="synth-uav", split="val", task="yaw", data_root=str(data_root))
     b.close()
     evil = {"=cmd|' /C calc'!A0": '=HYPERLINK("http://evil.example/?x="&A1,"click")',
-            "+plus": "@SUM(A1:A9)", "-minus": "\tTAB", "@at": "\rCR"}
+            "+plus": "@SUM(A1:A9)", "-minus": "\tTAB", "@at": "\rCR", "\uff1dfull-width": "\uff20full-width"}
     ids = []
     for team, method in evil.items():
         ids.append(_upload(site, _team(site, team), pid, yaw_submission(data_root, "val", 2.0, method)).json()["id"])
@@ -228,7 +228,8 @@ def test_csv_cells_are_never_formulas(site, data_root):
     got = {r[1]: r[3] for r in rows[1:]}
     assert got == {"'" + t: "'" + m for t, m in evil.items()}
     for r in rows[1:]:
-        assert not any(cell[:1] in ("=", "+", "-", "@", "\t", "\r") for cell in r if not _is_number(cell))
+        assert not any(cell.lstrip(" ")[:1] in ("=", "+", "-", "@", "\t", "\r", "\n", "\uff1d") for cell in r
+                       if not _is_number(cell))
 
 
 def _is_number(cell: str) -> bool:

@@ -30,7 +30,7 @@ from boatbench.dataset.meta_keys import HEMISPHERE, META_COLUMN, WRITE_KEYS
 from boatbench.dataset.model import FRAME_META_COLUMNS, BoxTable, Dataset, FrameTable, Video, VideoInfo
 from boatbench.errors import InputError, Problem, ProblemCollector, describe_value, json_pointer
 from boatbench.records import (COCO_ANNOTATION, COCO_BOX_NUMBERS, COCO_CATEGORY, COCO_DOCUMENT, COCO_IMAGE, COCO_META,
-                               COCO_VIDEO, Columns, check_envelope, decode_typed, load_schema, repeated_rows)
+                               COCO_VIDEO, Columns, check_envelope, decode_typed, repeated_rows)
 from boatbench.userfile import parse_json, read_bytes
 
 PITCH_CONVENTION_KEY = "gimbal_pitch_convention"
@@ -40,11 +40,6 @@ PITCH_AUTO_FLIP_BELOW = 10.0
 
 
 # --- schema ---------------------------------------------------------------------------------------
-
-def annotation_schema() -> dict:
-    """The JSON Schema of COCO-video ground truth (``schemas/annotations.schema.json``)."""
-    return load_schema("annotations")
-
 
 def _check_top_level(doc, label: str) -> None:
     if not isinstance(doc, dict):

@@ -223,13 +223,6 @@ def parse_mot_text(text: str, names: tuple[str, ...], min_cols: int, label: str,
     return out, ncols, lineno
 
 
-def read_table(path: Path, names: tuple[str, ...], min_cols: int, label: str | None = None) -> tuple[np.ndarray, int]:
-    """Read a comma-separated numeric table file; returns (array (N, ncols) float64, ncols)."""
-    label = label or path.name
-    a, n, _ = parse_mot_text(read_text(path, label), names, min_cols, label)
-    return a, n
-
-
 def _parse_fast(data: list[str]) -> np.ndarray | None:
     """All lines as floats with pandas' C parser, or None if some cell is not a number."""
     import io

@@ -7,11 +7,11 @@ give byte-identical JSON. Metric order, units and arrows come from :mod:`boatben
 
 from __future__ import annotations
 
-import csv
-import io
 import json
 
+from boatbench import tables
 from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, Metric
+from boatbench.tables import TeX, tex_escape
 
 FORMATS = ("table", "json", "csv", "markdown", "latex")
 
@@ -110,41 +110,30 @@ def format_table(result: dict, per_video: bool = False) -> str:
 
 def format_csv(result: dict, per_video: bool = False) -> str:
     """CSV: ``video`` then one column per ``family.metric``; values unrounded. With intervals
-    (``evaluate --ci``) a row ``95% CI`` follows ``all``, its cells ``lo;hi``."""
+    (``evaluate --ci``) a row ``95% CI`` follows ``all``, its cells ``lo;hi``. Text cells are
+    formula-safe (:func:`boatbench.tables.formula_safe`)."""
     cols = _columns(result)
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(["dataset", "split", "task", "method", "video"] + [f"{f}.{m.key}" for f, m in cols])
+    head = ["dataset", "split", "task", "method", "video"] + [f"{f}.{m.key}" for f, m in cols]
     meta = [result.get("dataset"), result.get("split"), result.get("task"), (result.get("method") or {}).get("name", "")]
+    body = []
     for name, vals in _rows(result, per_video):
-        row = []
-        for f, m in cols:
-            v = (vals.get(f) or {}).get(m.key)
-            row.append("" if v is None else repr(v) if isinstance(v, float) else str(v))
-        w.writerow(meta + [name] + row)
+        body.append(meta + [name] + [(vals.get(f) or {}).get(m.key) for f, m in cols])
         if name == "all" and result.get("intervals"):
             ivs = [_interval(result, f, m.key) for f, m in cols]
-            w.writerow(meta + [CI_ROW] + ["" if not iv else f"{iv[0]!r};{iv[1]!r}" for iv in ivs])
-    return buf.getvalue()
+            body.append(meta + [CI_ROW] + ["" if not iv else f"{iv[0]!r};{iv[1]!r}" for iv in ivs])
+    return tables.csv_text(head, body)
 
 
 def format_markdown(result: dict, per_video: bool = False) -> str:
     cols = _columns(result)
     head = ["video"] + [_header(f, m) for f, m in cols]
-    lines = ["| " + " | ".join(head) + " |", "|" + "|".join(["---"] + ["---:"] * len(cols)) + "|"]
+    body = []
     ci = _ci_cells(result, cols)
     for name, vals in _rows(result, per_video):
-        lines.append("| " + " | ".join([name] + [fmt_value(m, (vals.get(f) or {}).get(m.key)) for f, m in cols]) + " |")
+        body.append([name] + [fmt_value(m, (vals.get(f) or {}).get(m.key)) for f, m in cols])
         if name == "all" and ci is not None:
-            lines.append("| " + " | ".join([CI_ROW] + ci) + " |")
-    return "\n".join(lines) + "\n"
-
-
-_LATEX_ESC = {"&": r"\&", "%": r"\%", "_": r"\_", "#": r"\#", "$": r"\$", "{": r"\{", "}": r"\}"}
-
-
-def _tex(s: str) -> str:
-    return "".join(_LATEX_ESC.get(c, c) for c in str(s))
+            body.append([CI_ROW] + ci)
+    return tables.markdown(head, body, "l" + "r" * len(cols))
 
 
 def format_latex(results: list[dict] | dict, per_video: bool = False) -> str:
@@ -173,10 +162,11 @@ def format_latex(results: list[dict] | dict, per_video: bool = False) -> str:
         if vals and m.higher_is_better is not None and len(rows) > 1:
             best[(f, m.key)] = max(vals) if m.higher_is_better else min(vals)
     arrow = {True: r"$\uparrow$", False: r"$\downarrow$", None: ""}
-    head = ["Method", "Dataset" if not per_video else "Video"] + [_tex(m.label) + arrow[m.higher_is_better] for _, m in cols]
-    lines = [r"\begin{tabular}{ll" + "r" * len(cols) + "}", r"\toprule", " & ".join(head) + r" \\", r"\midrule"]
+    head = ["Method", "Dataset" if not per_video else "Video"] + [
+        TeX(tex_escape(m.label) + arrow[m.higher_is_better]) for _, m in cols]
+    body = []
     for method, ds, vals, ivs in rows:
-        cells = [_tex(method), _tex(ds)]
+        cells = [method, ds]
         for f, m in cols:
             v = (vals.get(f) or {}).get(m.key)
             s = fmt_value(m, v)
@@ -185,10 +175,9 @@ def format_latex(results: list[dict] | dict, per_video: bool = False) -> str:
             iv = ((ivs or {}).get(f) or {}).get(m.key)
             if iv:
                 s += r" {\scriptsize [" + fmt_value(m, iv[0]) + ", " + fmt_value(m, iv[1]) + "]}"
-            cells.append(s)
-        lines.append(" & ".join(cells) + r" \\")
-    lines += [r"\bottomrule", r"\end{tabular}"]
-    return "\n".join(lines) + "\n"
+            cells.append(TeX(s))
+        body.append(cells)
+    return tables.latex(head, body, "ll" + "r" * len(cols))
 
 
 _DATASET_LABELS = {"seadronessee3d": "SeaDronesSee3D", "boarient": "BOArienT", "pascal3d": "PASCAL3D+",

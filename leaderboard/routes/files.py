@@ -1,23 +1,12 @@
 """Downloads: a submission's plots and file, a phase's leaderboard as CSV or JSON. Nothing under
 the data root is served by path; each answer comes from the board after its visibility check."""
 
-import csv
-import io
-import math
-
 from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
+from boatbench import tables
 from boatbench.leaderboard.routes.context import Id, Site, fmt_time, visible_board, visible_plots
-from boatbench.leaderboard.security import neutralise_cell
 from boatbench.leaderboard.service import NotFound, ServiceError
-
-
-def csv_value(v) -> str:
-    """A number for a CSV cell: ``repr`` of floats (no rounding), "" for none or NaN."""
-    if v is None or (isinstance(v, float) and math.isnan(v)):
-        return ""
-    return repr(v) if isinstance(v, float) else str(v)
 
 
 def files_router(site: Site) -> APIRouter:
@@ -54,24 +43,23 @@ def files_router(site: Site) -> APIRouter:
         if not visible_board(ph, who):
             raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
         lb = board.leaderboard(phase_id)
-        buf = io.StringIO()
-        w = csv.writer(buf)
         key = lb["ranking"][0][0]
-        w.writerow(["rank", "team", "baseline", "method", "submission_id", "submitted_at"] + lb["all_columns"]
-                   + [f"{key} interval low", f"{key} interval high", "separated from above",
-                      f"{key} difference to above", "difference interval low", "difference interval high"])
+        head = (["rank", "team", "baseline", "method", "submission_id", "submitted_at"] + lb["all_columns"]
+                + [f"{key} interval low", f"{key} interval high", "separated from above",
+                   f"{key} difference to above", "difference interval low", "difference interval high"])
+        body = []
         for r in lb["rows"]:
             interval = r["interval"] or [None, None]
             vs = r["vs_above"] or {}
             vs_interval = vs.get("interval") or [None, None]
             separated = vs.get("separated")
-            w.writerow([r["rank"], neutralise_cell(r["team"]), int(r["baseline"]), neutralise_cell(r["method"]),
-                        r["submission_id"], fmt_time(r["submitted_at"])]
-                       + [csv_value(r["metrics"].get(k)) for k in lb["all_columns"]]
-                       + [csv_value(interval[0]), csv_value(interval[1]),
-                          "" if separated is None else int(separated), csv_value(vs.get("difference")),
-                          csv_value(vs_interval[0]), csv_value(vs_interval[1])])
-        return Response(buf.getvalue(), media_type="text/csv; charset=utf-8",
+            body.append([r["rank"], r["team"], int(r["baseline"]), r["method"], r["submission_id"],
+                         fmt_time(r["submitted_at"])]
+                        + [r["metrics"].get(k) for k in lb["all_columns"]]
+                        + [interval[0], interval[1], None if separated is None else int(separated),
+                           vs.get("difference"), vs_interval[0], vs_interval[1]])
+        text = tables.csv_text(head, body, line_end="\r\n")    # every text cell formula-safe
+        return Response(text, media_type="text/csv; charset=utf-8",
                         headers={"Content-Disposition": f'attachment; filename="leaderboard-{phase_id}.csv"'})
 
     @router.get("/phases/{phase_id}/leaderboard.json")

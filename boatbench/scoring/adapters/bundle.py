@@ -26,9 +26,9 @@ import yaml
 
 from boatbench import userfile
 from boatbench.errors import InputError
+from boatbench.records import TASKS
 from boatbench.scoring.registry import HEADLINE, METRICS, RANKING
 
-TASKS = ("yaw", "tracking")
 #: longest title / phase name per platform (Codabench: CharField(max_length=256); EvalAI: 100)
 MAX_NAME = {"codabench": 256, "evalai": 100}
 MAX_SHORT_DESCRIPTION = 140   # EvalAI's advice for short_description

@@ -41,15 +41,3 @@ def box_iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
     b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
     return _iou_of_corners(_corners(a)[:, None, :], _corners(b)[None, :, :])
-
-
-def box_iou_batched(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU matrices (K, N, M) of K frames at once: ``a`` (K, N, 4), ``b`` (K, M, 4), x, y, w, h."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    return _iou_of_corners(_corners(a)[:, :, None, :], _corners(b)[:, None, :, :])
-
-
-def box_iou_pairs(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """IoU of row-aligned pairs: ``a`` (N, 4) and ``b`` (N, 4) -> (N,)."""
-    return _iou_of_corners(_corners(a), _corners(b))
