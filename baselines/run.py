@@ -32,6 +32,7 @@ import orjson
 
 from boatbench.errors import InputError
 from boatbench.records import TASKS
+from boatbench.scoring.per_video import by_video
 
 METHODS = {
     "hyperposepdf": {"model": "hyperposepdf", "description":
@@ -144,26 +145,22 @@ def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, dr
     from boatbench.baselines.trajectory import trajectory_yaw
 
     if method == "trajectory":
-        yaw = np.zeros(len(cs))
-        for name in np.unique(cs.video):
-            rows = np.flatnonzero(cs.video == name)
-            yaw[rows] = trajectory_yaw(videos[name], cs.frame[rows], cs.track_id[rows], cs.bbox[rows])
+        (yaw,) = by_video(cs.video, lambda name, frame, track, bbox: (trajectory_yaw(videos[name], frame, track, bbox),),
+                          cs.frame, cs.track_id, cs.bbox, start=(np.zeros(len(cs)),))
         return yaw, None
     pred = models.predict(METHODS[method]["model"], key, cs.crops, cs.view)
     if method in ("hyperposepdf", "implicitpdf"):
         return pred["yaw"], pred["yaw_probs"]
     if method == "hyperposepdf-marginal-mode":
         return aggregate.distribution_mode_deg(pred["yaw_probs"]), pred["yaw_probs"]
-    yaw = pred["yaw"].copy()
-    probs = pred["yaw_probs"].copy()
     params = drm_params if method.startswith("distribution-running-mean") else temporal_params(method, models)[0]
-    for name in np.unique(cs.video):
-        rows = np.flatnonzero(cs.video == name)
-        p, y = aggregate.aggregate_boxes(cs.frame[rows], cs.track_id[rows], pred["yaw_probs"][rows],
-                                         pred["yaw"][rows], method, params=params)
-        yaw[rows] = y
-        if p is not None:
-            probs[rows] = p
+
+    def aggregated(_name, frame, track, probs, yaw):
+        p, y = aggregate.aggregate_boxes(frame, track, probs, yaw, method, params=params)
+        return y, p
+
+    yaw, probs = by_video(cs.video, aggregated, cs.frame, cs.track_id, pred["yaw_probs"], pred["yaw"],
+                          start=(pred["yaw"], pred["yaw_probs"]))
     return yaw, (None if method == "mode-running-mean" else probs)
 
 

@@ -42,6 +42,7 @@ STEPS = ("hyperposepdf", "marginal mode", "paper (prediction + rejection)", "+ f
 def variants(sub: dict, keys) -> list[dict]:
     """The six submissions of :data:`STEPS`, from one single-image HyperPosePDF submission."""
     from boatbench.baselines.aggregate import DRMParams, aggregate_boxes, distribution_mode_deg
+    from boatbench.scoring.per_video import by_video
 
     preds = sub["predictions"]
     probs = np.array([p["yaw_probs"] for p in preds], dtype=np.float64)
@@ -51,12 +52,11 @@ def variants(sub: dict, keys) -> list[dict]:
     track = np.array([k[2] for k in keys])
 
     def aggregated(method, params=None):
-        yaw, out = modes.copy(), probs.copy()
-        for name in np.unique(video):
-            rows = np.flatnonzero(video == name)
-            p, y = aggregate_boxes(frame[rows], track[rows], probs[rows], modes[rows], method, params=params)
-            yaw[rows], out[rows] = y, p
-        return yaw, out
+        def one(_name, f, t, p, m):
+            q, y = aggregate_boxes(f, t, p, m, method, params=params)
+            return y, q
+
+        return by_video(video, one, frame, track, probs, modes, start=(modes, probs))
 
     rows = [(modes, probs), (distribution_mode_deg(probs), probs), aggregated("distribution-running-mean-paper"),
             aggregated("distribution-running-mean", DRMParams(max_rejections=0, pool=False)),

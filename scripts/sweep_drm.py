@@ -59,6 +59,7 @@ def _track_keys(sub: dict, data_root) -> list[tuple[str, int, int]]:
 def reaggregate(sub: dict, keys, params) -> dict:
     """A copy of a single-image submission with yaw from the distribution running mean."""
     from boatbench.baselines.aggregate import aggregate_boxes
+    from boatbench.scoring.per_video import by_video
 
     preds = sub["predictions"]
     probs = np.array([p["yaw_probs"] for p in preds], dtype=np.float64)
@@ -66,11 +67,9 @@ def reaggregate(sub: dict, keys, params) -> dict:
     video = np.array([k[0] for k in keys])
     frame = np.array([k[1] for k in keys])
     track = np.array([k[2] for k in keys])
-    yaw = modes.copy()
-    for name in np.unique(video):
-        rows = np.flatnonzero(video == name)
-        _, yaw[rows] = aggregate_boxes(frame[rows], track[rows], probs[rows], modes[rows],
-                                       "distribution-running-mean", params=params)
+    (yaw,) = by_video(video, lambda _name, f, t, p, m: aggregate_boxes(f, t, p, m, "distribution-running-mean",
+                                                                      params=params)[1:],
+                      frame, track, probs, modes, start=(modes,))
     out = {k: v for k, v in sub.items() if k not in ("predictions", "yaw_bins")}
     out["predictions"] = [{**{k: v for k, v in p.items() if k != "yaw_probs"}, "yaw": float(y)}
                           for p, y in zip(preds, yaw)]

@@ -20,6 +20,7 @@ import pytest
 
 from boatbench.cli import main
 from boatbench.scoring import intervals as iv
+from boatbench.scoring import statistics
 from boatbench.scoring.scorer import evaluate
 from scoring_helpers import dumps, make_dataset, make_video
 
@@ -114,8 +115,9 @@ def test_yaw_intervals_equal_an_independent_bootstrap():
     resamples = 150
     _, scores = _scores(videos, preds)
     got = iv.bootstrap_intervals(scores, resamples=resamples, seed=SEED)["yaw"]
-    assert set(got) == {"acc30", "acc15", "median_error", "mean_error", "yaw_aos", "loglik", "coverage50",
-                        "coverage90", "flip_rate", "jitter"}
+    # every metric the result reports has one, counts included
+    assert set(got) == {"acc30", "acc15", "median_error", "mean_error", "n", "n_missing", "yaw_aos", "loglik",
+                        "coverage50", "coverage90", "flip_rate", "jitter", "n_pairs"}
     draws = np.random.default_rng(SEED).integers(0, len(videos), size=(resamples, len(videos)))
     reps = [_metric_values(videos, preds, list(row)) for row in draws]
     for key, interval in got.items():
@@ -164,14 +166,14 @@ def test_same_seed_same_intervals_other_seed_other_intervals():
     assert a != iv.bootstrap_intervals(scores, resamples=300, seed=12)
 
 
-@pytest.mark.parametrize("table_cells", [iv._COUNT_TABLE_CELLS, 0])   # with the count table, and without
+@pytest.mark.parametrize("table_cells", [statistics.COUNT_TABLE_CELLS, 0])   # with the count table, and without
 def test_weighted_median_equals_numpy_median_of_the_expanded_sample(monkeypatch, table_cells):
-    monkeypatch.setattr(iv, "_COUNT_TABLE_CELLS", table_cells)
+    monkeypatch.setattr(statistics, "COUNT_TABLE_CELLS", table_cells)
     rng = np.random.default_rng(0)
     for _ in range(30):
         samples = [np.sort(rng.integers(0, 20, size=int(rng.integers(0, 6))).astype(float)) for _ in range(5)]
         weights = rng.integers(0, 4, size=(40, 5)).astype(float)
-        got = iv.weighted_median(samples, weights)
+        got = statistics.weighted_median(samples, weights)
         for r in range(40):
             expanded = np.concatenate([np.repeat(s, int(w)) for s, w in zip(samples, weights[r])])
             if expanded.size:
@@ -282,7 +284,8 @@ def test_evaluate_ci_json(files, capsys):
                                         "level": 0.95}
     lo, hi = out["intervals"]["tracking"]["HOTA"]
     assert lo <= out["metrics"]["tracking"]["HOTA"] <= hi
-    assert "IDSW" not in out["intervals"]["tracking"]          # counts have no interval
+    lo, hi = out["intervals"]["tracking"]["IDSW"]              # counts too: a split of as many videos
+    assert lo <= out["metrics"]["tracking"]["IDSW"] <= hi
     assert main(["evaluate", str(d / "ta.json"), "--gt", str(gt), "--format", "json"]) == 0
     assert "intervals" not in json.loads(capsys.readouterr().out)
 

@@ -22,12 +22,22 @@ def test_missing_prediction_counts_180():
     assert ym.yaw_errors([np.nan], [42.0])[0] == 180.0
 
 
+def _finalized(err) -> dict:
+    """The registry's yaw metrics of boxes with errors ``err`` (all predicted, no pairs)."""
+    err = np.asarray(err, dtype=np.float64)
+    z = np.zeros(0)
+    boxes = registry.ScoredBoxes(err=err, n_labelled=err.size, n_missing=0, similarity=(1 + np.cos(np.deg2rad(err))) / 2,
+                                 loglik=None, hpd_above=None, pair_steady=z.astype(bool), pair_flip=z.astype(bool),
+                                 pair_jit=z, so3_err=None)
+    return registry.finalize_yaw(boxes, has_probs=False, has_so3=False)
+
+
 def test_acc30_is_inclusive():
     err = np.array([30.0, 30.000001, 15.0, 0.0])
     # <= 30: 30.0, 15.0, 0.0 -> 3 of 4 = 75 %; <= 15: 15.0, 0.0 -> 2 of 4 = 50 %
-    assert registry.accuracy_at(err, 30.0) == 75.0
-    assert registry.accuracy_at(err, 15.0) == 50.0
-    assert registry.accuracy_at([], 30.0) is None
+    assert _finalized(err)["acc30"] == 75.0
+    assert _finalized(err)["acc15"] == 50.0
+    assert _finalized([])["acc30"] is None
 
 
 def test_finalize_with_missing():
@@ -188,5 +198,5 @@ def test_median_of_is_numpys_median_bit_for_bit(n):
         want = np.median(values)
         got = registry.median_of(values.copy())
         assert np.float64(got).tobytes() == np.float64(want).tobytes(), (values[:5], got, want)
-        me = registry.median_error(values)
+        me = registry.Sample(values).median()
         assert (math.isnan(me) and np.isnan(want)) or me == float(want)

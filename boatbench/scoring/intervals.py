@@ -5,15 +5,14 @@ are. A resample draws ``V`` of the split's ``V`` videos with replacement and rec
 metric from the *pooled per-video sufficient statistics* (sums and counts; never an average of
 per-video ratios), weighting each video by how often it was drawn:
 
-* ratios (``acc30``, ``mean_error``, ``yaw_aos``, ``loglik``, ``coverage*``, ``flip_rate``,
-  ``so3_acc*``) = weighted sum of per-video numerators / weighted sum of denominators;
-* medians (``median_error``, ``jitter``, ``so3_median_error``) = the exact median of the resampled
-  pooled errors (every box of a video drawn ``k`` times counted ``k`` times), found as a weighted
-  order statistic over the per-video sorted errors (vectorised bisection), never a median of medians;
-* tracking = TrackEval's ``combine_sequences`` on the resampled per-sequence statistics: HOTA's
-  ``HOTA_TP/FN/FP`` summed per alpha, ``AssA/AssRe/AssPr/LocA`` weighted by ``HOTA_TP``, then
-  DetA, HOTA = sqrt(DetA * AssA) per alpha and the mean over the 19 alphas; CLEAR and Identity
-  from their summed counts.
+* every metric's statistics are declared in :mod:`boatbench.scoring.registry` and combined by
+  :class:`boatbench.scoring.statistics.StatisticsTable`: sums and counts weighted by the draw
+  counts, medians (``median_error``, ``jitter``, ``so3_median_error``, ``heading_median_error``)
+  the exact median of the resampled pooled errors (every box of a video drawn ``k`` times counted
+  ``k`` times), tracking TrackEval's ``combine_sequences`` (HOTA's ``HOTA_TP/FN/FP`` summed per
+  alpha, ``AssA/AssRe/AssPr/LocA`` weighted by ``HOTA_TP``; CLEAR and Identity counts summed);
+* then the registry's own ``finalize`` of each metric, the function that computes the reported
+  value, so an interval can never use another formula than its metric.
 
 Intervals are percentile intervals (``numpy.quantile``, linear) of the replicates at
 ``(1 - level) / 2`` and ``(1 + level) / 2``. Resample ``r`` draws the videos
@@ -24,8 +23,8 @@ Paired comparisons (``b - a`` on the same videos): the interval is the paired bo
 resampled videos for both); the p-value is a two-sided paired permutation test that swaps the
 two methods' statistics within each video (all ``2^V`` swap patterns when ``2^V <= resamples``,
 an exact test; else ``resamples`` random patterns from ``default_rng(seed + 1)`` and
-``p = (1 + #{|d*| >= |d|}) / (resamples + 1)``). Counts (``n``, ``IDSW``, ``FP``, ...) get no
-interval: they grow with the number of videos and are not rates.
+``p = (1 + #{|d*| >= |d|}) / (resamples + 1)``). Every metric has an interval and a paired
+comparison; a count's (``n``, ``IDSW``, ``FP``, ...) is that of a split with as many videos.
 
 The public functions return plain data; :func:`evaluate_with_intervals` and
 :func:`compare_submissions` are the entry points (the CLI and the leaderboard call them).
@@ -39,34 +38,22 @@ from itertools import product
 import numpy as np
 
 from boatbench.errors import InputError
-from boatbench.scoring.engine.fields import ALPHAS, HOTA_FIELDS
-from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY
-from boatbench.scoring.yaw_metrics import combine
+from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, N_ALPHAS, STATISTICS, TrackEvalDicts
+from boatbench.scoring.registry import combine as combine_statistics
+from boatbench.scoring.statistics import StatisticsTable
+from boatbench.scoring.yaw_metrics import combine, scored_boxes
 
 DEFAULT_RESAMPLES = 10_000
 DEFAULT_SEED = 0
 DEFAULT_LEVEL = 0.95
 #: Largest ``resamples`` accepted (memory: about 16 bytes x resamples x videos).
 MAX_RESAMPLES = 100_000
-#: Largest pooled values x units of the count table of :func:`weighted_order_statistic` (8 bytes each).
-_COUNT_TABLE_CELLS = 8_000_000
 #: ``|d*| >= |d|`` in the permutation test is taken with this relative slack (summation order).
 _TIE_RTOL = 1e-9
 
-#: Yaw ratio metrics: key -> (numerator column, denominator column); value = 100 * num / den
-#: except ``mean_error`` and ``loglik`` (plain num / den).
-_YAW_RATIOS = {
-    "acc30": ("hit30", "n"), "acc15": ("hit15", "n"), "mean_error": ("err_sum", "n"),
-    "yaw_aos": ("aos_sum", "n_all"), "loglik": ("ll_sum", "n"), "coverage50": ("cov50", "n"),
-    "coverage90": ("cov90", "n"), "flip_rate": ("flips", "steady"),
-    "so3_acc30": ("so3_hit30", "so3_n"), "so3_acc15": ("so3_hit15", "so3_n"),
-}
-_PLAIN_RATIOS = {"mean_error", "loglik"}
-#: Yaw medians: key -> per-video sample of values.
-_YAW_MEDIANS = {"median_error": "err", "jitter": "jit", "so3_median_error": "so3"}
-#: Tracking keys with an interval (the rates; counts have none).
-TRACKING_INTERVAL_KEYS = HOTA_FIELDS + ("MOTA", "MOTP", "IDF1", "IDR", "IDP", "Recall", "Precision")
-YAW_INTERVAL_KEYS = tuple(k for k in METRICS_BY_FAMILY["yaw"] if k in _YAW_RATIOS or k in _YAW_MEDIANS)
+#: Metrics with an interval and a paired comparison: every registry entry.
+YAW_INTERVAL_KEYS = tuple(METRICS_BY_FAMILY["yaw"])
+TRACKING_INTERVAL_KEYS = tuple(METRICS_BY_FAMILY["tracking"])
 
 
 # --- per-video statistics -----------------------------------------------------------------------
@@ -98,175 +85,31 @@ def video_scores(result: dict, details: dict, name: str = "") -> VideoScores:
                        tracking=details.get("video_tracking_stats"), metrics=result["metrics"])
 
 
-class _YawTable:
-    """Per-unit (video) sums and counts, and per-unit sorted samples for the medians."""
-
-    def __init__(self, stats: list, count_missing: bool):
-        cols = {k: [] for k in ("n", "n_all", "hit30", "hit15", "err_sum", "aos_sum", "ll_sum", "cov50",
-                                "cov90", "steady", "flips", "so3_n", "so3_hit30", "so3_hit15")}
-        self.samples = {k: [] for k in ("err", "jit", "so3")}
-        for st in stats:
-            present = ~np.isnan(st.pred)
-            scored = np.ones(len(st), bool) if count_missing else present
-            err = st.err[scored]
-            cols["n"].append(err.size)
-            cols["n_all"].append(len(st))
-            cols["hit30"].append(np.count_nonzero(err <= 30.0))
-            cols["hit15"].append(np.count_nonzero(err <= 15.0))
-            cols["err_sum"].append(float(np.sum(err)))
-            cols["aos_sum"].append(float(np.sum(np.where(present, (1.0 + np.cos(np.deg2rad(st.err))) / 2.0, 0.0))))
-            ll = st.loglik[scored]
-            cols["ll_sum"].append(float(np.sum(ll)) if st.has_probs else 0.0)
-            above = st.hpd_above[scored]
-            cols["cov50"].append(np.count_nonzero(~np.isnan(above) & (above < 0.5)))
-            cols["cov90"].append(np.count_nonzero(~np.isnan(above) & (above < 0.9)))
-            steady = st.pair_steady
-            cols["steady"].append(np.count_nonzero(steady))
-            cols["flips"].append(np.count_nonzero(st.pair_flip[steady]))
-            applies = ~np.isnan(st.so3_err) & scored
-            geo = st.so3_err[applies]
-            cols["so3_n"].append(geo.size)
-            cols["so3_hit30"].append(np.count_nonzero(geo <= 30.0))
-            cols["so3_hit15"].append(np.count_nonzero(geo <= 15.0))
-            self.samples["err"].append(np.sort(err))
-            self.samples["jit"].append(np.sort(st.pair_jit))
-            self.samples["so3"].append(np.sort(geo))
-        self.cols = {k: np.asarray(v, dtype=np.float64) for k, v in cols.items()}
-        self._pooled: dict = {}
-
-    def values(self, weights: np.ndarray, keys) -> dict:
-        """``key -> (R,)`` metric values for unit weights ``(R, U)``; NaN where undefined."""
-        out = {}
-        for key in keys:
-            if key in _YAW_RATIOS:
-                num, den = (weights @ self.cols[c] for c in _YAW_RATIOS[key])
-                scale = 1.0 if key in _PLAIN_RATIOS else 100.0
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    out[key] = np.where(den > 0, scale * num / np.where(den > 0, den, 1.0), np.nan)
-            elif key in _YAW_MEDIANS:
-                name = _YAW_MEDIANS[key]
-                if name not in self._pooled:
-                    self._pooled[name] = _PooledSamples(self.samples[name])
-                out[key] = weighted_median(self._pooled[name], weights)
-        return out
+def _declared(family: str, data) -> dict:
+    """The registry's statistics of one unit that ``data`` holds (a stored record may lack some)."""
+    out = {}
+    for name, st in STATISTICS[family].items():
+        try:
+            out[name] = st.of(data)
+        except KeyError:
+            continue
+    return out
 
 
-class _TrackingTable:
-    """Per-unit TrackEval statistics: HOTA's per-alpha counts and TP-weighted ratios, CLEAR and
-    Identity counts."""
-
-    _HOTA_WEIGHTED = ("AssA", "AssRe", "AssPr", "LocA")
-
-    def __init__(self, triples: list):
-        a = len(ALPHAS)
-        h = {k: [] for k in ("HOTA_TP", "HOTA_FN", "HOTA_FP") + self._HOTA_WEIGHTED}
-        c = {k: [] for k in ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MOTP_sum", "IDTP", "IDFN", "IDFP")}
-        for hota, clear, ident in triples:
-            tp = np.broadcast_to(np.asarray(hota["HOTA_TP"], dtype=np.float64), (a,))
-            for k in ("HOTA_TP", "HOTA_FN", "HOTA_FP"):
-                h[k].append(np.broadcast_to(np.asarray(hota[k], dtype=np.float64), (a,)))
-            for k in self._HOTA_WEIGHTED:
-                h[k].append(np.broadcast_to(np.asarray(hota[k], dtype=np.float64), (a,)) * tp)
-            for k in ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MOTP_sum"):
-                c[k].append(float(clear[k]))
-            for k in ("IDTP", "IDFN", "IDFP"):
-                c[k].append(float(ident[k]))
-        self.h = {k: np.asarray(v, dtype=np.float64).reshape(-1, a) for k, v in h.items()}
-        self.c = {k: np.asarray(v, dtype=np.float64) for k, v in c.items()}
-
-    def values(self, weights: np.ndarray, keys) -> dict:
-        h = {k: weights @ v for k, v in self.h.items()}       # (R, 19)
-        c = {k: weights @ v for k, v in self.c.items()}       # (R,)
-        tp, fn, fp = h["HOTA_TP"], h["HOTA_FN"], h["HOTA_FP"]
-        per_alpha = {k: h[k] / np.maximum(1.0, tp) for k in ("AssA", "AssRe", "AssPr")}
-        per_alpha["LocA"] = np.maximum(1e-10, h["LocA"]) / np.maximum(1e-10, tp)
-        per_alpha["DetRe"] = tp / np.maximum(1.0, tp + fn)
-        per_alpha["DetPr"] = tp / np.maximum(1.0, tp + fp)
-        per_alpha["DetA"] = tp / np.maximum(1.0, tp + fn + fp)
-        per_alpha["HOTA"] = np.sqrt(per_alpha["DetA"] * per_alpha["AssA"])
-        ctp, cfn, cfp = c["CLR_TP"], c["CLR_FN"], c["CLR_FP"]
-        itp, ifn, ifp = c["IDTP"], c["IDFN"], c["IDFP"]
-        flat = {
-            "MOTA": (ctp - cfp - c["IDSW"]) / np.maximum(1.0, ctp + cfn),
-            "MOTP": c["MOTP_sum"] / np.maximum(1.0, ctp),
-            "Recall": ctp / np.maximum(1.0, ctp + cfn),
-            "Precision": ctp / np.maximum(1.0, ctp + cfp),
-            "IDR": itp / np.maximum(1.0, itp + ifn),
-            "IDP": itp / np.maximum(1.0, itp + ifp),
-            "IDF1": itp / np.maximum(1.0, itp + 0.5 * ifp + 0.5 * ifn),
-        }
-        out = {}
-        for key in keys:
-            if key in per_alpha:
-                out[key] = 100.0 * np.mean(per_alpha[key], axis=1)
-            elif key in flat:
-                out[key] = 100.0 * flat[key]
-        return out
+def unit_statistics(scores: VideoScores, names) -> dict:
+    """``family -> [statistics of each video in names]``."""
+    out = {"yaw": [_declared("yaw", scored_boxes(scores.yaw[n], count_missing=scores.count_missing))
+                   for n in names]}
+    if scores.tracking is not None:
+        out["tracking"] = [_declared("tracking", TrackEvalDicts(*scores.tracking[n])) for n in names]
+    return out
 
 
-# --- weighted order statistics --------------------------------------------------------------------
-
-class _PooledSamples:
-    """Units' sorted samples pooled once, with the count table ``#(samples[u] <= pool[i])`` when it
-    fits in :data:`_COUNT_TABLE_CELLS`."""
-
-    def __init__(self, samples: list):
-        self.samples = [np.asarray(s, dtype=np.float64) for s in samples]
-        self.sizes = np.asarray([len(s) for s in self.samples], dtype=np.float64)
-        self.pool = np.sort(np.concatenate(self.samples)) if self.samples else np.zeros(0)
-        self.used = [u for u, s in enumerate(self.samples) if len(s)]
-        self.table = None
-        if self.used and self.pool.size * len(self.used) <= _COUNT_TABLE_CELLS:
-            self.table = np.stack([np.searchsorted(self.samples[u], self.pool, side="right") for u in self.used],
-                                  axis=1).astype(np.float64)
-
-    def order_statistic(self, weights: np.ndarray, rank: np.ndarray) -> np.ndarray:
-        weights = np.asarray(weights, dtype=np.float64)
-        rank = np.asarray(rank, dtype=np.float64)
-        r = weights.shape[0]
-        out = np.full(r, np.nan)
-        total = weights @ self.sizes if self.samples else np.zeros(r)
-        valid = (rank >= 0) & (rank < total)
-        if self.pool.size == 0 or not valid.any():
-            return out
-        w_used = weights[:, self.used]
-        lo = np.zeros(r, np.int64)
-        hi = np.full(r, self.pool.size - 1, np.int64)
-        while np.any(lo < hi):
-            mid = (lo + hi) // 2
-            if self.table is not None:
-                count = np.einsum("ru,ru->r", w_used, self.table[mid])
-            else:
-                x = self.pool[mid]
-                count = np.zeros(r)
-                for j, u in enumerate(self.used):
-                    count += w_used[:, j] * np.searchsorted(self.samples[u], x, side="right")
-            ok = count >= rank + 1
-            hi = np.where(ok, mid, hi)
-            lo = np.where(ok, lo, mid + 1)
-        out[valid] = self.pool[lo[valid]]
-        return out
-
-
-def weighted_order_statistic(samples: list, weights: np.ndarray, rank: np.ndarray) -> np.ndarray:
-    """The ``rank``-th smallest (0-based, per row) of the multiset in which unit ``u``'s sorted
-    sample ``samples[u]`` appears ``weights[r, u]`` times; NaN where ``rank`` is out of range.
-
-    Exact: bisection over the pooled sorted values, counting ``sum_u w[r, u] * #(samples[u] <= x)``.
-    """
-    return _PooledSamples(samples).order_statistic(weights, rank)
-
-
-def weighted_median(samples, weights: np.ndarray) -> np.ndarray:
-    """``numpy.median`` of each row's weighted multiset (mean of the two middle values when the
-    count is even); NaN for an empty multiset. ``samples``: a list of sorted arrays (or their
-    :class:`_PooledSamples`)."""
-    pooled = samples if isinstance(samples, _PooledSamples) else _PooledSamples(samples)
-    weights = np.asarray(weights, dtype=np.float64)
-    total = weights @ pooled.sizes if pooled.samples else np.zeros(len(weights))
-    low = pooled.order_statistic(weights, np.floor((total - 1) / 2))
-    high = pooled.order_statistic(weights, np.floor(total / 2))
-    return np.where(total > 0, (low + high) / 2.0, np.nan)
+def _tables(scores: VideoScores, names=None) -> dict:
+    names = tuple(scores.names if names is None else names)
+    if names not in scores._tables:
+        scores._tables[names] = {fam: StatisticsTable(fam, units) for fam, units in unit_statistics(scores, names).items()}
+    return scores._tables[names]
 
 
 # --- resampling ------------------------------------------------------------------------------------
@@ -306,23 +149,41 @@ def _quantiles(values: np.ndarray, level: float):
 
 
 def _keys(scores: VideoScores) -> dict:
-    """``family -> keys`` with an interval that the result reports."""
-    out = {"yaw": [k for k in YAW_INTERVAL_KEYS if k in (scores.metrics.get("yaw") or {})]}
-    if scores.tracking is not None:
-        out["tracking"] = [k for k in TRACKING_INTERVAL_KEYS if k in (scores.metrics.get("tracking") or {})]
+    """``family -> keys`` with an interval that the result reports (and the statistics hold)."""
+    tables = _tables(scores)
+    out = {}
+    for fam, table in tables.items():
+        reported = scores.metrics.get(fam) or {}
+        out[fam] = [k for k in METRICS_BY_FAMILY[fam] if k in reported and table.has(METRICS_BY_FAMILY[fam][k])]
     return out
 
 
 def _values(scores: VideoScores, weights: np.ndarray, keys: dict, names=None) -> dict:
-    names = tuple(scores.names if names is None else names)
-    if names not in scores._tables:
-        scores._tables[names] = (
-            _YawTable([scores.yaw[n] for n in names], scores.count_missing),
-            None if scores.tracking is None else _TrackingTable([scores.tracking[n] for n in names]))
-    yaw_table, tracking_table = scores._tables[names]
-    out = {"yaw": yaw_table.values(weights, keys["yaw"])}
-    if "tracking" in keys:
-        out["tracking"] = tracking_table.values(weights, keys["tracking"])
+    tables = _tables(scores, names)
+    return {fam: tables[fam].values(weights, ks) for fam, ks in keys.items()}
+
+
+def resampled_metrics(scores: VideoScores, counts: np.ndarray) -> dict:
+    """``family -> key -> (R,)``: every metric with an interval, for the video weights ``counts``
+    ``(R, V)`` (videos in ``scores.names`` order; NaN where undefined). A 0/1 row gives the metrics
+    of that subset of videos (a challenge's public or private part)."""
+    return _values(scores, np.asarray(counts, dtype=np.float64), _keys(scores))
+
+
+def part_metrics(scores: VideoScores, names) -> dict:
+    """``family -> key -> value`` of the videos ``names`` alone (a public or private part of a
+    challenge), from the per-video statistics: combined in ``names`` order and finalized by the
+    registry (its ``empty`` where undefined, counts as ``int``); the metrics the result reports."""
+    names = list(names)
+    unknown = [n for n in names if n not in scores.yaw]
+    if unknown:
+        raise InputError(f"no video named {unknown[0]!r} in the scores")
+    out = {}
+    for fam, units in unit_statistics(scores, names).items():
+        combined = combine_statistics(fam, units)
+        entries = METRICS_BY_FAMILY[fam]
+        out[fam] = {k: entries[k].value(combined) for k in entries
+                    if k in (scores.metrics.get(fam) or {}) and all(n in combined for n in entries[k].needs)}
     return out
 
 
@@ -344,8 +205,8 @@ def _family(key: str) -> str:
 
 
 def default_compare_metrics(task: str) -> list:
-    """The task's headline metrics that have an interval (counts left out)."""
-    return [k for f, k in HEADLINE[task] if k in YAW_INTERVAL_KEYS or k in TRACKING_INTERVAL_KEYS]
+    """The task's headline metrics that are rates (counts left out)."""
+    return [k for f, k in HEADLINE[task] if METRICS_BY_FAMILY[f][k].unit != "count"]
 
 
 def paired_comparison(a: VideoScores, b: VideoScores, *, metrics=None, resamples: int = DEFAULT_RESAMPLES,
@@ -423,16 +284,11 @@ class _JointScores:
     """Both submissions' videos as ``2V`` units (a's first), for the within-video swap test."""
 
     def __init__(self, a: VideoScores, b: VideoScores, names):
-        self.yaw = _YawTable([a.yaw[n] for n in names] + [b.yaw[n] for n in names], a.count_missing)
-        self.tracking = None
-        if a.tracking is not None and b.tracking is not None:
-            self.tracking = _TrackingTable([a.tracking[n] for n in names] + [b.tracking[n] for n in names])
+        units_a, units_b = unit_statistics(a, names), unit_statistics(b, names)
+        self.tables = {fam: StatisticsTable(fam, units_a[fam] + units_b[fam]) for fam in units_a if fam in units_b}
 
     def values(self, weights, keys) -> dict:
-        out = {"yaw": self.yaw.values(weights, keys["yaw"])}
-        if "tracking" in keys:
-            out["tracking"] = self.tracking.values(weights, keys["tracking"])
-        return out
+        return {fam: self.tables[fam].values(weights, ks) for fam, ks in keys.items()}
 
 
 # --- entry points ----------------------------------------------------------------------------------
@@ -520,8 +376,12 @@ def _unique_names(scores: list, submissions: list) -> None:
 #: Version of the :func:`to_json` layout.
 COMPACT_FORMAT = 1
 _BOX_FLOATS = ("err", "loglik", "hpd_above", "so3_err", "pair_jit")
+#: Per-box values written since a later version; a document without them reads as NaN (none).
+_LATER_BOX_FLOATS = ("heading_err",)
 _HOTA_KEEP = ("HOTA_TP", "HOTA_FN", "HOTA_FP", "AssA", "AssRe", "AssPr", "LocA")
-_CLEAR_KEEP = ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MOTP_sum")
+#: (``MT``, ``PT``, ``ML``, ``Frag``: since a later version; documents without them give those
+#: counts no interval.)
+_CLEAR_KEEP = ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MOTP_sum", "MT", "PT", "ML", "Frag")
 _IDENTITY_KEEP = ("IDTP", "IDFN", "IDFP")
 
 
@@ -541,9 +401,22 @@ class BoxValues:
     pair_flip: np.ndarray
     pair_jit: np.ndarray
     has_probs: bool
+    heading_err: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.heading_err is None:
+            self.heading_err = np.full(len(self), np.nan)
 
     def __len__(self) -> int:
         return int(self.pred.shape[0])
+
+    @property
+    def has_so3(self) -> bool:
+        return not np.isnan(self.so3_err).all()
+
+    @property
+    def has_heading(self) -> bool:
+        return not np.isnan(self.heading_err).all()
 
 
 def _pack(values: np.ndarray, dtype: str) -> str:
@@ -571,13 +444,13 @@ def to_json(scores: VideoScores) -> dict:
                "present": _pack(~np.isnan(np.asarray(st.pred, dtype=np.float64)), "u1"),
                "pair_steady": _pack(np.asarray(st.pair_steady, bool), "u1"),
                "pair_flip": _pack(np.asarray(st.pair_flip, bool), "u1")}
-        for key in _BOX_FLOATS:
+        for key in _BOX_FLOATS + _LATER_BOX_FLOATS:
             row[key] = _pack(np.asarray(getattr(st, key), dtype=np.float64), "<f8")
         if scores.tracking is not None:
             hota, clear, ident = scores.tracking[name]
             row["tracking"] = [
-                {k: np.broadcast_to(np.asarray(hota[k], dtype=np.float64), (len(ALPHAS),)).tolist() for k in _HOTA_KEEP},
-                {k: float(clear[k]) for k in _CLEAR_KEEP},
+                {k: np.broadcast_to(np.asarray(hota[k], dtype=np.float64), (N_ALPHAS,)).tolist() for k in _HOTA_KEEP},
+                {k: float(clear[k]) for k in _CLEAR_KEEP if k in clear},
                 {k: float(ident[k]) for k in _IDENTITY_KEEP}]
         videos.append(row)
     metrics = {fam: {k: v for k, v in (scores.metrics.get(fam) or {}).items()
@@ -597,6 +470,7 @@ def from_json(doc: dict) -> VideoScores:
     for row in doc["videos"]:
         present = _unpack(row["present"], "u1").astype(bool)
         floats = {k: _unpack(row[k], "<f8") for k in _BOX_FLOATS}
+        floats.update({k: _unpack(row[k], "<f8") for k in _LATER_BOX_FLOATS if k in row})
         yaw[row["name"]] = BoxValues(pred=np.where(present, 0.0, np.nan), pair_steady=_unpack(row["pair_steady"], "u1")
                                      .astype(bool), pair_flip=_unpack(row["pair_flip"], "u1").astype(bool),
                                      has_probs=bool(row["has_probs"]), **floats)

@@ -1,15 +1,26 @@
-"""Every metric boatbench reports, declared once: key, family, unit, direction, combination, empty
-value, and the function that computes it from the pooled statistics.
+"""Every metric boatbench reports, declared once: key, family, unit, direction, the sufficient
+statistics it is computed from, the function that finalizes it from them, and its empty value.
 
-``yaw_metrics.finalize`` and the tracking engines' fields call the entries' ``compute``; the results
-schema (:func:`results_schema`, shipped as ``schemas/results.schema.json``), the tables, the
-leaderboard's columns and ranking and the tables of ``docs/metrics.md`` (:func:`markdown_table`)
-are generated from the entries. Adding a metric is one entry.
+A metric's value over any set of boxes or videos (one video, a whole split, a bootstrap resample,
+a public or private part of a challenge) is formed in three steps, all read from the entries here:
+
+1. **statistics** of each video (:data:`YAW_STATISTICS`, :data:`TRACKING_STATISTICS`): a count or
+   sum (``sum``), a sample of values kept for an order statistic (``sample``), or, for TrackEval's
+   association and localisation scores, a mean weighted by the matches (``weighted_mean``);
+2. **combine**: sums add, samples are pooled (a median over a split is the median of all its
+   boxes), weighted means are TrackEval's ``combine_sequences``; a video drawn ``k`` times by a
+   resample counts ``k`` times (:mod:`boatbench.scoring.statistics`);
+3. **finalize**: the entry's ``finalize`` turns the combined statistics into the value. It is
+   written with numpy operations that broadcast, so the same function serves one value and an
+   array of resampled values alike; NaN stands for "undefined" and becomes the entry's ``empty``.
+
+``yaw_metrics.finalize``, the fast tracking engine's fields, the bootstrap intervals and paired
+comparisons (``intervals.py``), the leaderboard's parts, the results schema (:func:`results_schema`,
+``schemas/results.schema.json``), the tables, the leaderboard's columns and ranking and the tables
+of ``docs/metrics.md`` (:func:`markdown_table`) all read these entries. Adding a metric is one
+entry (and, where it needs one, one statistic).
 
 Units: ``%`` (0-100), ``deg`` (degrees), ``nats`` (nats per radian), ``count`` (integer).
-``combine`` says how a metric over several videos is formed; it is never an average of per-video
-values: ``pooled`` = recomputed from the pooled per-box statistics, ``sum`` = summed counts,
-``trackeval`` = TrackEval's ``combine_sequences``.
 ``empty`` is the value when there is nothing to score (``None`` is written as JSON ``null``).
 ``when`` says when a yaw metric is reported: ``always``, ``probs`` (the submission carries
 ``yaw_probs``), ``so3`` (the ground truth has full viewpoints) or ``heading`` (the ground truth has
@@ -26,15 +37,21 @@ import numpy as np
 
 from boatbench.records import TASKS
 
+#: A yaw estimate is right when its error is at most this (degrees, inclusive): ``acc30``.
+RIGHT_DEG = 30.0
+#: The finer threshold of ``acc15`` (degrees, inclusive).
+FINE_DEG = 15.0
 #: Where a yaw prediction turns "steadily" / "flips" (temporal pairs, degrees).
 STEADY_TURN_DEG = 30.0
 FLIP_TURN_DEG = 90.0
+#: HOTA's 19 localisation thresholds (TrackEval's ``np.arange(0.05, 0.99, 0.05)``).
+N_ALPHAS = 19
 
 
-# --- what the metrics are computed from -------------------------------------------------------------
+# --- what the statistics are computed from ------------------------------------------------------------
 
-class PooledYaw(NamedTuple):
-    """The pooled statistics a yaw metric is computed from (one video, a subset or a whole split).
+class ScoredBoxes(NamedTuple):
+    """The boxes of one video, a subset or a whole split, as the yaw statistics read them.
 
     ``err``: yaw error (deg) of each scored box; ``n_labelled``: labelled ground-truth boxes;
     ``n_missing``: those without a (matched) prediction; ``similarity``: ``(1 + cos err) / 2`` per
@@ -59,17 +76,12 @@ class PooledYaw(NamedTuple):
 
 
 class TrackEvalDicts(NamedTuple):
-    """One sequence's (or the combined) TrackEval result dicts: HOTA, CLEAR, Identity."""
+    """One sequence's (or the combined) TrackEval-style result dicts: HOTA, CLEAR, Identity (the
+    fast engine's hold the statistics only; TrackEval's also its own final fields)."""
 
     hota: dict
     clear: dict
     identity: dict
-
-
-def accuracy_at(err, threshold_deg: float):
-    """Percentage of errors ``<= threshold_deg`` (inclusive); ``None`` for no boxes."""
-    err = np.asarray(err, dtype=np.float64)
-    return None if err.size == 0 else float(100.0 * np.count_nonzero(err <= threshold_deg) / err.size)
 
 
 def median_of(values: np.ndarray) -> float:
@@ -86,29 +98,160 @@ def median_of(values: np.ndarray) -> float:
     return float(hi) if n % 2 else float((part[:m].max() + hi) / 2.0)
 
 
-def median_error(err):
-    """Median of the errors (deg); ``None`` for no boxes."""
-    err = np.asarray(err, dtype=np.float64).reshape(-1)
-    return None if err.size == 0 else median_of(err)
+class Sample:
+    """The combined ``sample`` statistic of one set of boxes: its values, unordered."""
+
+    def __init__(self, values):
+        self.values = np.asarray(values, dtype=np.float64).reshape(-1)
+
+    def median(self):
+        """Median of the values (``np.median``); NaN for none."""
+        return median_of(self.values) if self.values.size else np.nan
 
 
-def mean_error(err):
-    """Mean of the errors (deg); ``None`` for no boxes."""
-    err = np.asarray(err, dtype=np.float64)
-    return None if err.size == 0 else float(np.mean(err))
+def _count(mask) -> int:
+    return int(np.count_nonzero(mask))
 
 
-def _coverage(p: PooledYaw, level: float):
-    covered = ~np.isnan(p.hpd_above) & (p.hpd_above < level)
-    return None if covered.size == 0 else float(100.0 * covered.mean())
+def _covered(b: ScoredBoxes, level: float) -> int:
+    return 0 if b.hpd_above is None else _count(~np.isnan(b.hpd_above) & (b.hpd_above < level))
 
 
-def _flip_rate(p: PooledYaw):
-    steady = int(np.count_nonzero(p.pair_steady))
-    return float(100.0 * np.count_nonzero(p.pair_flip[p.pair_steady]) / steady) if steady else None
+def _sample(values):
+    return np.zeros(0) if values is None else values
 
 
-# --- the declaration --------------------------------------------------------------------------------
+# --- the declarations ------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Statistic:
+    """A sufficient statistic of one video: how it is computed and how videos combine.
+
+    ``kind``: ``sum`` (videos add), ``sample`` (values pooled for an order statistic) or
+    ``weighted_mean`` (TrackEval: ``sum_v value_v * weight_v / max(floor, sum_v weight_v)``, with
+    ``weight`` the name of the weighting statistic; ``floor_numerator`` also floors the numerator,
+    as TrackEval's LocA). ``of``: :class:`ScoredBoxes` (yaw) or :class:`TrackEvalDicts` (tracking)
+    -> the video's value (a number, a (19,) array over HOTA's alphas, or the sample's values)."""
+
+    name: str
+    kind: str
+    of: Callable
+    description: str
+    weight: str = ""
+    floor: float = 1.0
+    floor_numerator: bool = False
+
+
+def _ys(name, of, description, kind="sum"):
+    return Statistic(name, kind, of, description)
+
+
+#: The yaw statistics, per video (or any set of boxes).
+YAW_STATISTICS: dict[str, Statistic] = {s.name: s for s in [
+    _ys("n", lambda b: int(b.err.size), "scored boxes"),
+    _ys("n_labelled", lambda b: int(b.n_labelled), "labelled ground-truth boxes"),
+    _ys("n_missing", lambda b: int(b.n_missing), "labelled boxes without a (matched) prediction"),
+    _ys("right", lambda b: _count(b.err <= RIGHT_DEG), f"scored boxes with err <= {RIGHT_DEG:g}"),
+    _ys("right_fine", lambda b: _count(b.err <= FINE_DEG), f"scored boxes with err <= {FINE_DEG:g}"),
+    _ys("err_sum", lambda b: float(np.sum(b.err)), "sum of err over the scored boxes"),
+    _ys("err", lambda b: b.err, "err of the scored boxes", "sample"),
+    _ys("similarity_sum", lambda b: float(b.similarity.sum()), "sum of (1 + cos err) / 2 over the predicted labelled boxes"),
+    _ys("loglik_sum", lambda b: 0.0 if b.loglik is None else float(np.sum(b.loglik)),
+        "sum of the log-likelihoods of the scored boxes"),
+    _ys("covered50", lambda b: _covered(b, 0.5), "scored boxes whose true bin is in the 50 % set"),
+    _ys("covered90", lambda b: _covered(b, 0.9), "scored boxes whose true bin is in the 90 % set"),
+    _ys("steady_pairs", lambda b: _count(b.pair_steady), "temporal pairs whose truth turns steadily"),
+    _ys("flips", lambda b: _count(b.pair_flip[b.pair_steady]), "steady pairs whose prediction flips"),
+    _ys("pairs", lambda b: int(b.pair_jit.size), "temporal pairs"),
+    _ys("pair_jit", lambda b: b.pair_jit, "per-pair jitter", "sample"),
+    _ys("so3_n", lambda b: 0 if b.so3_err is None else int(b.so3_err.size), "scored boxes with full rotation"),
+    _ys("so3_right", lambda b: 0 if b.so3_err is None else _count(b.so3_err <= RIGHT_DEG),
+        f"of them, geo <= {RIGHT_DEG:g}"),
+    _ys("so3_right_fine", lambda b: 0 if b.so3_err is None else _count(b.so3_err <= FINE_DEG),
+        f"of them, geo <= {FINE_DEG:g}"),
+    _ys("so3_err", lambda b: _sample(b.so3_err), "geodesic errors", "sample"),
+    _ys("heading_err", lambda b: _sample(b.heading_err), "absolute-heading errors", "sample"),
+]}
+
+
+def _hota_stat(part_key, kind="sum", **kw):
+    return Statistic(part_key, kind, lambda r: np.broadcast_to(np.asarray(r.hota[part_key], dtype=np.float64),
+                                                                (N_ALPHAS,)),
+                     f"TrackEval's per-alpha {part_key}", **kw)
+
+
+def _flat_stat(part, key):
+    return Statistic(key, "sum", lambda r: getattr(r, part)[key], f"TrackEval's {key}")
+
+
+#: The tracking statistics, per sequence (TrackEval's names; its ``combine_sequences`` is their combine).
+TRACKING_STATISTICS: dict[str, Statistic] = {s.name: s for s in [
+    _hota_stat("HOTA_TP"), _hota_stat("HOTA_FN"), _hota_stat("HOTA_FP"),
+    *(_hota_stat(k, "weighted_mean", weight="HOTA_TP") for k in ("AssA", "AssRe", "AssPr")),
+    _hota_stat("LocA", "weighted_mean", weight="HOTA_TP", floor=1e-10, floor_numerator=True),
+    *(_flat_stat("clear", k) for k in ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MOTP_sum", "MT", "PT", "ML", "Frag")),
+    *(_flat_stat("identity", k) for k in ("IDTP", "IDFN", "IDFP")),
+]}
+
+STATISTICS = {"yaw": YAW_STATISTICS, "tracking": TRACKING_STATISTICS}
+
+
+def statistics_of(family: str, data, needed=None) -> dict:
+    """A video's (or any box set's) statistics ``name -> value`` (``needed``: only these names)."""
+    table = STATISTICS[family]
+    return {name: table[name].of(data) for name in (table if needed is None else needed)}
+
+
+def combine(family: str, parts: list) -> dict:
+    """The statistics of several videos combined, in their order (sums in order, samples pooled,
+    weighted means as TrackEval's ``combine_sequences``), exactly as for one value."""
+    out = {}
+    for name, st in STATISTICS[family].items():
+        if not all(name in p for p in parts):
+            continue
+        if st.kind == "sum":
+            out[name] = sum(p[name] for p in parts)
+        elif st.kind == "sample":
+            out[name] = Sample(np.concatenate([np.asarray(getattr(p[name], "values", p[name])) for p in parts])
+                               if parts else np.zeros(0))
+    for name, st in STATISTICS[family].items():
+        if st.kind == "weighted_mean" and all(name in p for p in parts):
+            num = sum(p[name] * p[st.weight] for p in parts)
+            if st.floor_numerator:
+                num = np.maximum(st.floor, num)
+            out[name] = np.broadcast_to(np.asarray(num / np.maximum(st.floor, out[st.weight]), dtype=float),
+                                        np.shape(out[st.weight])).copy()
+    return out
+
+
+# --- finalize helpers (broadcast over resamples) ---------------------------------------------------------
+
+def share(num, den, scale: float = 100.0):
+    """``scale * num / den`` (in that order), NaN where ``den`` is 0; numbers or arrays."""
+    num, den = np.asarray(num, dtype=np.float64), np.asarray(den, dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, scale * num / np.where(den > 0, den, 1.0), np.nan)
+
+
+def mean_of(num, den):
+    """``num / den``, NaN where ``den`` is 0."""
+    return share(num, den, 1.0)
+
+
+def percent_of_share(num, den):
+    """``100 * (num / den)`` (a mean of indicators, then percent), NaN where ``den`` is 0."""
+    return 100.0 * mean_of(num, den)
+
+
+def over(num, den):
+    """TrackEval's ratio ``num / max(1, den)``."""
+    return num / np.maximum(1.0, den)
+
+
+def alpha_mean(per_alpha):
+    """Percent, the mean over HOTA's 19 alphas (the last axis)."""
+    return 100.0 * np.mean(per_alpha, axis=-1)
+
 
 @dataclass(frozen=True)
 class Metric:
@@ -116,66 +259,77 @@ class Metric:
     family: str              # "yaw" | "tracking"
     unit: str                # "%" | "deg" | "nats" | "count"
     higher_is_better: bool | None   # None: neither (a count of boxes, a calibration coverage)
-    combine: str             # "pooled" | "sum" | "trackeval"
+    needs: tuple             # the statistics finalize reads (names in STATISTICS[family])
+    finalize: Callable       # combined statistics -> value (NaN: undefined), broadcasting over resamples
     empty: float | int | None
     description: str         # the formula, as docs/metrics.md shows it
     label: str = ""          # short column header for tables ("Acc", "ME", ...)
-    compute: Callable = None  # PooledYaw (family yaw) | TrackEvalDicts (family tracking) -> value
     when: str = "always"     # yaw: "always" | "probs" | "so3" | "heading"
     direction_note: str = ""  # docs column "dir" where neither direction is better ("ideal 50")
+    per_alpha: Callable | None = None    # HOTA family: combined statistics -> (..., 19) fractions
+    trackeval: tuple = ()    # tracking: (part, key) of TrackEval's own final field (the reference)
+    #: tracking: the value TrackEval gives ONE sequence without ground-truth boxes (its
+    #: ``eval_sequence`` returns before computing final fields); None: the finalized value
+    sequence_without_gt: float | None = None
 
     @property
     def arrow(self) -> str:
         return "" if self.higher_is_better is None else ("↑" if self.higher_is_better else "↓")
 
+    def value(self, stats: dict):
+        """The reported value from one set's combined statistics: a Python number, or ``empty``."""
+        v = self.finalize(stats)
+        if self.unit == "count":
+            return int(v)
+        v = float(v)
+        return v if np.isfinite(v) else self.empty
 
-def _yaw(key, unit, hib, combine, empty, label, compute, description, when="always", note=""):
-    return Metric(key, "yaw", unit, hib, combine, empty, description, label, compute, when, note)
+
+def _yaw(key, unit, hib, needs, finalize, label, description, when="always", note="", empty=None):
+    return Metric(key, "yaw", unit, hib, tuple(needs), finalize, empty, description, label, when, note)
+
+
+def _count_metric(key, stat, hib, label, description):
+    return _yaw(key, "count", hib, (stat,), lambda s: s[stat], label, description, empty=0)
 
 
 _YAW = [
-    _yaw("acc30", "%", True, "pooled", None, "Acc", lambda p: accuracy_at(p.err, 30.0),
-         "`100 * #(err <= 30) / n` (inclusive, as in Implicit-PDF)"),
-    _yaw("acc15", "%", True, "pooled", None, "Acc15", lambda p: accuracy_at(p.err, 15.0),
-         "`100 * #(err <= 15) / n`"),
-    _yaw("median_error", "deg", False, "pooled", None, "ME", lambda p: median_error(p.err),
+    _yaw("acc30", "%", True, ("right", "n"), lambda s: share(s["right"], s["n"]), "Acc",
+         f"`100 * #(err <= {RIGHT_DEG:g}) / n` (inclusive, as in Implicit-PDF)"),
+    _yaw("acc15", "%", True, ("right_fine", "n"), lambda s: share(s["right_fine"], s["n"]), "Acc15",
+         f"`100 * #(err <= {FINE_DEG:g}) / n`"),
+    _yaw("median_error", "deg", False, ("err",), lambda s: s["err"].median(), "ME",
          "median of `err` over the scored boxes"),
-    _yaw("mean_error", "deg", False, "pooled", None, "MeanE", lambda p: mean_error(p.err),
+    _yaw("mean_error", "deg", False, ("err_sum", "n"), lambda s: mean_of(s["err_sum"], s["n"]), "MeanE",
          "mean of `err`"),
-    _yaw("n", "count", None, "sum", 0, "N", lambda p: int(p.err.size),
-         "scored boxes (task yaw: all labelled boxes, missing included; task tracking: labelled boxes "
-         "matched to a prediction with a yaw)"),
-    _yaw("n_missing", "count", False, "sum", 0, "Missing", lambda p: int(p.n_missing),
-         "labelled boxes without a (matched) prediction"),
-    _yaw("yaw_aos", "%", True, "pooled", None, "AOS",
-         lambda p: None if p.n_labelled == 0 else float(100.0 * p.similarity.sum() / p.n_labelled),
-         "`100 * sum_{predicted labelled boxes} (1 + cos err) / 2 / N_labelled`; boxes without a (matched) "
+    _count_metric("n", "n", None, "N", "scored boxes (task yaw: all labelled boxes, missing included; task "
+                  "tracking: labelled boxes matched to a prediction with a yaw)"),
+    _count_metric("n_missing", "n_missing", False, "Missing", "labelled boxes without a (matched) prediction"),
+    _yaw("yaw_aos", "%", True, ("similarity_sum", "n_labelled"), lambda s: share(s["similarity_sum"], s["n_labelled"]),
+         "AOS", "`100 * sum_{predicted labelled boxes} (1 + cos err) / 2 / N_labelled`; boxes without a (matched) "
          "prediction contribute 0; `N_labelled` = all labelled ground-truth boxes"),
-    _yaw("loglik", "nats", True, "pooled", None, "LL",
-         lambda p: None if p.loglik.size == 0 else float(np.mean(p.loglik)),
+    _yaw("loglik", "nats", True, ("loglik_sum", "n"), lambda s: mean_of(s["loglik_sum"], s["n"]), "LL",
          "mean over scored boxes of `log(max(p_bin, 1e-9) * B / (2 pi))`, `p_bin` = the probability of the "
          "bin holding the true yaw, `B = yaw_bins`; uniform = `-log(2 pi) = -1.8379`; a box without a "
          "distribution scores the floor `log(1e-9 * B / 2pi)` (-18.28 for B = 72)", when="probs"),
-    _yaw("coverage50", "%", None, "pooled", None, "Cov50", lambda p: _coverage(p, 0.5),
+    _yaw("coverage50", "%", None, ("covered50", "n"), lambda s: percent_of_share(s["covered50"], s["n"]), "Cov50",
          "share of scored boxes whose true bin lies in the 50 % highest-density set", when="probs",
          note="(ideal 50)"),
-    _yaw("coverage90", "%", None, "pooled", None, "Cov90", lambda p: _coverage(p, 0.9),
+    _yaw("coverage90", "%", None, ("covered90", "n"), lambda s: percent_of_share(s["covered90"], s["n"]), "Cov90",
          "same for the 90 % set", when="probs", note="(ideal 90)"),
-    _yaw("flip_rate", "%", False, "pooled", None, "Flip", _flip_rate,
+    _yaw("flip_rate", "%", False, ("flips", "steady_pairs"), lambda s: share(s["flips"], s["steady_pairs"]), "Flip",
          f"over pairs whose truth turns `err(gt_t, gt_t+1) < {STEADY_TURN_DEG:g}`: "
          f"`100 * #(err(pred_t, pred_t+1) > {FLIP_TURN_DEG:g}) / #pairs`"),
-    _yaw("jitter", "deg", False, "pooled", None, "Jitter",
-         lambda p: median_of(np.asarray(p.pair_jit, dtype=np.float64).reshape(-1)) if p.pair_jit.size else None,
+    _yaw("jitter", "deg", False, ("pair_jit",), lambda s: s["pair_jit"].median(), "Jitter",
          "median over all pairs of `err(pred_t+1 - pred_t, gt_t+1 - gt_t)`"),
-    _yaw("n_pairs", "count", None, "sum", 0, "Pairs", lambda p: int(p.pair_jit.size),
-         "pairs used by `flip_rate`/`jitter`"),
-    _yaw("so3_acc30", "%", True, "pooled", None, "Acc(SO3)", lambda p: accuracy_at(p.so3_err, 30.0),
-         "PASCAL3D+: `100 * #(geo <= 30) / n` with the geodesic error below", when="so3"),
-    _yaw("so3_acc15", "%", True, "pooled", None, "Acc15(SO3)", lambda p: accuracy_at(p.so3_err, 15.0),
-         "same at 15", when="so3"),
-    _yaw("so3_median_error", "deg", False, "pooled", None, "ME(SO3)", lambda p: median_error(p.so3_err),
+    _count_metric("n_pairs", "pairs", None, "Pairs", "pairs used by `flip_rate`/`jitter`"),
+    _yaw("so3_acc30", "%", True, ("so3_right", "so3_n"), lambda s: share(s["so3_right"], s["so3_n"]), "Acc(SO3)",
+         f"PASCAL3D+: `100 * #(geo <= {RIGHT_DEG:g}) / n` with the geodesic error below", when="so3"),
+    _yaw("so3_acc15", "%", True, ("so3_right_fine", "so3_n"), lambda s: share(s["so3_right_fine"], s["so3_n"]),
+         "Acc15(SO3)", f"same at {FINE_DEG:g}", when="so3"),
+    _yaw("so3_median_error", "deg", False, ("so3_err",), lambda s: s["so3_err"].median(), "ME(SO3)",
          "median geodesic error", when="so3"),
-    _yaw("heading_median_error", "deg", False, "pooled", None, "ME(hdg)", lambda p: median_error(p.heading_err),
+    _yaw("heading_median_error", "deg", False, ("heading_err",), lambda s: s["heading_err"].median(), "ME(hdg)",
          "median over the scored boxes with a labelled world `heading` and a camera heading of "
          "`err((camera_heading + 180 + yaw) mod 360, heading)` (the absolute-heading error)", when="heading"),
 ]
@@ -184,44 +338,79 @@ _YAW = [
 HOTA_FIELDS = ("HOTA", "DetA", "AssA", "LocA", "DetRe", "DetPr", "AssRe", "AssPr")
 
 
-def _hota(key):
-    return lambda r: 100.0 * float(np.mean(r.hota[key]))
+def _det_re(s):
+    return s["HOTA_TP"] / np.maximum(1, s["HOTA_TP"] + s["HOTA_FN"])
 
 
-def _ratio(part, key):
-    return lambda r: 100.0 * float(getattr(r, part)[key])
+def _det_pr(s):
+    return s["HOTA_TP"] / np.maximum(1, s["HOTA_TP"] + s["HOTA_FP"])
 
 
-def _count(part, key):
-    return lambda r: int(getattr(r, part)[key])
+def _det_a(s):
+    return s["HOTA_TP"] / np.maximum(1, s["HOTA_TP"] + s["HOTA_FN"] + s["HOTA_FP"])
 
 
-def _trk(key, unit, hib, compute, description, label=""):
+_PER_ALPHA = {
+    "HOTA": (("HOTA_TP", "HOTA_FN", "HOTA_FP", "AssA"), lambda s: np.sqrt(_det_a(s) * s["AssA"]),
+             "higher order tracking accuracy `sqrt(DetA * AssA)` per alpha"),
+    "DetA": (("HOTA_TP", "HOTA_FN", "HOTA_FP"), _det_a, "detection accuracy `TP / (TP + FN + FP)`"),
+    "AssA": (("AssA",), lambda s: s["AssA"], "association accuracy"),
+    "LocA": (("LocA",), lambda s: s["LocA"], "localisation accuracy"),
+    "DetRe": (("HOTA_TP", "HOTA_FN"), _det_re, "detection recall `TP / (TP + FN)`"),
+    "DetPr": (("HOTA_TP", "HOTA_FP"), _det_pr, "detection precision `TP / (TP + FP)`"),
+    "AssRe": (("AssRe",), lambda s: s["AssRe"], "association recall"),
+    "AssPr": (("AssPr",), lambda s: s["AssPr"], "association precision"),
+}
+
+
+def _trk(key, unit, hib, needs, finalize, description, trackeval, label="", per_alpha=None, without_gt=None):
     # TrackEval's value with nothing to score (its denominators are max(1e-10, ...)): 0, LocA 100
     empty = (100.0 if key == "LocA" else 0.0) if unit == "%" else 0
-    return Metric(key, "tracking", unit, hib, "trackeval", empty, description, label or key, compute)
+    return Metric(key, "tracking", unit, hib, tuple(needs), finalize, empty, description, label or key,
+                  per_alpha=per_alpha, trackeval=trackeval, sequence_without_gt=without_gt)
 
 
-_HOTA_WORDS = {"HOTA": "higher order tracking accuracy", "DetA": "detection accuracy",
-               "AssA": "association accuracy", "LocA": "localisation accuracy", "DetRe": "detection recall",
-               "DetPr": "detection precision", "AssRe": "association recall", "AssPr": "association precision"}
+def _hota_metric(key):
+    needs, per_alpha, words = _PER_ALPHA[key]
+    return _trk(key, "%", True, needs, lambda s: alpha_mean(per_alpha(s)),
+                f"HOTA family: {words}, mean over the 19 localisation thresholds 0.05 ... 0.95",
+                ("hota", key), per_alpha=per_alpha)
 
-_TRACKING = [_trk(k, "%", True, _hota(k), f"HOTA family: {w}, mean over the 19 localisation thresholds "
-                  "0.05 ... 0.95") for k, w in _HOTA_WORDS.items()] + [
-    _trk("MOTA", "%", True, _ratio("clear", "MOTA"), "`1 - (FN + FP + IDSW) / #gt` (can be negative)"),
-    _trk("MOTP", "%", True, _ratio("clear", "MOTP"), "mean IoU of the CLEAR matches"),
-    _trk("IDF1", "%", True, _ratio("identity", "IDF1"), "identity F1"),
-    _trk("IDR", "%", True, _ratio("identity", "IDR"), "identity recall"),
-    _trk("IDP", "%", True, _ratio("identity", "IDP"), "identity precision"),
-    _trk("IDSW", "count", False, _count("clear", "IDSW"), "identity switches", "IDs"),
-    _trk("Frag", "count", False, _count("clear", "Frag"), "fragmentations"),
-    _trk("MT", "count", True, _count("clear", "MT"), "mostly tracked trajectories (>= 80 %)"),
-    _trk("PT", "count", None, _count("clear", "PT"), "partially tracked trajectories"),
-    _trk("ML", "count", False, _count("clear", "ML"), "mostly lost trajectories (< 20 %)"),
-    _trk("FP", "count", False, _count("clear", "CLR_FP"), "false positives (CLEAR)"),
-    _trk("FN", "count", False, _count("clear", "CLR_FN"), "false negatives (CLEAR)"),
-    _trk("Recall", "%", True, _ratio("clear", "CLR_Re"), "CLEAR detection recall"),
-    _trk("Precision", "%", True, _ratio("clear", "CLR_Pr"), "CLEAR detection precision"),
+
+def _trk_count(key, stat, hib, description, label=""):
+    return _trk(key, "count", hib, (stat,), lambda s: s[stat], description, ("clear", stat), label)
+
+
+def _trk_ratio(key, part, needs, finalize, description, without_gt=None):
+    return _trk(key, "%", True, needs, lambda s: 100.0 * finalize(s), description, (part, {
+        "Recall": "CLR_Re", "Precision": "CLR_Pr"}.get(key, key)), without_gt=without_gt)
+
+
+_TRACKING = [_hota_metric(k) for k in _PER_ALPHA] + [
+    _trk_ratio("MOTA", "clear", ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW"),
+               lambda s: over(s["CLR_TP"] - s["CLR_FP"] - s["IDSW"], s["CLR_TP"] + s["CLR_FN"]),
+               "`1 - (FN + FP + IDSW) / #gt` (can be negative; one video without ground truth: 0, as TrackEval)",
+               without_gt=0.0),
+    _trk_ratio("MOTP", "clear", ("MOTP_sum", "CLR_TP"), lambda s: over(s["MOTP_sum"], s["CLR_TP"]),
+               "mean IoU of the CLEAR matches"),
+    _trk_ratio("IDF1", "identity", ("IDTP", "IDFN", "IDFP"),
+               lambda s: over(s["IDTP"], s["IDTP"] + 0.5 * s["IDFP"] + 0.5 * s["IDFN"]),
+               "identity F1 `IDTP / (IDTP + (IDFP + IDFN) / 2)`"),
+    _trk_ratio("IDR", "identity", ("IDTP", "IDFN"), lambda s: over(s["IDTP"], s["IDTP"] + s["IDFN"]),
+               "identity recall `IDTP / (IDTP + IDFN)`"),
+    _trk_ratio("IDP", "identity", ("IDTP", "IDFP"), lambda s: over(s["IDTP"], s["IDTP"] + s["IDFP"]),
+               "identity precision `IDTP / (IDTP + IDFP)`"),
+    _trk_count("IDSW", "IDSW", False, "identity switches", "IDs"),
+    _trk_count("Frag", "Frag", False, "fragmentations"),
+    _trk_count("MT", "MT", True, "mostly tracked trajectories (>= 80 %)"),
+    _trk_count("PT", "PT", None, "partially tracked trajectories"),
+    _trk_count("ML", "ML", False, "mostly lost trajectories (< 20 %)"),
+    _trk_count("FP", "CLR_FP", False, "false positives (CLEAR)"),
+    _trk_count("FN", "CLR_FN", False, "false negatives (CLEAR)"),
+    _trk_ratio("Recall", "clear", ("CLR_TP", "CLR_FN"), lambda s: over(s["CLR_TP"], s["CLR_TP"] + s["CLR_FN"]),
+               "CLEAR detection recall"),
+    _trk_ratio("Precision", "clear", ("CLR_TP", "CLR_FP"), lambda s: over(s["CLR_TP"], s["CLR_TP"] + s["CLR_FP"]),
+               "CLEAR detection precision"),
 ]
 
 #: All metrics, keyed ``family -> key -> Metric`` (``metrics.<family>.<key>`` in results).
@@ -260,20 +449,46 @@ def metric(family: str, key: str) -> Metric:
     return METRICS_BY_FAMILY[family][key]
 
 
-def compute_yaw(pooled: PooledYaw, *, has_probs: bool, has_so3: bool, has_heading: bool = False) -> dict:
-    """``metrics.yaw`` from pooled statistics: every entry that applies, its empty value where undefined."""
+def yaw_metrics_that_apply(*, has_probs: bool, has_so3: bool, has_heading: bool = False) -> list[Metric]:
+    """The yaw entries reported for a set with (or without) distributions, full rotations, headings."""
     applies = {"always": True, "probs": has_probs, "so3": has_so3, "heading": has_heading}
+    return [m for m in _YAW if applies[m.when]]
+
+
+def finalize_yaw(boxes: ScoredBoxes, *, has_probs: bool, has_so3: bool, has_heading: bool = False) -> dict:
+    """``metrics.yaw`` of one set of boxes: every entry that applies, its empty value where undefined."""
+    entries = yaw_metrics_that_apply(has_probs=has_probs, has_so3=has_so3, has_heading=has_heading)
+    stats = statistics_of("yaw", boxes, {n for m in entries for n in m.needs})
+    for name, st in YAW_STATISTICS.items():
+        if st.kind == "sample" and name in stats:
+            stats[name] = Sample(stats[name])
+    return {m.key: m.value(stats) for m in entries}
+
+
+def finalize_tracking(stats: dict, *, one_sequence: bool = False) -> dict:
+    """``metrics.tracking`` from combined (or, ``one_sequence``, one sequence's) tracking
+    statistics, in :data:`TRACKING_FIELDS` order."""
+    without_gt = one_sequence and stats["CLR_TP"] + stats["CLR_FN"] == 0
+    return {m.key: m.sequence_without_gt if without_gt and m.sequence_without_gt is not None else m.value(stats)
+            for m in _TRACKING}
+
+
+def tracking_alpha_values(stats: dict) -> dict:
+    """The HOTA family's per-alpha fractions ``key -> (19,)`` from tracking statistics."""
+    return {m.key: np.broadcast_to(np.asarray(m.per_alpha(stats), dtype=float), (N_ALPHAS,))
+            for m in _TRACKING if m.per_alpha is not None}
+
+
+def trackeval_fields(dicts: TrackEvalDicts) -> dict:
+    """``metrics.tracking`` read from TrackEval's own final fields (the reference engine's values):
+    HOTA-family arrays as the percent mean over the alphas, ratios in percent, counts as ``int``."""
     out = {}
-    for m in _YAW:
-        if applies[m.when]:
-            v = m.compute(pooled)
-            out[m.key] = m.empty if v is None else v
+    for m in _TRACKING:
+        part, key = m.trackeval
+        v = getattr(dicts, part)[key]
+        out[m.key] = (int(v) if m.unit == "count" else
+                      100.0 * float(np.mean(v)) if part == "hota" else 100.0 * float(v))
     return out
-
-
-def compute_tracking(dicts: TrackEvalDicts) -> dict:
-    """``metrics.tracking`` from TrackEval-style result dicts, in :data:`TRACKING_FIELDS` order."""
-    return {m.key: m.compute(dicts) for m in _TRACKING}
 
 
 # --- what is generated from the entries ---------------------------------------------------------------
@@ -366,11 +581,13 @@ def results_schema() -> dict:
 
 
 def markdown_table(family: str) -> str:
-    """The table of ``docs/metrics.md`` for ``family`` (key, unit, direction, formula, empty value)."""
-    lines = ["| key | unit | dir | formula | empty |", "|---|---|---|---|---|"]
+    """The table of ``docs/metrics.md`` for ``family`` (key, unit, direction, formula, the
+    statistics it is finalized from, empty value)."""
+    lines = ["| key | unit | dir | formula | statistics | empty |", "|---|---|---|---|---|---|"]
     for m in METRICS_BY_FAMILY[family].values():
         empty = "null" if m.empty is None else json.dumps(m.empty)
-        lines.append(f"| `{m.key}` | {m.unit} | {m.arrow or m.direction_note} | {m.description} | {empty} |")
+        stats = ", ".join(m.needs)
+        lines.append(f"| `{m.key}` | {m.unit} | {m.arrow or m.direction_note} | {m.description} | {stats} | {empty} |")
     return "\n".join(lines) + "\n"
 
 

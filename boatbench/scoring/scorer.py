@@ -25,7 +25,6 @@ from boatbench.rotations import geodesic_distance_deg, viewpoint_to_rotation
 from boatbench.scoring import gt_cache
 from boatbench.scoring import yaw_metrics as ym
 from boatbench.scoring.engine import fast, reference
-from boatbench.scoring.engine.fields import tracking_fields
 from boatbench.scoring.gcpause import gc_paused
 from boatbench.scoring.submission import DEFAULT_MAX_BYTES, Submission, load_submission
 from boatbench.scoring.tracking_prep import build_sequence, match_boxes
@@ -34,7 +33,6 @@ from boatbench.scoring.validation import GtIndex, Resolved, resolve
 #: Tracking-metric engines: boatbench's own and the reference (``trackeval``, imported on first use).
 _ENGINES = {"fast": fast.compute_tracking, "trackeval": reference.compute_tracking}
 ENGINES = tuple(_ENGINES)
-_SEQUENCE_ENGINES = {"fast": fast.evaluate_sequences, "trackeval": reference.evaluate_sequences}
 #: A track is "moving" when its ground position (camera metadata + flat sea) changes faster than this, m/s.
 MOVING_SPEED_MPS = 0.5
 #: Without camera metadata: "moving" when its box centre travels more than this many box diagonals
@@ -233,14 +231,6 @@ def _tracking_engine(engine: str):
     return _ENGINES[engine]
 
 
-def _sequence_engine(engine: str):
-    """The engine's ``evaluate_sequences``: ``(combined triple, per-sequence {name: triple})`` of
-    TrackEval-style (HOTA, CLEAR, Identity) dicts, the statistics :mod:`boatbench.scoring.intervals` resamples."""
-    if engine not in _SEQUENCE_ENGINES:
-        raise InputError(f'unknown engine "{engine}" (expected one of {", ".join(ENGINES)})', pointer="--engine")
-    return _SEQUENCE_ENGINES[engine]
-
-
 def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool = False,
           resolved: Resolved | None = None, breakdowns: bool = True, details: dict | None = None,
           gt: GtIndex | None = None) -> dict:
@@ -254,7 +244,7 @@ def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool 
     count_missing = sub.task == "yaw"
     seqs = []
     videos = list(ds.videos.values())
-    compute = _sequence_engine(engine) if sub.task == "tracking" else None
+    compute = _tracking_engine(engine) if sub.task == "tracking" else None
     for v, video in enumerate(_progress(videos, progress, "scoring")):
         lab = video.boxes.labelled
         if sub.task == "yaw":
@@ -278,12 +268,13 @@ def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool 
         details["video_yaw_stats"] = dict(zip((v.name for v in videos), parts))
     metrics = {"yaw": ym.finalize(pooled, count_missing=count_missing)}
     if sub.task == "tracking":
-        raw_combined, raw_per_seq = compute(seqs)
-        metrics["tracking"] = tracking_fields(*raw_combined)
-        for name, triple in raw_per_seq.items():
-            per_video[name]["tracking"] = tracking_fields(*triple)
+        statistics: dict = {}
+        tracked = compute(seqs, statistics=statistics)
+        metrics["tracking"] = tracked.combined
+        for name, fields in tracked.per_sequence.items():
+            per_video[name]["tracking"] = fields
         if details is not None:
-            details["video_tracking_stats"] = raw_per_seq
+            details["video_tracking_stats"] = statistics
     out = {"metrics": metrics, "per_video": per_video, "warnings": warnings}
     if breakdowns:
         out["breakdowns"] = ym.breakdowns(pooled, count_missing=count_missing)

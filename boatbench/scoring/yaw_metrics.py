@@ -25,7 +25,7 @@ import numpy as np
 
 from boatbench.angles import yaw_error_deg, yaw_to_bin
 from boatbench.records import stable_order
-from boatbench.scoring.registry import (FLIP_TURN_DEG, STEADY_TURN_DEG, PooledYaw, compute_yaw)
+from boatbench.scoring.registry import FLIP_TURN_DEG, STEADY_TURN_DEG, ScoredBoxes, finalize_yaw
 
 #: Probability floor for ``loglik`` (per bin): log(1e-9 * 72 / 2pi) = -18.28 for 72 bins.
 PROB_FLOOR = 1e-9
@@ -195,22 +195,20 @@ def combine(parts: list[YawStats]) -> YawStats:
         video_names=names, has_probs=any(p.has_probs for p in parts))
 
 
-def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
-    """Metric values (docs/metrics.md, ``metrics.yaw``) from pooled statistics.
+def scored_boxes(stats, *, count_missing: bool = True) -> ScoredBoxes:
+    """What the registry's yaw statistics read of ``stats`` (a :class:`YawStats`, a subset view or
+    a stored per-video record): the scored boxes' values.
 
     ``count_missing=True`` (task yaw): missing predictions are scored as 180 deg.
     ``count_missing=False`` (task tracking): only boxes with a matched prediction are scored.
-    Keys for distributions (``loglik``, ``coverage*``) appear only when ``stats.has_probs``;
-    ``so3_*`` only where full-rotation ground truth exists.
     """
     present = ~np.isnan(stats.pred)
     n_all = len(stats)
     err_all = stats.err
-    has_so3, has_heading = stats.has_so3, stats.has_heading      # each one pass, asked once
     so3 = heading = None
-    if has_so3:
+    if stats.has_so3:
         so3 = stats.so3_err[~np.isnan(stats.so3_err) & (True if count_missing else present)]
-    if has_heading:
+    if stats.has_heading:
         heading = stats.heading_err[~np.isnan(stats.heading_err) & (True if count_missing else present)]
     # (1 + cos err) / 2 where predicted, else 0: the same operations in place (no temporaries)
     similarity = np.deg2rad(err_all)
@@ -218,7 +216,7 @@ def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
     similarity += 1.0
     similarity /= 2.0
     similarity[~present] = 0.0
-    pooled = PooledYaw(
+    return ScoredBoxes(
         err=err_all if count_missing else err_all[present], n_labelled=n_all,
         n_missing=int(n_all - np.count_nonzero(present)), similarity=similarity,
         # the floor already stands in loglik where a distribution is missing
@@ -226,7 +224,15 @@ def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
         hpd_above=(stats.hpd_above if count_missing else stats.hpd_above[present]) if stats.has_probs else None,
         pair_steady=stats.pair_steady, pair_flip=stats.pair_flip, pair_jit=stats.pair_jit, so3_err=so3,
         heading_err=heading)
-    return compute_yaw(pooled, has_probs=stats.has_probs, has_so3=has_so3, has_heading=has_heading)
+
+
+def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
+    """Metric values (docs/metrics.md, ``metrics.yaw``) from pooled statistics (see
+    :func:`scored_boxes` for ``count_missing``). Keys for distributions (``loglik``, ``coverage*``)
+    appear only when ``stats.has_probs``; ``so3_*`` only where full-rotation ground truth exists."""
+    boxes = scored_boxes(stats, count_missing=count_missing)
+    return finalize_yaw(boxes, has_probs=stats.has_probs, has_so3=boxes.so3_err is not None,
+                        has_heading=boxes.heading_err is not None)
 
 
 # --- building statistics for one video --------------------------------------------------------------

@@ -38,7 +38,9 @@ def empty_sequence(name: str = "") -> TrackingSequence:
 
 class TrackingResult(NamedTuple):
     """What every engine's ``compute_tracking`` returns: the combined fields of ``metrics.tracking``,
-    the fields per sequence name, and (with ``with_curves``) the combined per-alpha HOTA-family values."""
+    the fields per sequence name, and (with ``with_curves``) the combined per-alpha HOTA-family values.
+    (Its ``statistics`` argument, a dict, receives each sequence's TrackEval-style statistics, name ->
+    :class:`~boatbench.scoring.registry.TrackEvalDicts`: what intervals and parts combine.)"""
 
     combined: dict
     per_sequence: dict

@@ -16,8 +16,9 @@ Same definitions and numbers as TrackEval (the reference engine holds it to 1e-9
    overlap (IoU >= 0.5) at least once; it is solved per connected component (sparse), so memory
    grows with the overlapping pairs, not with the square of the number of ids.
 
-Results are TrackEval-style dicts (``HOTA_TP`` ...), turned into fields by
-:mod:`~boatbench.scoring.engine.fields`.
+Per sequence the engine computes TrackEval's sufficient statistics only (``HOTA_TP`` ...,
+``CLR_TP`` ..., ``IDTP`` ..., as :data:`boatbench.scoring.registry.TRACKING_STATISTICS` declares
+them); sequences are combined and every field finalized by the registry's entries.
 """
 
 from __future__ import annotations
@@ -26,8 +27,10 @@ import os
 
 import numpy as np
 
+from boatbench.scoring.registry import TrackEvalDicts
+
 from .base import TrackingSequence, empty_sequence
-from .fields import ALPHAS, tracking_result
+from .fields import ALPHAS, statistics_result
 from .lsa import linear_sum_assignment
 from .pairs import FramePairs
 
@@ -67,237 +70,198 @@ def _unique_counts(values) -> tuple[np.ndarray, np.ndarray]:
 
 
 class _Prepared:
-    """One sequence: boxes sorted by time step, ids relabelled 0..N-1, overlapping pairs."""
+    """One sequence: boxes sorted by time step, ids relabelled 0..N-1, overlapping pairs.
+
+    ``pairs``: the :class:`FramePairs`; ``gt_label`` / ``tr_label``: each sorted box's id label;
+    ``n_gt_ids`` / ``n_tr_ids``: distinct ids; ``gt_id_boxes`` / ``tr_id_boxes``: boxes per id label;
+    ``pair_gt`` / ``pair_tr``: the id labels of each overlapping pair's two boxes."""
 
     def __init__(self, seq: TrackingSequence):
-        fp = seq.pairs
-        if not (isinstance(fp, FramePairs) and fp.normalised and fp.num_frames == seq.num_frames
-                and len(fp.g_t) == len(seq.gt_t) and len(fp.p_t) == len(seq.tr_t)):
+        pairs = seq.pairs
+        if not (isinstance(pairs, FramePairs) and pairs.normalised and pairs.num_frames == seq.num_frames
+                and len(pairs.g_t) == len(seq.gt_t) and len(pairs.p_t) == len(seq.tr_t)):
             try:
-                fp = FramePairs(seq.gt_t, seq.gt_bbox, seq.tr_t, seq.tr_bbox, seq.num_frames, normalised=True)
+                pairs = FramePairs(seq.gt_t, seq.gt_bbox, seq.tr_t, seq.tr_bbox, seq.num_frames, normalised=True)
             except ValueError as exc:
                 raise ValueError(f"sequence {seq.name!r}: {exc}") from None
-        self.fp = fp
-        self.num_frames = fp.num_frames
-        gt_uniq, gt_lab = _unique_inverse(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[fp.g_order])
-        tr_uniq, tr_lab = _unique_inverse(np.asarray(seq.tr_id, dtype=np.int64).reshape(-1)[fp.p_order])
-        self.gt_lab, self.tr_lab = gt_lab.reshape(-1), tr_lab.reshape(-1)
-        self.G, self.T = len(gt_uniq), len(tr_uniq)
-        self.n_gt, self.n_tr = len(self.gt_lab), len(self.tr_lab)
-        for t, lab, m in ((fp.g_t, self.gt_lab, self.G), (fp.p_t, self.tr_lab, self.T)):
-            code = np.sort(t * max(m, 1) + lab)
+        self.pairs = pairs
+        self.num_frames = pairs.num_frames
+        gt_uniq, gt_label = _unique_inverse(np.asarray(seq.gt_id, dtype=np.int64).reshape(-1)[pairs.g_order])
+        tr_uniq, tr_label = _unique_inverse(np.asarray(seq.tr_id, dtype=np.int64).reshape(-1)[pairs.p_order])
+        self.gt_label, self.tr_label = gt_label.reshape(-1), tr_label.reshape(-1)
+        self.n_gt_ids, self.n_tr_ids = len(gt_uniq), len(tr_uniq)
+        self.n_gt, self.n_tr = len(self.gt_label), len(self.tr_label)
+        for step, label, n_ids in ((pairs.g_t, self.gt_label, self.n_gt_ids), (pairs.p_t, self.tr_label, self.n_tr_ids)):
+            code = np.sort(step * max(n_ids, 1) + label)
             if np.any(code[1:] == code[:-1]):
                 raise ValueError(f"sequence {seq.name!r}: an id occurs twice in one time step")
-        self.gc = np.bincount(self.gt_lab, minlength=self.G).astype(np.float64)
-        self.tc = np.bincount(self.tr_lab, minlength=self.T).astype(np.float64)
-        self.p_g = self.gt_lab[fp.gr]
-        self.p_t = self.tr_lab[fp.pr]
+        self.gt_id_boxes = np.bincount(self.gt_label, minlength=self.n_gt_ids).astype(np.float64)
+        self.tr_id_boxes = np.bincount(self.tr_label, minlength=self.n_tr_ids).astype(np.float64)
+        self.pair_gt = self.gt_label[pairs.gr]
+        self.pair_tr = self.tr_label[pairs.pr]
+
+    def id_pair_code(self, gt_label, tr_label):
+        """One integer per (gt id, tracker id) label pair."""
+        return gt_label * self.n_tr_ids + tr_label
 
 
 # --------------------------------------------------------------------------------------------
 # HOTA
 
 
-def _hota(pr: _Prepared) -> dict:
-    res = {k: np.zeros(_N_ALPHA) for k in ("HOTA", "DetA", "AssA", "DetRe", "DetPr", "AssRe", "AssPr",
-                                           "LocA", "OWTA", "HOTA_TP", "HOTA_FN", "HOTA_FP")}
-    n_gt, n_tr = pr.n_gt, pr.n_tr
+def _hota(seq: _Prepared) -> dict:
+    """HOTA's statistics of one sequence: per alpha ``HOTA_TP/FN/FP`` and ``AssA/AssRe/AssPr/LocA``."""
+    res = {k: np.zeros(_N_ALPHA) for k in ("HOTA_TP", "HOTA_FN", "HOTA_FP", "AssA", "AssRe", "AssPr")}
+    n_gt, n_tr = seq.n_gt, seq.n_tr
     if n_tr == 0 or n_gt == 0:
         res["HOTA_FN" if n_tr == 0 else "HOTA_FP"] = float(n_gt or n_tr) * np.ones(_N_ALPHA)
         res["LocA"] = np.ones(_N_ALPHA)
-        res.update({"HOTA(0)": 0, "LocA(0)": 1.0, "HOTALocA(0)": 0})
         return res
+    pairs = seq.pairs
     # Global alignment of the overlapping id pairs (time-ordered sums, as TrackEval adds them).
-    codes = pr.p_g * pr.T + pr.p_t
-    ucode, inv = _unique_inverse(codes)
-    pmc = np.bincount(inv, weights=pr.fp.simiou, minlength=len(ucode))
-    ug, ut = ucode // pr.T, ucode % pr.T
-    align = pmc / (pr.gc[ug] + pr.tc[ut] - pmc)
-    score = align[inv] * pr.fp.sim
+    id_pair, pair_of = _unique_inverse(seq.id_pair_code(seq.pair_gt, seq.pair_tr))
+    overlap_sum = np.bincount(pair_of, weights=pairs.simiou, minlength=len(id_pair))
+    pair_gt_id, pair_tr_id = id_pair // seq.n_tr_ids, id_pair % seq.n_tr_ids
+    alignment = overlap_sum / (seq.gt_id_boxes[pair_gt_id] + seq.tr_id_boxes[pair_tr_id] - overlap_sum)
+    score = alignment[pair_of] * pairs.sim
     support = score > 0
-    bad_frames = pr.fp.conflict_frames(support)
-    take = support & ~bad_frames[pr.fp.f]
-    m_g, m_t, m_sim = [pr.p_g[take]], [pr.p_t[take]], [pr.fp.sim[take]]
-    bad = np.flatnonzero(bad_frames)
-    if bad.size:
+    conflict = pairs.conflict_frames(support)
+    take = support & ~conflict[pairs.f]
+    match_gt, match_tr, match_sim = [seq.pair_gt[take]], [seq.pair_tr[take]], [pairs.sim[take]]
+    conflict_frames = np.flatnonzero(conflict)
+    if conflict_frames.size:
         # one Hungarian per conflicting frame on its dense (gt, prediction) matrices, as
         # FramePairs.dense builds them; the frames' pair ranges and offsets looked up at once
-        fp = pr.fp
-        los = np.searchsorted(fp.f, bad, "left").tolist()
-        his = np.searchsorted(fp.f, bad, "right").tolist()
-        gs, ps = fp.gs[bad].tolist(), fp.ps[bad].tolist()
-        ng, np_ = fp.ng[bad].tolist(), fp.np_[bad].tolist()
-        g_rows, p_rows, sims = [], [], []
-        for lo, hi, g0, p0, a, b in zip(los, his, gs, ps, ng, np_):
-            i, j = fp.gr[lo:hi] - g0, fp.pr[lo:hi] - p0
+        los = np.searchsorted(pairs.f, conflict_frames, "left").tolist()
+        his = np.searchsorted(pairs.f, conflict_frames, "right").tolist()
+        gt_start, pred_start = pairs.gs[conflict_frames].tolist(), pairs.ps[conflict_frames].tolist()
+        n_gt_in, n_pred_in = pairs.ng[conflict_frames].tolist(), pairs.np_[conflict_frames].tolist()
+        gt_rows, pred_rows, sims = [], [], []
+        for lo, hi, g0, p0, a, b in zip(los, his, gt_start, pred_start, n_gt_in, n_pred_in):
+            i, j = pairs.gr[lo:hi] - g0, pairs.pr[lo:hi] - p0
             sim = np.zeros((a, b))
-            sim[i, j] = fp.sim[lo:hi]
+            sim[i, j] = pairs.sim[lo:hi]
             weight = np.zeros((a, b))
             weight[i, j] = score[lo:hi]
             rows, cols = linear_sum_assignment(-weight)
-            s = sim[rows, cols]
-            keep = s > 0
-            g_rows.append(rows[keep] + g0)
-            p_rows.append(cols[keep] + p0)
-            sims.append(s[keep])
-        m_g.append(pr.gt_lab[np.concatenate(g_rows)])
-        m_t.append(pr.tr_lab[np.concatenate(p_rows)])
-        m_sim.append(np.concatenate(sims))
-    m_g, m_t, m_sim = np.concatenate(m_g), np.concatenate(m_t), np.concatenate(m_sim)
+            matched = sim[rows, cols]
+            keep = matched > 0
+            gt_rows.append(rows[keep] + g0)
+            pred_rows.append(cols[keep] + p0)
+            sims.append(matched[keep])
+        match_gt.append(seq.gt_label[np.concatenate(gt_rows)])
+        match_tr.append(seq.tr_label[np.concatenate(pred_rows)])
+        match_sim.append(np.concatenate(sims))
+    match_gt, match_tr, match_sim = np.concatenate(match_gt), np.concatenate(match_tr), np.concatenate(match_sim)
     # passes[i]: number of alphas at which match i counts (alphas ascending).
-    passes = np.searchsorted(_ALPHA_THR, m_sim, side="right")
+    passes = np.searchsorted(_ALPHA_THR, match_sim, side="right")
     per_pass = np.bincount(passes, minlength=_N_ALPHA + 1)
     tp = np.cumsum(per_pass[::-1])[::-1][1:].astype(np.float64)            # (19,)
-    loc = np.cumsum(np.bincount(passes, weights=m_sim, minlength=_N_ALPHA + 1)[::-1])[::-1][1:]
+    loc = np.cumsum(np.bincount(passes, weights=match_sim, minlength=_N_ALPHA + 1)[::-1])[::-1][1:]
     res["HOTA_TP"] = tp
     res["HOTA_FN"] = n_gt - tp
     res["HOTA_FP"] = n_tr - tp
     # Association: matches per id pair and alpha.
-    mcode, minv = _unique_inverse(m_g * pr.T + m_t)
-    hist = np.bincount(minv * (_N_ALPHA + 1) + passes, minlength=len(mcode) * (_N_ALPHA + 1))
-    hist = hist.reshape(len(mcode), _N_ALPHA + 1)
-    mc = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:].astype(np.float64)  # (U, 19)
-    gcm = pr.gc[mcode // pr.T][:, None]
-    tcm = pr.tc[mcode % pr.T][:, None]
+    matched_pair, matched_of = _unique_inverse(seq.id_pair_code(match_gt, match_tr))
+    hist = np.bincount(matched_of * (_N_ALPHA + 1) + passes, minlength=len(matched_pair) * (_N_ALPHA + 1))
+    hist = hist.reshape(len(matched_pair), _N_ALPHA + 1)
+    matches = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:].astype(np.float64)  # (id pairs, 19)
+    gt_boxes = seq.gt_id_boxes[matched_pair // seq.n_tr_ids][:, None]
+    tr_boxes = seq.tr_id_boxes[matched_pair % seq.n_tr_ids][:, None]
     denom_tp = np.maximum(1, tp)
-    res["AssA"] = np.sum(mc * (mc / np.maximum(1, gcm + tcm - mc)), axis=0) / denom_tp
-    res["AssRe"] = np.sum(mc * (mc / np.maximum(1, gcm)), axis=0) / denom_tp
-    res["AssPr"] = np.sum(mc * (mc / np.maximum(1, tcm)), axis=0) / denom_tp
+    res["AssA"] = np.sum(matches * (matches / np.maximum(1, gt_boxes + tr_boxes - matches)), axis=0) / denom_tp
+    res["AssRe"] = np.sum(matches * (matches / np.maximum(1, gt_boxes)), axis=0) / denom_tp
+    res["AssPr"] = np.sum(matches * (matches / np.maximum(1, tr_boxes)), axis=0) / denom_tp
     res["LocA"] = np.maximum(1e-10, loc) / np.maximum(1e-10, tp)
-    return _hota_final(res)
-
-
-def _hota_final(res: dict) -> dict:
-    tp, fn, fp = res["HOTA_TP"], res["HOTA_FN"], res["HOTA_FP"]
-    res["DetRe"] = tp / np.maximum(1, tp + fn)
-    res["DetPr"] = tp / np.maximum(1, tp + fp)
-    res["DetA"] = tp / np.maximum(1, tp + fn + fp)
-    res["HOTA"] = np.sqrt(res["DetA"] * res["AssA"])
-    res["OWTA"] = np.sqrt(res["DetRe"] * res["AssA"])
-    res["HOTA(0)"] = res["HOTA"][0]
-    res["LocA(0)"] = res["LocA"][0]
-    res["HOTALocA(0)"] = res["HOTA(0)"] * res["LocA(0)"]
     return res
-
-
-def _hota_combine(all_res: list[dict]) -> dict:
-    res = {k: sum(r[k] for r in all_res) for k in ("HOTA_TP", "HOTA_FN", "HOTA_FP")}
-    for k in ("AssRe", "AssPr", "AssA"):
-        res[k] = sum(r[k] * r["HOTA_TP"] for r in all_res) / np.maximum(1.0, res["HOTA_TP"])
-    loc = sum(r["LocA"] * r["HOTA_TP"] for r in all_res)
-    res["LocA"] = np.maximum(1e-10, loc) / np.maximum(1e-10, res["HOTA_TP"])
-    res = {k: np.broadcast_to(np.asarray(v, dtype=float), ALPHAS.shape).copy() for k, v in res.items()}
-    return _hota_final(res)
 
 
 # --------------------------------------------------------------------------------------------
 # CLEAR
 
 
-_CLEAR_INT = ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MT", "PT", "ML", "Frag", "CLR_Frames")
-_CLEAR_FLOAT = ("MOTA", "MOTP", "MODA", "CLR_Re", "CLR_Pr", "MTR", "PTR", "MLR", "sMOTA",
-                "CLR_F1", "FP_per_frame", "MOTAL", "MOTP_sum")
+#: CLEAR's statistics (TrackEval's names).
+_CLEAR_STATISTICS = ("CLR_TP", "CLR_FN", "CLR_FP", "IDSW", "MT", "PT", "ML", "Frag", "CLR_Frames", "MOTP_sum")
 
 
-def _clear_matches(pr: _Prepared):
+def _clear_matches(seq: _Prepared):
     """CLEAR's per-frame matches as (frame, gt label, tracker label, IoU), time-ordered."""
-    support = pr.fp.sim >= _THRESHOLD - _EPS
-    bad_frames = pr.fp.conflict_frames(support)
-    take = support & ~bad_frames[pr.fp.f]
-    f_all, g_all, t_all, s_all = pr.fp.f[take], pr.p_g[take], pr.p_t[take], pr.fp.sim[take]
-    bad = np.flatnonzero(bad_frames)
-    if not bad.size:
-        return f_all, g_all, t_all, s_all
+    pairs = seq.pairs
+    support = pairs.sim >= _THRESHOLD - _EPS
+    conflict = pairs.conflict_frames(support)
+    take = support & ~conflict[pairs.f]
+    frame, gt, tr, sim_all = pairs.f[take], seq.pair_gt[take], seq.pair_tr[take], pairs.sim[take]
+    conflict_frames = np.flatnonzero(conflict)
+    if not conflict_frames.size:
+        return frame, gt, tr, sim_all
     # Conflicting frames, in time order; each needs the matches of the previous active frame.
-    prev_active = np.full(pr.num_frames, -1)
-    prev_active[pr.fp.active_frames[1:]] = pr.fp.active_frames[:-1]
+    prev_active = np.full(seq.num_frames, -1)
+    prev_active[pairs.active_frames[1:]] = pairs.active_frames[:-1]
     solved = {}
     extra = []
-    for f in bad:
+    for f in conflict_frames:
         p = prev_active[f]
-        prev = np.full(pr.G, -1)
+        previous_match = np.full(seq.n_gt_ids, -1)
         if p >= 0:
             if p in solved:
-                pg, pt = solved[p]
+                prev_gt, prev_tr = solved[p]
             else:
-                lo, hi = np.searchsorted(f_all, p, "left"), np.searchsorted(f_all, p, "right")
-                pg, pt = g_all[lo:hi], t_all[lo:hi]
-            prev[pg] = pt
-        lo, hi = pr.fp.frame_slice(f)
-        sim = pr.fp.dense(f, pr.fp.sim, lo, hi)
-        gl = pr.gt_lab[pr.fp.gs[f]:pr.fp.gs[f] + pr.fp.ng[f]]
-        tl = pr.tr_lab[pr.fp.ps[f]:pr.fp.ps[f] + pr.fp.np_[f]]
-        score = 1000 * (tl[None, :] == prev[gl][:, None]) + sim
+                lo, hi = np.searchsorted(frame, p, "left"), np.searchsorted(frame, p, "right")
+                prev_gt, prev_tr = gt[lo:hi], tr[lo:hi]
+            previous_match[prev_gt] = prev_tr
+        lo, hi = pairs.frame_slice(f)
+        sim = pairs.dense(f, pairs.sim, lo, hi)
+        gt_in = seq.gt_label[pairs.gs[f]:pairs.gs[f] + pairs.ng[f]]
+        tr_in = seq.tr_label[pairs.ps[f]:pairs.ps[f] + pairs.np_[f]]
+        score = 1000 * (tr_in[None, :] == previous_match[gt_in][:, None]) + sim
         score[sim < _THRESHOLD - _EPS] = 0
         rows, cols = linear_sum_assignment(-score)
         keep = score[rows, cols] > 0 + _EPS
         rows, cols = rows[keep], cols[keep]
-        solved[f] = (gl[rows], tl[cols])
-        extra.append((np.full(len(rows), f), gl[rows], tl[cols], sim[rows, cols]))
-    f_all, g_all, t_all, s_all = (np.concatenate([a] + [e[i] for e in extra])
-                                  for i, a in enumerate((f_all, g_all, t_all, s_all)))
-    order = np.argsort(f_all, kind="stable")
-    return f_all[order], g_all[order], t_all[order], s_all[order]
+        solved[f] = (gt_in[rows], tr_in[cols])
+        extra.append((np.full(len(rows), f), gt_in[rows], tr_in[cols], sim[rows, cols]))
+    frame, gt, tr, sim_all = (np.concatenate([a] + [e[i] for e in extra])
+                              for i, a in enumerate((frame, gt, tr, sim_all)))
+    order = np.argsort(frame, kind="stable")
+    return frame[order], gt[order], tr[order], sim_all[order]
 
 
-def _clear(pr: _Prepared) -> dict:
-    res = {k: 0 for k in _CLEAR_INT + _CLEAR_FLOAT}
-    n_gt, n_tr = pr.n_gt, pr.n_tr
+def _clear(seq: _Prepared) -> dict:
+    """CLEAR's statistics of one sequence (counts and the IoU sum of the matches)."""
+    res = {k: 0 for k in _CLEAR_STATISTICS}
+    n_gt, n_tr = seq.n_gt, seq.n_tr
     if n_tr == 0:
-        res.update(CLR_FN=n_gt, ML=pr.G, MLR=1.0)
+        res.update(CLR_FN=n_gt, ML=seq.n_gt_ids)
         return res
     if n_gt == 0:
-        res.update(CLR_FP=n_tr, MLR=1.0)
+        res.update(CLR_FP=n_tr)
         return res
-    f, g, t, s = _clear_matches(pr)
-    tp = len(f)
+    frame, gt, tr, sim = _clear_matches(seq)
+    tp = len(frame)
     res["CLR_TP"], res["CLR_FN"], res["CLR_FP"] = tp, n_gt - tp, n_tr - tp
-    res["MOTP_sum"] = float(np.sum(s))
+    res["MOTP_sum"] = float(np.sum(sim))
     # IDSW: a gt id matched to a tracker id other than the one it was last matched to.
-    order = np.lexsort((f, g))
-    g_o, t_o, f_o = g[order], t[order], f[order]
-    same_g = g_o[1:] == g_o[:-1]
-    res["IDSW"] = int(np.sum(same_g & (t_o[1:] != t_o[:-1])))
+    order = np.lexsort((frame, gt))
+    gt_o, tr_o, frame_o = gt[order], tr[order], frame[order]
+    same_gt = gt_o[1:] == gt_o[:-1]
+    res["IDSW"] = int(np.sum(same_gt & (tr_o[1:] != tr_o[:-1])))
     # Frag: a gt id tracked in an active frame but not in the active frame before it.
-    active_index = np.full(pr.num_frames, -1)
-    active_index[pr.fp.active_frames] = np.arange(len(pr.fp.active_frames))
-    a_o = active_index[f_o]
-    starts = np.ones(len(g_o), bool)
-    starts[1:] = ~(same_g & (a_o[1:] == a_o[:-1] + 1))
-    n_starts = np.bincount(g_o[starts], minlength=pr.G)
+    active_index = np.full(seq.num_frames, -1)
+    active_index[seq.pairs.active_frames] = np.arange(len(seq.pairs.active_frames))
+    active_o = active_index[frame_o]
+    starts = np.ones(len(gt_o), bool)
+    starts[1:] = ~(same_gt & (active_o[1:] == active_o[:-1] + 1))
+    n_starts = np.bincount(gt_o[starts], minlength=seq.n_gt_ids)
     res["Frag"] = int(np.sum(n_starts[n_starts > 0] - 1))
     # MT / PT / ML from the share of its frames in which each gt id is matched.
-    matched = np.bincount(g, minlength=pr.G)
-    ratio = matched[pr.gc > 0] / pr.gc[pr.gc > 0]
+    matched = np.bincount(gt, minlength=seq.n_gt_ids)
+    has_boxes = seq.gt_id_boxes > 0
+    ratio = matched[has_boxes] / seq.gt_id_boxes[has_boxes]
     res["MT"] = int(np.sum(ratio > 0.8))
     res["PT"] = int(np.sum(ratio >= 0.2)) - res["MT"]
-    res["ML"] = pr.G - res["MT"] - res["PT"]
-    res["CLR_Frames"] = pr.num_frames
-    return _clear_final(res)
-
-
-def _clear_final(res: dict) -> dict:
-    tp, fn, fp, idsw = res["CLR_TP"], res["CLR_FN"], res["CLR_FP"], res["IDSW"]
-    n_ids = res["MT"] + res["ML"] + res["PT"]
-    res["MTR"] = res["MT"] / np.maximum(1.0, n_ids)
-    res["MLR"] = res["ML"] / np.maximum(1.0, n_ids)
-    res["PTR"] = res["PT"] / np.maximum(1.0, n_ids)
-    res["CLR_Re"] = tp / np.maximum(1.0, tp + fn)
-    res["CLR_Pr"] = tp / np.maximum(1.0, tp + fp)
-    res["MODA"] = (tp - fp) / np.maximum(1.0, tp + fn)
-    res["MOTA"] = (tp - fp - idsw) / np.maximum(1.0, tp + fn)
-    res["MOTP"] = res["MOTP_sum"] / np.maximum(1.0, tp)
-    res["sMOTA"] = (res["MOTP_sum"] - fp - idsw) / np.maximum(1.0, tp + fn)
-    res["CLR_F1"] = tp / np.maximum(1.0, tp + 0.5 * fn + 0.5 * fp)
-    res["FP_per_frame"] = fp / np.maximum(1.0, res["CLR_Frames"])
-    safe_log_idsw = np.log10(idsw) if idsw > 0 else idsw
-    res["MOTAL"] = (tp - fp - safe_log_idsw) / np.maximum(1.0, tp + fn)
+    res["ML"] = seq.n_gt_ids - res["MT"] - res["PT"]
+    res["CLR_Frames"] = seq.num_frames
     return res
-
-
-def _clear_combine(all_res: list[dict]) -> dict:
-    res = {k: sum(r[k] for r in all_res) for k in _CLEAR_INT + ("MOTP_sum",)}
-    return _clear_final(res)
 
 
 # --------------------------------------------------------------------------------------------
@@ -383,48 +347,31 @@ def max_weight_matching(rows: np.ndarray, cols: np.ndarray, weights: np.ndarray,
     return total
 
 
-def _identity(pr: _Prepared) -> dict:
-    res = {"IDF1": 0, "IDR": 0, "IDP": 0, "IDTP": 0, "IDFN": 0, "IDFP": 0}
-    n_gt, n_tr = pr.n_gt, pr.n_tr
+def _identity(seq: _Prepared) -> dict:
+    """Identity's statistics of one sequence: ``IDTP``, ``IDFN``, ``IDFP``."""
+    res = {"IDTP": 0, "IDFN": 0, "IDFP": 0}
+    n_gt, n_tr = seq.n_gt, seq.n_tr
     if n_tr == 0:
         res["IDFN"] = n_gt
         return res
     if n_gt == 0:
         res["IDFP"] = n_tr
         return res
-    hit = pr.fp.sim >= _THRESHOLD
-    ucode, counts = _unique_counts(pr.p_g[hit] * pr.T + pr.p_t[hit])
-    idtp = int(round(max_weight_matching(ucode // pr.T, ucode % pr.T, counts)))
+    hit = seq.pairs.sim >= _THRESHOLD
+    id_pair, overlaps = _unique_counts(seq.id_pair_code(seq.pair_gt[hit], seq.pair_tr[hit]))
+    idtp = int(round(max_weight_matching(id_pair // seq.n_tr_ids, id_pair % seq.n_tr_ids, overlaps)))
     res["IDTP"], res["IDFN"], res["IDFP"] = idtp, n_gt - idtp, n_tr - idtp
-    return _identity_final(res)
-
-
-def _identity_final(res: dict) -> dict:
-    tp, fn, fp = res["IDTP"], res["IDFN"], res["IDFP"]
-    res["IDR"] = tp / np.maximum(1.0, tp + fn)
-    res["IDP"] = tp / np.maximum(1.0, tp + fp)
-    res["IDF1"] = tp / np.maximum(1.0, tp + 0.5 * fp + 0.5 * fn)
     return res
-
-
-def _identity_combine(all_res: list[dict]) -> dict:
-    return _identity_final({k: sum(r[k] for r in all_res) for k in ("IDTP", "IDFN", "IDFP")})
 
 
 # --------------------------------------------------------------------------------------------
 # Entry points
 
 
-def evaluate_sequence(seq: TrackingSequence) -> tuple[dict, dict, dict]:
-    """TrackEval-style (HOTA, CLEAR, Identity) result dicts of one sequence."""
-    pr = _Prepared(seq)
-    return _hota(pr), _clear(pr), _identity(pr)
-
-
-def combine(per: list[tuple[dict, dict, dict]]) -> tuple[dict, dict, dict]:
-    """Pooled (HOTA, CLEAR, Identity) dicts of several sequences (sums, never mean ratios)."""
-    return (_hota_combine([p[0] for p in per]), _clear_combine([p[1] for p in per]),
-            _identity_combine([p[2] for p in per]))
+def evaluate_sequence(seq: TrackingSequence) -> TrackEvalDicts:
+    """TrackEval-style (HOTA, CLEAR, Identity) statistics of one sequence."""
+    prepared = _Prepared(seq)
+    return TrackEvalDicts(_hota(prepared), _clear(prepared), _identity(prepared))
 
 
 def _default_workers(seqs) -> int:
@@ -433,9 +380,9 @@ def _default_workers(seqs) -> int:
     return min(cores, len(seqs)) if boxes >= 200_000 and len(seqs) >= 4 else 1
 
 
-def evaluate_sequences(seqs: list[TrackingSequence], workers: int | None = 1):
-    """``(combined triple, per_sequence {name: triple})``; ``workers`` > 1 spreads sequences
-    over processes (None: automatic, several only for large inputs), with identical results."""
+def evaluate_sequences(seqs: list[TrackingSequence], workers: int | None = 1) -> dict:
+    """``{name: statistics}`` (:func:`evaluate_sequence`) of every sequence; ``workers`` > 1 spreads
+    sequences over processes (None: automatic, several only for large inputs), with identical results."""
     names = [s.name for s in seqs]
     if len(set(names)) != len(names):
         raise ValueError("two sequences share a name")
@@ -448,16 +395,19 @@ def evaluate_sequences(seqs: list[TrackingSequence], workers: int | None = 1):
             results = list(pool.map(evaluate_sequence, seqs, chunksize=max(1, len(seqs) // (4 * workers))))
     else:
         results = [evaluate_sequence(s) for s in seqs]
-    per = dict(zip(names, results))
-    # No sequence at all combines like one empty sequence, as in the reference engine.
-    return combine(results or [evaluate_sequence(empty_sequence())]), per
+    return dict(zip(names, results))
 
 
-def compute_tracking(seqs: list[TrackingSequence], *, with_curves: bool = False, workers: int | None = 1):
-    """HOTA, CLEAR and Identity fields (docs/metrics.md), equal to TrackEval's to 1e-9.
+def compute_tracking(seqs: list[TrackingSequence], *, with_curves: bool = False, workers: int | None = 1,
+                     statistics: dict | None = None):
+    """HOTA, CLEAR and Identity fields (docs/metrics.md), equal to TrackEval's to 1e-9: the
+    sequences' statistics combined and finalized by the registry's entries.
 
     Returns a :class:`~boatbench.scoring.engine.base.TrackingResult` (``curves``: the combined per-alpha
-    HOTA-family values with ``with_curves``, else None).
+    HOTA-family values with ``with_curves``; ``statistics``, a dict, receives the per-sequence statistics).
     """
-    combined, per = evaluate_sequences(seqs, workers=workers)
-    return tracking_result(combined, per, with_curves=with_curves)
+    per = evaluate_sequences(seqs, workers=workers)
+    if statistics is not None:
+        statistics.update(per)
+    # No sequence at all combines like one empty sequence, as in the reference engine.
+    return statistics_result(per, per or {"": evaluate_sequence(empty_sequence())}, with_curves=with_curves)

@@ -13,6 +13,8 @@ import io
 
 import numpy as np
 
+from boatbench.scoring.registry import TrackEvalDicts
+
 from .base import TrackingSequence, empty_sequence
 from .fields import tracking_result
 from .iou import box_iou
@@ -85,11 +87,13 @@ def evaluate_sequences(seqs: list[TrackingSequence]):
     return combined, per
 
 
-def compute_tracking(seqs: list[TrackingSequence], *, with_curves: bool = False):
-    """HOTA, CLEAR and Identity fields (docs/metrics.md) computed by ``trackeval``.
+def compute_tracking(seqs: list[TrackingSequence], *, with_curves: bool = False, statistics: dict | None = None):
+    """HOTA, CLEAR and Identity fields (docs/metrics.md) computed by ``trackeval``, its own final fields.
 
     Returns a :class:`~boatbench.scoring.engine.base.TrackingResult` (``curves``: the combined per-alpha
-    HOTA-family values with ``with_curves``, else None).
+    HOTA-family values with ``with_curves``; ``statistics``, a dict, receives TrackEval's per-sequence dicts).
     """
     combined, per = evaluate_sequences(seqs)
+    if statistics is not None:
+        statistics.update({k: TrackEvalDicts(*v) for k, v in per.items()})
     return tracking_result(combined, per, with_curves=with_curves)
