@@ -87,12 +87,10 @@ def _track_key(d: dict) -> np.ndarray:
 def aggregated(d: dict, method: str, params=None) -> np.ndarray:
     """The method's yaw (degrees) on every box of ``d`` (per video, as ``baseline run`` does)."""
     from boatbench.baselines.aggregate import aggregate_boxes
+    from boatbench.scoring.per_video import by_video
 
-    yaw = d["yaw"].copy()
-    for name in np.unique(d["video"]):
-        rows = np.flatnonzero(d["video"] == name)
-        _, yaw[rows] = aggregate_boxes(d["frame"][rows], d["track"][rows], d["probs"][rows], d["yaw"][rows], method,
-                                       params=params)
+    (yaw,) = by_video(d["video"], lambda _name, f, t, p, y: aggregate_boxes(f, t, p, y, method, params=params)[1:],
+                      d["frame"], d["track"], d["probs"], d["yaw"], start=(d["yaw"],))
     return yaw
 
 
