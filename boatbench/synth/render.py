@@ -98,69 +98,104 @@ class SeaTextures:
         prof = np.convolve(np.concatenate([prof[-30:], prof, prof[:30]]), np.ones(15) / 15, "same")[30:-30]
         self.coast_profile = (prof - prof.min()) / (np.ptp(prof) + 1e-9)
         self.coast_mask = _spectral_field(rng, 720, 2.5, 0.0, 1.0)[0][0] > -0.2
+        self.corners = [corner_table(t) for t in self.layers]
+        self.cloud_corners = corner_table(self.cloud[..., None])
+
+
+def _wrap(i: np.ndarray, n: int) -> np.ndarray:
+    """``i mod n`` (non-negative) of integer indices; a bit mask when ``n`` is a power of two."""
+    return i & (n - 1) if n & (n - 1) == 0 else i % n
 
 
 def _lookup(table, a, b):
     """Nearest-texel lookup in a periodic table (``a`` along columns, ``b`` along rows)."""
     n = table.shape[0]
-    i = np.floor(a).astype(np.int64) % n
-    j = np.floor(b).astype(np.int64) % n
+    i = _wrap(np.floor(a).astype(np.int64), n)
+    j = _wrap(np.floor(b).astype(np.int64), n)
     return table[j, i]
 
 
-def _lookup_bilinear(table, a, b):
-    """Bilinear lookup in a periodic (N, N, C) table (``a`` along columns, ``b`` along rows)."""
+def corner_table(table: np.ndarray) -> np.ndarray:
+    """(N * N, C, 4) float32 of a periodic (N, N, C) table: per texel and channel its value and
+    those of its column, row and diagonal neighbours (wrapping), so that a bilinear lookup is one
+    gather."""
     n = table.shape[0]
-    flat = table.reshape(n * n, -1)
+    right = np.roll(table, -1, axis=1)
+    down = np.roll(table, -1, axis=0)
+    both = np.roll(down, -1, axis=1)
+    return np.ascontiguousarray(np.stack([table, right, down, both], -1).reshape(n * n, table.shape[2], 4),
+                                np.float32)
+
+
+def _lookup_bilinear(table, a, b, corners=None):
+    """Bilinear lookup in a periodic (N, N, C) table (``a`` along columns, ``b`` along rows);
+    ``corners``: its :func:`corner_table` (computed here when not given)."""
+    n = table.shape[0]
+    if corners is None:
+        corners = corner_table(table)
     fa, fb = np.floor(a), np.floor(b)
-    wa = (a - fa).astype(np.float32)[:, None]
-    wb = (b - fb).astype(np.float32)[:, None]
-    i0 = fa.astype(np.int64) % n
-    j0 = (fb.astype(np.int64) % n) * n
-    i1 = (i0 + 1) % n
-    j1 = (j0 + n) % (n * n)
-    top = np.take(flat, j0 + i0, axis=0)
-    top += (np.take(flat, j0 + i1, axis=0) - top) * wa
-    bot = np.take(flat, j1 + i0, axis=0)
-    bot += (np.take(flat, j1 + i1, axis=0) - bot) * wa
-    top += (bot - top) * wb
-    return top
+    wa = (a - fa).astype(np.float32)
+    wb = (b - fb).astype(np.float32)
+    q = np.take(corners, _wrap(fb.astype(np.int64), n) * n + _wrap(fa.astype(np.int64), n), axis=0)
+    w = np.stack([(1 - wa) * (1 - wb), wa * (1 - wb), (1 - wa) * wb, wa * wb], -1)
+    return np.einsum("nck,nk->nc", q, w)
 
 
 # --- background -------------------------------------------------------------------------------
 
+def _unit(x, y, z):
+    """Components of ``(x, y, z) / |(x, y, z)|`` (arrays of one shape)."""
+    inv = 1.0 / np.sqrt(x * x + y * y + z * z)
+    return x * inv, y * inv, z * inv
+
+
+def _mix(weights, colours) -> np.ndarray:
+    """(N, 3) float32 ``sum_k weights[k] * colours[k]`` of (N,) weights and RGB colours (channel by
+    channel: no BLAS call, whose threads only wait on a loaded machine)."""
+    out = np.empty((len(weights[0]), 3), np.float32)
+    for c in range(3):
+        acc = weights[0] * np.float32(colours[0][c])
+        for w, col in zip(weights[1:], colours[1:]):
+            acc += w * np.float32(col[c])
+        out[:, c] = acc
+    return out
+
+
 def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random.Generator):
-    """Sea and sky: ``(PIL image, glint map at reduced resolution, foam texture (H, W) in 0..1)``."""
+    """Sea and sky: ``(PIL image, glint map at reduced resolution, foam texture (H, W) in 0..1)``.
+
+    Per pixel of the reduced grid, in float32 and one component array per axis (the colour of a
+    pixel is a per-pixel weight vector times a small per-video colour matrix)."""
     W, H, K, s = scene.width, scene.height, scene.K, SEA_SCALE
     cam, sea = scene.cam, scene.sea
     w, h = (W + s - 1) // s, (H + s - 1) // s
     u = (np.arange(w, dtype=np.float32) + 0.5) * s
     v = (np.arange(h, dtype=np.float32) + 0.5) * s
     M = camera_axes(cam.heading[frame], cam.pitch[frame], cam.roll[frame]).astype(np.float32)
-    dc = np.stack(np.broadcast_arrays((u[None, :] - K.cx) / K.fx, (v[:, None] - K.cy) / K.fy,
-                                      np.ones((1, 1), np.float32)), -1)
-    d = dc @ M.T
-    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    a = ((u - K.cx) / K.fx)[None, :]
+    b = ((v - K.cy) / K.fy)[:, None]
+    dx, dy, dz = _unit(*(a * M[k, 0] + b * M[k, 1] + M[k, 2] for k in range(3)))     # ray directions, ENU
     t_s = float(cam.timestamp[frame])
     sa, se = np.deg2rad(scene.sun_azimuth), np.deg2rad(scene.sun_elevation)
     sun = np.array([np.cos(se) * np.sin(sa), np.cos(se) * np.cos(sa), np.sin(se)], np.float32)
     zen, hor = sea["sky_zenith"].astype(np.float32), sea["sky_horizon"].astype(np.float32)
+    haze = sea["haze"].astype(np.float32)
     strength = sea["sun_strength"]
 
-    def sky_color(dz):
-        wgt = np.clip(dz / 0.6, 0, 1)[..., None] ** 0.6
-        return hor * (1 - wgt) + zen * wgt
+    def sky_weight(z):
+        """Weight of the zenith colour against the horizon's for rays of elevation sine ``z``."""
+        return np.clip(np.clip(z, 0, 1) / 0.6, 0, 1) ** 0.6
 
     out = np.empty((h, w, 3), np.float32)
-    below = d[..., 2] < -1e-4
+    below = dz < -1e-4
     alt = float(cam.altitude[frame])
     # sea
-    ds = d[below]
-    tt = alt / (-ds[:, 2])
-    ge = float(cam.east[frame]) + tt * ds[:, 0]
-    gn = float(cam.north[frame]) + tt * ds[:, 1]
+    ex, ey, ez = dx[below], dy[below], dz[below]
+    tt = alt / (-ez)
+    ge = float(cam.east[frame]) + tt * ex
+    gn = float(cam.north[frame]) + tt * ey
     dist = tt
-    footprint = dist * s / K.fx / np.maximum(-ds[:, 2], 0.08)
+    footprint = dist * s / K.fx / np.maximum(-ez, 0.08)
     wd = np.deg2rad(sea["wind_dir"])
     wv = [float(np.sin(wd)), float(np.cos(wd))]
     sx = np.zeros_like(tt)
@@ -169,68 +204,70 @@ def render_background(scene: Scene, tex: SeaTextures, frame: int, rng: np.random
     wind = sea["wind"]
     layers = ((sea["ripple_scale"], 0.10 * wind, 1.2), (sea["ripple_scale"] * 2.37, 0.07 * wind, 1.9),
               (sea["swell_scale"], 0.05, 4.0))
-    for (scale, slope, speed), table in zip(layers, tex.layers):
+    for i, ((scale, slope, speed), table) in enumerate(zip(layers, tex.layers)):
         off = (wv[0] * speed * t_s, wv[1] * speed * t_s)
-        vals = _lookup_bilinear(table, (ge - off[0]) / scale, (gn - off[1]) / scale)
+        vals = _lookup_bilinear(table, (ge - off[0]) / scale, (gn - off[1]) / scale, tex.corners[i])
         fade = np.clip(1.5 * scale / np.maximum(footprint, 1e-6), 0, 1) ** 1.5
         g = slope * fade          # slope tables have unit standard deviation
         sx += vals[:, 1] * g
         sy += vals[:, 2] * g
-        if scale == layers[0][0]:
+        if i == 0:
             crest = vals[:, 0] * fade
         hh += vals[:, 0] * fade
-    nrm = np.stack([-sx, -sy, np.ones_like(sx)], -1)
-    nrm /= np.linalg.norm(nrm, axis=-1, keepdims=True)
-    # the reflection sees a smoother surface than the glint (less aliasing at grazing angles)
-    n_soft = np.stack([-0.5 * sx, -0.5 * sy, np.ones_like(sx)], -1)
-    n_soft /= np.linalg.norm(n_soft, axis=-1, keepdims=True)
-    cos_i = np.clip(-(ds * n_soft).sum(-1), 0.0, 1.0)
+    # the surface normal (-sx, -sy, 1) / |.|, and a smoother one for the reflection (less
+    # aliasing at grazing angles than the glint's)
+    q = sx * sx + sy * sy
+    nz = 1.0 / np.sqrt(q + 1.0)
+    nx, ny = -sx * nz, -sy * nz
+    sz = 1.0 / np.sqrt(0.25 * q + 1.0)
+    cos_i = np.clip(-(ex * (-0.5 * sx * sz) + ey * (-0.5 * sy * sz) + ez * sz), 0.0, 1.0)
     fres = 0.02 + 0.98 * (1 - cos_i) ** 5
-    r_soft = ds + 2 * cos_i[:, None] * n_soft
-    ci = np.clip(-(ds * nrm).sum(-1), 0.0, 1.0)
-    r = ds + 2 * ci[:, None] * nrm
-    lit = 0.95 + 1.6 * strength * (nrm @ sun - sun[2]) + 0.3 * (1 - strength) * (nrm[:, 2] - 1) * 10
-    water = sea["water"].astype(np.float32) * np.clip(lit, 0.5, 1.6)[:, None]
-    water = water * (1.0 + 0.08 * np.clip(hh, -2.5, 2.5)[:, None])
-    refl = 0.8 * sky_color(np.clip(r_soft[:, 2], 0, 1))
-    col = water * (1 - fres[:, None]) + refl * fres[:, None]
-    spec = sea["glint"] * strength * np.clip(r @ sun, 0, 1) ** sea["shininess"]
-    col += spec[:, None] * np.array([1.0, 0.97, 0.9], np.float32)
+    refl_z = ez + 2 * cos_i * sz                        # elevation sine of the reflected ray
+    ci = np.clip(-(ex * nx + ey * ny + ez * nz), 0.0, 1.0)
+    n_sun = nx * sun[0] + ny * sun[1] + nz * sun[2]
+    r_sun = ex * sun[0] + ey * sun[1] + ez * sun[2] + 2 * ci * n_sun     # mirror ray . sun
+    lit = 0.95 + 1.6 * strength * (n_sun - sun[2]) + 0.3 * (1 - strength) * (nz - 1) * 10
+    water_k = np.clip(lit, 0.5, 1.6) * (1.0 + 0.08 * np.clip(hh, -2.5, 2.5))
+    spec = sea["glint"] * strength * np.clip(r_sun, 0, 1) ** sea["shininess"]
     # whitecaps: speckled foam on the highest ripple crests (fine world-fixed noise breaks them up)
     fn = _lookup(tex.layers[1][..., 0], ge / 0.12, gn / 0.12)
     foam = (np.clip((crest - (3.0 - 0.5 * sea["whitecaps"])) / 0.5, 0, 1) * np.clip(fn - 0.8, 0, 1)
             * sea["whitecaps"])
-    col = col * (1 - 0.7 * foam[:, None]) + 0.7 * foam[:, None] * 0.85
     hz = 1 - np.exp(-dist / sea["haze_dist"])
-    col = col * (1 - hz[:, None]) + sea["haze"].astype(np.float32) * hz[:, None]
-    out[below] = col
+    # colour = ((water lit (1 - F) + 0.8 sky(reflection) F + glint) (1 - 0.7 foam) + 0.595 foam) (1 - haze)
+    #          + haze colour * haze
+    keep = (1 - 0.7 * foam) * (1 - hz)
+    f_sky = 0.8 * fres * keep
+    out[below] = _mix([water_k * (1 - fres) * keep, f_sky, f_sky * sky_weight(refl_z), spec * keep,
+                       0.595 * foam * (1 - hz), hz],
+                      [sea["water"], hor, zen - hor, (1.0, 0.97, 0.9), (1.0, 1.0, 1.0), haze])
     # world-anchored foam texture for the wakes (0..1)
     foam_tex = np.full((h, w), 0.5, np.float32)
     foam_tex[below] = np.clip(0.55 + 0.35 * fn, 0, 1)
     # sky (only where visible)
     above = ~below
     if above.any():
-        da = d[above]
-        sc = sky_color(np.clip(da[:, 2], 0, 1))
-        cs = np.clip(da @ sun, 0, 1)
-        sc = sc + strength * (0.5 * cs ** 400 + 0.15 * cs ** 12)[:, None]
-        cz = np.maximum(da[:, 2], 0.02)
-        cl = _lookup_bilinear(tex.cloud[..., None], da[:, 0] / cz * 25 + t_s * 0.3, da[:, 1] / cz * 25)[:, 0]
-        cover = np.clip((cl - 0.3) / 1.2, 0, 1) * np.clip((da[:, 2] - 0.02) / 0.12, 0, 1)
-        sc = sc * (1 - cover[:, None]) + cover[:, None] * np.array([0.92, 0.92, 0.93], np.float32)
-        out[above] = sc
+        ax, ay, az = dx[above], dy[above], dz[above]
+        cs = np.clip(ax * sun[0] + ay * sun[1] + az * sun[2], 0, 1)
+        halo = strength * (0.5 * cs ** 400 + 0.15 * cs ** 12)
+        cz = np.maximum(az, 0.02)
+        cl = _lookup_bilinear(tex.cloud[..., None], ax / cz * 25 + t_s * 0.3, ay / cz * 25, tex.cloud_corners)[:, 0]
+        cover = np.clip((cl - 0.3) / 1.2, 0, 1) * np.clip((az - 0.02) / 0.12, 0, 1)
+        clear = 1 - cover
+        out[above] = _mix([clear, clear * sky_weight(az), clear * halo, cover],
+                          [hor, zen - hor, (1.0, 1.0, 1.0), (0.92, 0.92, 0.93)])
     if sea.get("coast"):
-        az = np.mod(np.rad2deg(np.arctan2(d[..., 0], d[..., 1])), 360)
+        az = np.mod(np.rad2deg(np.arctan2(dx, dy)), 360)
         ai = (az * 2).astype(np.int64) % 720
-        elev = np.rad2deg(np.arcsin(np.clip(d[..., 2], -1, 1)))
+        elev = np.rad2deg(np.arcsin(np.clip(dz, -1, 1)))
         dip = np.rad2deg(np.arctan(alt / sea["coast_dist"]))
         top = 0.15 + 1.6 * tex.coast_profile[ai]
         land = tex.coast_mask[ai] & (elev < top) & (elev > -dip)
         if land.any():
             hzc = 0.85 * (1 - np.exp(-sea["coast_dist"] / (sea["haze_dist"] * 4.0)))
-            lc = sea["coast_color"].astype(np.float32) * (0.85 + 0.3 * ((elev - -dip) / (top + dip + 1e-6)))[..., None]
-            lc = lc * (1 - hzc) + sea["haze"].astype(np.float32) * hzc
-            out[land] = lc[land]
+            shade = 0.85 + 0.3 * ((elev[land] - -dip) / (top[land] + dip + 1e-6))
+            lc = sea["coast_color"].astype(np.float32) * shade[:, None].astype(np.float32)
+            out[land] = lc * (1 - hzc) + haze * hzc
     out *= sea["exposure"]
     # sensor noise: a per-video noise tile at a random offset per frame (cheaper than fresh noise)
     key = (h, w)
@@ -284,8 +321,8 @@ def draw_wakes_and_shadows(img: Image.Image, scene: Scene, frame: int, M, C, vis
             uu, vv, z = _project(Vs, M, C, K)
             if np.all(z > 0.5):
                 F = b.mesh.faces[b.mesh.layers < LAYER_RIG]
-                for f in F:
-                    dsh.polygon([(uu[i], vv[i]) for i in f], fill=150)
+                for pts in _face_points(uu, vv, F):
+                    dsh.polygon(pts, fill=150)
                 any_shade = True
         sp = b.speed[step] if b.speed.size else 0.0
         if sp < 0.4:
@@ -324,7 +361,8 @@ def draw_wakes_and_shadows(img: Image.Image, scene: Scene, frame: int, M, C, vis
                 any_foam = True
     if not (any_foam or any_shade):
         return img
-    # blend only inside the region the masks touch (pad for the blur)
+    # blend only inside the region the masks touch (pad for the blur), and there only on the
+    # pixels a blurred mask reaches (the others would be multiplied by one)
     boxes = [m.getbbox() for m, used in ((shade, any_shade), (foam, any_foam)) if used]
     boxes = [b for b in boxes if b]
     if not boxes:
@@ -334,18 +372,45 @@ def draw_wakes_and_shadows(img: Image.Image, scene: Scene, frame: int, M, C, vis
     x1 = min(max(b[2] for b in boxes) + 4, W)
     y1 = min(max(b[3] for b in boxes) + 4, H)
     box = (x0, y0, x1, y1)
-    arr = np.asarray(img.crop(box), dtype=np.float32)
-    if any_shade:
-        m = np.asarray(shade.crop(box).filter(ImageFilter.BoxBlur(1)), dtype=np.float32)[..., None] / 255.0
-        arr = arr * (1 - 0.45 * m)
-    if any_foam:
-        m = np.asarray(foam.crop(box).filter(ImageFilter.GaussianBlur(1.5)), dtype=np.float32) / 255.0
+    m_shade = _blurred(shade, box, ImageFilter.BoxBlur(1)) if any_shade else None
+    m_foam = _blurred(foam, box, ImageFilter.GaussianBlur(1.5)) if any_foam else None
+    touched = np.zeros((y1 - y0, x1 - x0), bool)
+    for m in (m_shade, m_foam):
+        if m is not None:
+            touched |= m > 0
+    if not touched.any():
+        return img
+    region = np.array(img.crop(box))
+    px = region[touched].astype(np.float32)
+    if m_shade is not None:
+        px *= (1 - 0.45 * m_shade[touched] / 255.0)[:, None]
+    if m_foam is not None:
+        m = m_foam[touched] / 255.0
         if foam_tex is not None:
-            m = m * foam_tex[y0:y1, x0:x1]
-        m = m[..., None]
-        arr = arr * (1 - 0.8 * m) + 0.8 * m * np.array([225, 232, 235], np.float32)
-    img.paste(Image.fromarray(np.clip(arr, 0, 255).astype(np.uint8)), (x0, y0))
+            m = m * foam_tex[y0:y1, x0:x1][touched]
+        m = m[:, None]
+        px = px * (1 - 0.8 * m) + 0.8 * m * np.array([225, 232, 235], np.float32)
+    region[touched] = np.clip(px, 0, 255).astype(np.uint8)
+    img.paste(Image.fromarray(region), (x0, y0))
     return img
+
+
+def _blurred(mask: Image.Image, box, blur) -> np.ndarray:
+    """``mask`` (mode L) blurred by ``blur`` inside ``box``, computed on the padded bounding box of
+    its pixels only (the same values: outside it the mask is 0), as (box height, box width) float32."""
+    x0, y0, x1, y1 = box
+    out = np.zeros((y1 - y0, x1 - x0), np.float32)
+    bb = mask.getbbox()
+    if bb:
+        a0, b0 = max(bb[0] - 4, x0), max(bb[1] - 4, y0)
+        a1, b1 = min(bb[2] + 4, x1), min(bb[3] + 4, y1)
+        out[b0 - y0:b1 - y0, a0 - x0:a1 - x0] = np.asarray(mask.crop((a0, b0, a1, b1)).filter(blur), np.float32)
+    return out
+
+
+def _face_points(uu, vv, faces) -> list:
+    """Per face, the flat ``[x0, y0, x1, y1, ...]`` list of its projected corners (for PIL)."""
+    return np.stack([uu[faces], vv[faces]], -1).reshape(len(faces), -1).tolist()
 
 
 # --- boats ------------------------------------------------------------------------------------
@@ -422,10 +487,9 @@ def render_frame(scene: Scene, tex: SeaTextures, frame: int, rng: np.random.Gene
         pu = (uu - x0) * ss
         pv = (vv - y0) * ss
         rgb = np.clip(col * 255, 0, 255).astype(np.int64)
-        for fi in order:
-            f = F[fi]
-            pts = [(pu[i], pv[i]) for i in f]
-            dr.polygon(pts, fill=tuple(rgb[fi]))
+        fills = [tuple(c) for c in rgb[order].tolist()]
+        for pts, fill in zip(_face_points(pu, pv, F[order]), fills):
+            dr.polygon(pts, fill=fill)
             dm.polygon(pts, fill=255)
         if ss > 1:
             crop = crop.reduce(ss)
@@ -445,7 +509,7 @@ def render_frame(scene: Scene, tex: SeaTextures, frame: int, rng: np.random.Gene
     # glint candidates (for false-positive detections)
     gh, gw = glint.shape
     flat = glint.ravel()
-    top = np.argsort(-flat, kind="stable")[:40]
-    top = top[flat[top] > 0.35]
+    bright = np.flatnonzero(flat > 0.35)            # the 40 brightest of these (ties: lower index first)
+    top = bright[np.argsort(-flat[bright], kind="stable")[:40]]
     gl = np.stack([(top % gw + 0.5) * SEA_SCALE, (top // gw + 0.5) * SEA_SCALE, flat[top]], -1) if top.size else np.zeros((0, 3))
     return img, results, gl
