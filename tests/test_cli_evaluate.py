@@ -72,9 +72,10 @@ def test_latex_table_of_several_methods(files, capsys):
     d, gt = files
     assert main(["evaluate", str(d / "good.json"), str(d / "worse.json"), "--gt", str(gt), "--format", "latex"]) == 0
     out = capsys.readouterr().out
-    assert r"Method & Dataset & Acc$\uparrow$ & ME$\downarrow$ \\" in out
-    assert r"worse\_method & Synth-UAV & 0.0 & 90.0 \\" in out     # every error is exactly 90
-    assert out.count(r"\bf") == 2                                   # the better row wins both columns
+    assert r"Method & Dataset & Acc$\uparrow$ & ME$\downarrow$ & Persist$\downarrow$ & Ceiling$\uparrow$ \\" in out
+    # every error is exactly 90: every box wrong, every wrong box followed by a wrong one, no mostly right track
+    assert r"worse\_method & Synth-UAV & 0.0 & 90.0 & 100.0 & 0.0 \\" in out
+    assert out.count(r"\bf") == 4                                   # the better row wins all four columns
 
 
 def test_validate(files, capsys):

@@ -59,6 +59,9 @@ def test_upload_through_the_form_then_status_and_leaderboard(browser, site, data
     assert "my_run.json" in page.content()
     metrics = page.locator("#metrics").inner_text()
     assert re.search(r"yaw\.acc30\s+100\.00", metrics) and re.search(r"yaw\.median_error\s+20\.00", metrics)
+    # the temporal diagnostics of every yaw result, each with its interval (all boxes right: no wrong pair)
+    assert re.search(r"yaw\.consensus_ceiling\s+100\.00\s+\[100\.00, 100\.00\]", metrics)
+    assert "yaw.persistence" in metrics and "yaw.mostly_wrong_tracks" in metrics
     assert page.locator("#per-video tbody tr").count() == 2
     # the cookie keeps the team signed in: the phase page lists its submissions and the leaderboard its entry
     page.goto(f"{site['base']}/phases/{site['dev']}")

@@ -41,3 +41,17 @@ def test_the_compact_form_keeps_no_yaw_of_truth_or_prediction():
 def test_another_layout_is_refused(doc):
     with pytest.raises(ValueError, match="format"):
         iv.from_json(doc)
+
+
+def test_a_document_written_before_the_temporal_statistics_still_gives_the_other_intervals():
+    videos, preds = world._world(5, seed=4)
+    _, scores = world._scores(videos, preds)
+    doc = iv.to_json(scores)
+    for row in doc["videos"]:
+        for key in ("track", "step", "heading_err"):
+            del row[key]
+    old = iv.bootstrap_intervals(iv.from_json(doc), resamples=100, seed=2)["yaw"]
+    new = iv.bootstrap_intervals(iv.from_json(iv.to_json(scores)), resamples=100, seed=2)["yaw"]
+    temporal = {"persistence", "consensus_ceiling", "always_wrong_tracks", "mostly_wrong_tracks"}
+    assert temporal <= set(new) and not temporal & set(old)
+    assert old == {k: v for k, v in new.items() if k in old}

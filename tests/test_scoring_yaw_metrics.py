@@ -200,3 +200,29 @@ def test_median_of_is_numpys_median_bit_for_bit(n):
         assert np.float64(got).tobytes() == np.float64(want).tobytes(), (values[:5], got, want)
         me = registry.Sample(values).median()
         assert (math.isnan(me) and np.isnan(want)) or me == float(want)
+
+
+def test_temporal_diagnostics_by_hand():
+    # track 1 on labelled frames 0, 5, 6, 9 (gaps do not separate consecutive labelled frames):
+    #   errors 40, 40, 0, 40 -> wrong wrong right wrong; track 2 on frames 1-4: 40, missing, 0, 0
+    #   (task yaw: the missing box counts 180, wrong) -> wrong wrong right right
+    gt = np.zeros(8)
+    pred = np.array([40, 40, 0, 40, 40, np.nan, 0, 0], dtype=float)
+    track = np.array([1, 1, 1, 1, 2, 2, 2, 2])
+    frame = np.array([0, 5, 6, 9, 1, 2, 3, 4])
+    m = ym.finalize(ym.video_stats(gt_yaw=gt, pred_yaw=pred, track_id=track, frame=frame, bbox=np.ones((8, 4))))
+    # pairs with a wrong first box: (0,5) W->W, (5,6) W->R, (1,2) W->W, (2,3) W->R -> 2 of 4
+    assert m["persistence"] == 50.0
+    # wrong runs: track 1 [0,5] (2) and [9] (1); track 2 [1,2] (2) -> all 5 wrong boxes in runs of 1-2
+    assert m["wrong_in_runs_1_2"] == 100.0 and m["wrong_in_runs_3_4"] == 0.0
+    # track 1: 3 of 4 wrong (mostly wrong); track 2: 2 of 4 (neither mostly right nor mostly wrong)
+    assert m["mostly_wrong_tracks"] == 100.0 * 4 / 8 and m["always_wrong_tracks"] == 0.0
+    # ceiling: no track is mostly right, so it is acc30 itself: 3 right of 8
+    assert m["consensus_ceiling"] == m["acc30"] == 100.0 * 3 / 8
+    # task tracking: the unmatched box is not scored; it ends track 2's run and its pairs are dropped
+    t = ym.finalize(ym.video_stats(gt_yaw=gt, pred_yaw=pred, track_id=track, frame=frame, bbox=np.ones((8, 4))),
+                    count_missing=False)
+    # pairs: (0,5) W->W, (5,6) W->R; track 2: (1,2) and (2,3) touch the unscored box, (3,4) starts right
+    assert t["persistence"] == 50.0
+    # track 2 now has 1 wrong of 3 scored: mostly right -> its 3 boxes count right; track 1 stays (1 right)
+    assert t["consensus_ceiling"] == 100.0 * (1 + 3) / 7

@@ -38,7 +38,7 @@ from itertools import product
 import numpy as np
 
 from boatbench.errors import InputError
-from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, N_ALPHAS, STATISTICS, TrackEvalDicts
+from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, N_ALPHAS, TrackEvalDicts, available_statistics
 from boatbench.scoring.registry import combine as combine_statistics
 from boatbench.scoring.statistics import StatisticsTable
 from boatbench.scoring.yaw_metrics import combine, scored_boxes
@@ -85,23 +85,12 @@ def video_scores(result: dict, details: dict, name: str = "") -> VideoScores:
                        tracking=details.get("video_tracking_stats"), metrics=result["metrics"])
 
 
-def _declared(family: str, data) -> dict:
-    """The registry's statistics of one unit that ``data`` holds (a stored record may lack some)."""
-    out = {}
-    for name, st in STATISTICS[family].items():
-        try:
-            out[name] = st.of(data)
-        except KeyError:
-            continue
-    return out
-
-
 def unit_statistics(scores: VideoScores, names) -> dict:
     """``family -> [statistics of each video in names]``."""
-    out = {"yaw": [_declared("yaw", scored_boxes(scores.yaw[n], count_missing=scores.count_missing))
+    out = {"yaw": [available_statistics("yaw", scored_boxes(scores.yaw[n], count_missing=scores.count_missing))
                    for n in names]}
     if scores.tracking is not None:
-        out["tracking"] = [_declared("tracking", TrackEvalDicts(*scores.tracking[n])) for n in names]
+        out["tracking"] = [available_statistics("tracking", TrackEvalDicts(*scores.tracking[n])) for n in names]
     return out
 
 
@@ -378,6 +367,8 @@ COMPACT_FORMAT = 1
 _BOX_FLOATS = ("err", "loglik", "hpd_above", "so3_err", "pair_jit")
 #: Per-box values written since a later version; a document without them reads as NaN (none).
 _LATER_BOX_FLOATS = ("heading_err",)
+#: Per-box integers written since a later version (a document without them: no temporal diagnostics).
+_LATER_BOX_INTS = ("track", "step")
 _HOTA_KEEP = ("HOTA_TP", "HOTA_FN", "HOTA_FP", "AssA", "AssRe", "AssPr", "LocA")
 #: (``MT``, ``PT``, ``ML``, ``Frag``: since a later version; documents without them give those
 #: counts no interval.)
@@ -402,10 +393,14 @@ class BoxValues:
     pair_jit: np.ndarray
     has_probs: bool
     heading_err: np.ndarray | None = None
+    track: np.ndarray | None = None      # ground-truth track id per box (None: not stored)
+    step: np.ndarray | None = None       # position among its track's labelled boxes (-1: not stored)
 
     def __post_init__(self):
         if self.heading_err is None:
             self.heading_err = np.full(len(self), np.nan)
+        if self.track is None or self.step is None:
+            self.track, self.step = np.full(len(self), -1, np.int64), np.full(len(self), -1, np.int64)
 
     def __len__(self) -> int:
         return int(self.pred.shape[0])
@@ -446,6 +441,8 @@ def to_json(scores: VideoScores) -> dict:
                "pair_flip": _pack(np.asarray(st.pair_flip, bool), "u1")}
         for key in _BOX_FLOATS + _LATER_BOX_FLOATS:
             row[key] = _pack(np.asarray(getattr(st, key), dtype=np.float64), "<f8")
+        for key in _LATER_BOX_INTS:
+            row[key] = _pack(np.asarray(getattr(st, key), dtype=np.int64), "<i8")
         if scores.tracking is not None:
             hota, clear, ident = scores.tracking[name]
             row["tracking"] = [
@@ -471,6 +468,7 @@ def from_json(doc: dict) -> VideoScores:
         present = _unpack(row["present"], "u1").astype(bool)
         floats = {k: _unpack(row[k], "<f8") for k in _BOX_FLOATS}
         floats.update({k: _unpack(row[k], "<f8") for k in _LATER_BOX_FLOATS if k in row})
+        floats.update({k: _unpack(row[k], "<i8") for k in _LATER_BOX_INTS if k in row})
         yaw[row["name"]] = BoxValues(pred=np.where(present, 0.0, np.nan), pair_steady=_unpack(row["pair_steady"], "u1")
                                      .astype(bool), pair_flip=_unpack(row["pair_flip"], "u1").astype(bool),
                                      has_probs=bool(row["has_probs"]), **floats)

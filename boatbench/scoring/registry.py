@@ -73,6 +73,66 @@ class ScoredBoxes(NamedTuple):
     pair_jit: np.ndarray
     so3_err: np.ndarray | None
     heading_err: np.ndarray | None = None
+    temporal: dict | None = None
+
+
+#: Wrong-run length bins (labelled frames, inclusive; None = no upper end): key suffix, lo, hi.
+WRONG_RUN_BINS = (("1_2", 1, 2), ("3_4", 3, 4), ("5_9", 5, 9), ("10_19", 10, 19), ("20_plus", 20, None))
+
+
+def temporal_counts(err, scored, video, track, step) -> dict:
+    """The temporal counts of labelled boxes (all arrays (N,), any order, several videos allowed).
+
+    ``err``: yaw error (deg); ``scored``: whether the box is scored; ``video`` / ``track``: its
+    ground-truth video and track; ``step``: its position among its track's labelled boxes
+    (0, 1, 2, ... in frame order). A scored box is *wrong* when ``err > RIGHT_DEG``. Two boxes are
+    consecutive when they are of one track and their steps differ by 1 (consecutive labelled
+    frames: unlabelled frames between them do not separate them). A *wrong run* is a maximal
+    chain of consecutive wrong boxes (a box that is not scored ends it). Per track, over its scored
+    boxes: *mostly right* = more than half right, *mostly wrong* = more than half wrong.
+
+    Returns ``wrong_pairs`` (consecutive scored pairs whose first box is wrong),
+    ``wrong_wrong_pairs`` (and whose second is wrong too), ``wrong_in_runs_<bin>`` (wrong boxes in
+    runs of that length, :data:`WRONG_RUN_BINS`), ``in_always_wrong_tracks`` /
+    ``in_mostly_wrong_tracks`` (scored boxes of tracks wrong on every / on more than half of their
+    scored boxes) and ``ceiling_right`` (right boxes if every box of a mostly right track were right).
+    """
+    err = np.asarray(err, dtype=np.float64)
+    scored = np.asarray(scored, dtype=bool)
+    order = np.lexsort((np.asarray(step), np.asarray(track), np.asarray(video)))
+    v, t, k = np.asarray(video)[order], np.asarray(track)[order], np.asarray(step)[order]
+    sc = scored[order]
+    wrong = sc & (err[order] > RIGHT_DEG)
+    linked = (v[1:] == v[:-1]) & (t[1:] == t[:-1]) & (k[1:] == k[:-1] + 1)
+    both = linked & sc[1:] & sc[:-1]
+    out = {"wrong_pairs": _count(both & wrong[:-1]), "wrong_wrong_pairs": _count(both & wrong[:-1] & wrong[1:])}
+    # runs: a wrong box starts one unless it continues a wrong predecessor
+    continues = np.r_[False, linked & wrong[:-1] & wrong[1:]]
+    run_of = np.cumsum(wrong & ~continues)[wrong] - 1
+    lengths = np.bincount(run_of) if run_of.size else np.zeros(0, np.int64)
+    box_run_length = lengths[run_of] if run_of.size else lengths
+    for suffix, lo, hi in WRONG_RUN_BINS:
+        out[f"wrong_in_runs_{suffix}"] = _count((box_run_length >= lo) & (True if hi is None else box_run_length <= hi))
+    # tracks
+    new_track = np.r_[True, (v[1:] != v[:-1]) | (t[1:] != t[:-1])] if order.size else np.zeros(0, bool)
+    track_of = np.cumsum(new_track) - 1
+    n_tracks = int(track_of[-1]) + 1 if order.size else 0
+    n_scored = np.bincount(track_of, weights=sc, minlength=n_tracks)
+    n_wrong = np.bincount(track_of, weights=wrong, minlength=n_tracks)
+    has = n_scored > 0
+    out["in_always_wrong_tracks"] = int(np.sum(n_scored[has & (n_wrong == n_scored)]))
+    out["in_mostly_wrong_tracks"] = int(np.sum(n_scored[has & (2 * n_wrong > n_scored)]))
+    mostly_right = 2 * (n_scored - n_wrong) > n_scored
+    out["ceiling_right"] = int(np.sum(np.where(mostly_right, n_scored, n_scored - n_wrong)))
+    return out
+
+
+def _temporal(name):
+    def of(b):
+        if b.temporal is None:
+            raise KeyError(name)           # a stored record without tracks: no such statistic
+        return b.temporal[name]
+    return of
 
 
 class TrackEvalDicts(NamedTuple):
@@ -171,6 +231,13 @@ YAW_STATISTICS: dict[str, Statistic] = {s.name: s for s in [
         f"of them, geo <= {FINE_DEG:g}"),
     _ys("so3_err", lambda b: _sample(b.so3_err), "geodesic errors", "sample"),
     _ys("heading_err", lambda b: _sample(b.heading_err), "absolute-heading errors", "sample"),
+    _ys("wrong_pairs", _temporal("wrong_pairs"), "consecutive scored pairs whose first box is wrong"),
+    _ys("wrong_wrong_pairs", _temporal("wrong_wrong_pairs"), "of them, pairs whose second box is wrong too"),
+    *(_ys(f"wrong_in_runs_{sfx}", _temporal(f"wrong_in_runs_{sfx}"), f"wrong boxes in wrong runs of {lo}"
+          f"{'' if hi == lo else ('+' if hi is None else f'-{hi}')} labelled frames") for sfx, lo, hi in WRONG_RUN_BINS),
+    _ys("in_always_wrong_tracks", _temporal("in_always_wrong_tracks"), "scored boxes of tracks wrong on every box"),
+    _ys("in_mostly_wrong_tracks", _temporal("in_mostly_wrong_tracks"), "scored boxes of tracks wrong on most boxes"),
+    _ys("ceiling_right", _temporal("ceiling_right"), "right boxes if mostly right tracks were right throughout"),
 ]}
 
 
@@ -200,6 +267,18 @@ def statistics_of(family: str, data, needed=None) -> dict:
     """A video's (or any box set's) statistics ``name -> value`` (``needed``: only these names)."""
     table = STATISTICS[family]
     return {name: table[name].of(data) for name in (table if needed is None else needed)}
+
+
+def available_statistics(family: str, data, needed=None) -> dict:
+    """:func:`statistics_of`, leaving out what ``data`` cannot give (a stored record without tracks)."""
+    table = STATISTICS[family]
+    out = {}
+    for name in (table if needed is None else needed):
+        try:
+            out[name] = table[name].of(data)
+        except KeyError:
+            continue
+    return out
 
 
 def combine(family: str, parts: list) -> dict:
@@ -332,6 +411,25 @@ _YAW = [
     _yaw("heading_median_error", "deg", False, ("heading_err",), lambda s: s["heading_err"].median(), "ME(hdg)",
          "median over the scored boxes with a labelled world `heading` and a camera heading of "
          "`err((camera_heading + 180 + yaw) mod 360, heading)` (the absolute-heading error)", when="heading"),
+    _yaw("persistence", "%", False, ("wrong_wrong_pairs", "wrong_pairs"),
+         lambda s: share(s["wrong_wrong_pairs"], s["wrong_pairs"]), "Persist",
+         f"P(wrong at t+1 | wrong at t): over pairs of consecutive labelled boxes of a track, both scored, the "
+         f"first wrong (`err > {RIGHT_DEG:g}`): `100 * #(second wrong) / #pairs`"),
+    *(_yaw(f"wrong_in_runs_{sfx}", "%", None, (f"wrong_in_runs_{sfx}", "n", "right"),
+           lambda s, sfx=sfx: share(s[f"wrong_in_runs_{sfx}"], s["n"] - s["right"]), f"Run{sfx.replace('_', '-')}",
+           f"share of the wrong boxes that lie in wrong runs of {lo}{'+' if hi is None else f'-{hi}'} consecutive "
+           f"labelled frames (the histogram of wrong-run lengths)")
+      for sfx, lo, hi in WRONG_RUN_BINS),
+    _yaw("always_wrong_tracks", "%", False, ("in_always_wrong_tracks", "n"),
+         lambda s: share(s["in_always_wrong_tracks"], s["n"]), "AllWrong",
+         "share of the scored boxes that belong to tracks wrong on every scored box"),
+    _yaw("mostly_wrong_tracks", "%", False, ("in_mostly_wrong_tracks", "n"),
+         lambda s: share(s["in_mostly_wrong_tracks"], s["n"]), "MostWrong",
+         "share of the scored boxes that belong to tracks wrong on more than half of their scored boxes"),
+    _yaw("consensus_ceiling", "%", True, ("ceiling_right", "n"), lambda s: share(s["ceiling_right"], s["n"]),
+         "Ceiling", f"the `acc30` if in every track whose scored boxes are mostly right (more than half "
+         f"`err <= {RIGHT_DEG:g}`) every box were right, the other tracks as they are: "
+         "`100 * (sum_{mostly right tracks} n_track + sum_{other tracks} right_track) / n`"),
 ]
 
 #: HOTA-family fields: TrackEval's per-alpha arrays, reported as the mean over the 19 alphas.
@@ -444,6 +542,10 @@ HEADLINE: dict[str, list[tuple[str, str]]] = {
 }
 
 
+#: The temporal diagnostics shown beside the headline columns of the paper-like (LaTeX) tables.
+TEMPORAL_COLUMNS: list[tuple[str, str]] = [("yaw", "persistence"), ("yaw", "consensus_ceiling")]
+
+
 def metric(family: str, key: str) -> Metric:
     """The :class:`Metric` for ``metrics.<family>.<key>``."""
     return METRICS_BY_FAMILY[family][key]
@@ -458,11 +560,11 @@ def yaw_metrics_that_apply(*, has_probs: bool, has_so3: bool, has_heading: bool 
 def finalize_yaw(boxes: ScoredBoxes, *, has_probs: bool, has_so3: bool, has_heading: bool = False) -> dict:
     """``metrics.yaw`` of one set of boxes: every entry that applies, its empty value where undefined."""
     entries = yaw_metrics_that_apply(has_probs=has_probs, has_so3=has_so3, has_heading=has_heading)
-    stats = statistics_of("yaw", boxes, {n for m in entries for n in m.needs})
+    stats = available_statistics("yaw", boxes, {n for m in entries for n in m.needs})
     for name, st in YAW_STATISTICS.items():
         if st.kind == "sample" and name in stats:
             stats[name] = Sample(stats[name])
-    return {m.key: m.value(stats) for m in entries}
+    return {m.key: m.value(stats) if all(n in stats for n in m.needs) else m.empty for m in entries}
 
 
 def finalize_tracking(stats: dict, *, one_sequence: bool = False) -> dict:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 
 from boatbench import tables
-from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, Metric
+from boatbench.scoring.registry import HEADLINE, METRICS_BY_FAMILY, TEMPORAL_COLUMNS, Metric
 from boatbench.tables import TeX, tex_escape
 
 FORMATS = ("table", "json", "csv", "markdown", "latex")
@@ -140,12 +140,13 @@ def format_latex(results: list[dict] | dict, per_video: bool = False) -> str:
     """A booktabs table like the paper's: ``Method & Dataset & Acc$\\uparrow$ & ME$\\downarrow$``.
 
     Several results make several rows; the best value per column is bold. Columns are the task's
-    headline metrics (:data:`boatbench.scoring.registry.HEADLINE`). A result with intervals
+    headline metrics (:data:`boatbench.scoring.registry.HEADLINE`), then the temporal diagnostics
+    (:data:`~boatbench.scoring.registry.TEMPORAL_COLUMNS`) where present. A result with intervals
     (``evaluate --ci``) shows each as ``{\\scriptsize [lo, hi]}`` after the value.
     """
     results = [results] if isinstance(results, dict) else list(results)
     task = results[0].get("task", "yaw") if results else "yaw"
-    cols = [(f, METRICS_BY_FAMILY[f][k]) for f, k in HEADLINE[task]
+    cols = [(f, METRICS_BY_FAMILY[f][k]) for f, k in HEADLINE[task] + TEMPORAL_COLUMNS
             if any(k in ((r.get("metrics") or {}).get(f) or {}) for r in results)]
     rows = []
     for r in results:

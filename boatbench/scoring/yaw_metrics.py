@@ -25,7 +25,7 @@ import numpy as np
 
 from boatbench.angles import yaw_error_deg, yaw_to_bin
 from boatbench.records import stable_order
-from boatbench.scoring.registry import FLIP_TURN_DEG, STEADY_TURN_DEG, ScoredBoxes, finalize_yaw
+from boatbench.scoring.registry import FLIP_TURN_DEG, STEADY_TURN_DEG, ScoredBoxes, finalize_yaw, temporal_counts
 
 #: Probability floor for ``loglik`` (per bin): log(1e-9 * 72 / 2pi) = -18.28 for 72 bins.
 PROB_FLOOR = 1e-9
@@ -111,9 +111,10 @@ class YawStats:
     pair_flip: np.ndarray | None = None     # per pair: prediction turns > 90 deg
     pair_jit: np.ndarray | None = None      # per pair: err(pred_j - pred_i, gt_j - gt_i)
     heading_err: np.ndarray | None = None   # absolute-heading error per box (deg), NaN where not labelled
+    step: np.ndarray | None = None          # position among its track's labelled boxes (0, 1, ...; -1 unknown)
 
     def __post_init__(self):
-        for k in ("frame", "track"):
+        for k in ("frame", "track", "step"):
             if getattr(self, k) is None:
                 setattr(self, k, np.full(self.gt.shape[0], -1, np.int64))
         if self.heading_err is None:
@@ -164,7 +165,7 @@ class YawStats:
 
 
 _BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving", "frame", "track", "err",
-               "heading_err")
+               "heading_err", "step")
 _PAIR_FIELDS = ("pair_steady", "pair_flip", "pair_jit")
 
 
@@ -216,6 +217,12 @@ def scored_boxes(stats, *, count_missing: bool = True) -> ScoredBoxes:
     similarity += 1.0
     similarity /= 2.0
     similarity[~present] = 0.0
+    temporal = None
+    step = getattr(stats, "step", None)
+    if step is not None and not np.any(step < 0):          # tracks known (a stored record may lack them)
+        video = getattr(stats, "video", None)
+        temporal = temporal_counts(err_all, np.ones(n_all, bool) if count_missing else present,
+                                   np.zeros(n_all, np.int64) if video is None else video, stats.track, step)
     return ScoredBoxes(
         err=err_all if count_missing else err_all[present], n_labelled=n_all,
         n_missing=int(n_all - np.count_nonzero(present)), similarity=similarity,
@@ -223,7 +230,7 @@ def scored_boxes(stats, *, count_missing: bool = True) -> ScoredBoxes:
         loglik=(stats.loglik if count_missing else stats.loglik[present]) if stats.has_probs else None,
         hpd_above=(stats.hpd_above if count_missing else stats.hpd_above[present]) if stats.has_probs else None,
         pair_steady=stats.pair_steady, pair_flip=stats.pair_flip, pair_jit=stats.pair_jit, so3_err=so3,
-        heading_err=heading)
+        heading_err=heading, temporal=temporal)
 
 
 def finalize(stats: YawStats, *, count_missing: bool = True) -> dict:
@@ -258,6 +265,19 @@ def distance_class(distance) -> np.ndarray:
     return np.where(np.isnan(d), -1, cls).astype(np.int8)
 
 
+def track_steps(track_id, frame) -> np.ndarray:
+    """Each box's position among its track's boxes in frame order (0, 1, 2, ...; one video)."""
+    track_id = np.asarray(track_id, dtype=np.int64).reshape(-1)
+    frame = np.asarray(frame, dtype=np.int64).reshape(-1)
+    order = stable_order(np.zeros(track_id.size, np.int64), track_id, frame) if track_id.size else np.zeros(0, np.int64)
+    t = track_id[order]
+    start = np.r_[True, t[1:] != t[:-1]] if t.size else np.zeros(0, bool)
+    position = np.arange(t.size) - np.maximum.accumulate(np.where(start, np.arange(t.size), 0)) if t.size else t
+    step = np.empty(t.size, np.int64)
+    step[order] = position
+    return step
+
+
 def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_probs=False,
                 so3_err=None, distance=None, moving=None, video_name: str = "", yaw_bins: int | None = None,
                 heading_err=None) -> YawStats:
@@ -281,7 +301,7 @@ def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_
         # boxes without a distribution (missing prediction or none given) score the floor
         ll[np.isnan(ll)] = np.log(PROB_FLOOR * (yaw_bins or 72) / (2.0 * np.pi))
     i, j = consecutive_pairs(np.zeros(n, np.int64), track_id, frame)
-    st = YawStats(
+    st = YawStats(step=track_steps(track_id, frame),
         gt=gt_yaw, pred=pred_yaw, loglik=ll, hpd_above=above,
         so3_err=np.full(n, np.nan) if so3_err is None else np.asarray(so3_err, dtype=np.float64).reshape(n),
         size=size_class(bbox) if n else np.zeros(0, np.int8),
@@ -306,6 +326,7 @@ class _Subset:
         for k in _PAIR_FIELDS:
             setattr(self, k, getattr(stats, k)[keep])
         self.pair_i = stats.pair_i[keep]
+        self.video, self.track, self.step = stats.video[mask], stats.track[mask], stats.step[mask]
         self.has_probs = stats.has_probs
         self.has_so3 = self.has_heading = False
         if has_so3:
