@@ -106,7 +106,8 @@ def test_no_import_cycles():
 
 
 #: The layers, bottom up: an import may point to its own layer or one below, never up or sideways.
-LAYERS = {"core": 0, "dataset": 1, "synth": 2, "scoring": 2, "baselines": 3, "leaderboard": 4, "cli": 5}
+LAYERS = {"core": 0, "dataset": 1, "synth": 2, "scoring": 2, "baselines": 3, "leaderboard": 4, "annotate": 4,
+          "cli": 5}
 
 
 def layer(module: str) -> str:

@@ -24,6 +24,7 @@ COMMAND_MODULES = (
     "boatbench.cli.leaderboard",  # leaderboard ...
     "boatbench.cli.export",       # export geo
     "boatbench.cli.challenge",    # challenge export --to codabench|evalai
+    "boatbench.cli.annotate",     # annotate serve | box
 )
 
 EPILOG = """examples:
