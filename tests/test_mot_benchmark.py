@@ -283,6 +283,11 @@ HOSTILE = [
      'S-01/seqinfo.ini: [Sequence]: missing key "seqLength"'),
     ("gt class 14", lambda t: _gt(t, "1,1,100,100,50,100,1,14,1\n"),
      "S-01/gt/gt.txt: line 1: column 8 (class): expected a MOTChallenge class 1..13, got 14"),
+    # a published tracker's 10-column lines with CRLF, one track id negative (TrackEval merges it with another)
+    ("negative track id", lambda t: _file(t, "1,40,100,100,50,100,0.9,-1,-1,-1\r\n2,-12,100,100,50,100,0.8,-1,-1,-1\r\n"),
+     "error: tr/S-01.txt: line 2: column 2 (id): expected a track id >= 0, got -12 (a negative id is no track)"),
+    ("negative track id in a zip", lambda t: _zip(t, {"S-01.txt": "1,-3,100,100,50,100,1,-1,-1,-1\r\n"}),
+     "error: h.zip:S-01.txt: line 1: column 2 (id): expected a track id >= 0, got -3"),
 ]
 
 
@@ -320,6 +325,22 @@ def test_hostile_inputs_are_one_error_line(tmp_path, capsys, what, make, expect)
     assert main(["evaluate", str(tracks), "--gt", str(split), "--benchmark", "MOT17"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and expect in err and "Traceback" not in err, err
+
+
+def test_empty_lines_are_skipped_with_a_warning(tmp_path, capsys):
+    """TrackEval refuses a MOT file with an empty line; boatbench skips it and says so (CRLF lines)."""
+    split, trk = _hostile_case(tmp_path)
+    (trk / "S-01.txt").write_bytes(b"1,5,100,100,50,100,1,-1,-1,-1\r\n\r\n2,5,100,100,50,100,1,-1,-1,-1\r\n\r\n")
+    out = tmp_path / "r.json"
+    assert main(["evaluate", str(trk), "--gt", str(split), "--benchmark", "MOT17", "--format", "json",
+                 "-o", str(out)]) == 0
+    import json
+
+    res = json.loads(out.read_text())
+    assert res["warnings"] == ["tr/S-01.txt: 1 empty line(s) skipped (line 2); TrackEval refuses such a file"]
+    assert res["metrics"]["tracking"]["FP"] == 1     # frame 2 has no gt box
+    assert main(["validate", str(trk), "--gt", str(split), "--benchmark", "MOT17"]) == 0
+    assert "warning: tr/S-01.txt: 1 empty line(s) skipped (line 2)" in capsys.readouterr().err
 
 
 def test_validate_benchmark_runs_the_checks(tmp_path, capsys):

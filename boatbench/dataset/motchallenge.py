@@ -223,6 +223,30 @@ def parse_mot_text(text: str, names: tuple[str, ...], min_cols: int, label: str,
     return out, ncols, lineno
 
 
+def check_track_ids(a: np.ndarray, lineno: list[int], label: str) -> None:
+    """A tracker's lines carry track ids >= 0; InputError naming the file and every line (the first
+    20) that does not. TrackEval indexes its id relabelling table by the id, so a negative id takes
+    another track's entry (merging the two tracks) or fails; boatbench refuses it instead."""
+    bad = np.flatnonzero(a[:, 1] < 0) if len(a) else np.zeros(0, np.int64)
+    if not bad.size:
+        return
+    pc = ProblemCollector(file=label)
+    for k in bad[:pc.limit].tolist():
+        pc.add(f"expected a track id >= 0, got {int(a[k, 1])} (a negative id is no track)",
+               f"line {lineno[k]}: column 2 (id)")
+    pc.total += max(0, bad.size - pc.limit)
+    pc.raise_if_any()
+
+
+def empty_lines(text: str) -> list[int]:
+    """Line numbers of the empty (or whitespace-only) lines before the last data line: skipped by
+    :func:`parse_mot_text`; TrackEval refuses a file that has them."""
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    return [i for i, line in enumerate(lines, 1) if not line.strip()]
+
+
 def _parse_fast(data: list[str]) -> np.ndarray | None:
     """All lines as floats with pandas' C parser, or None if some cell is not a number."""
     import io

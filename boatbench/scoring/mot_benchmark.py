@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from boatbench import __version__
-from boatbench.dataset.motchallenge import parse_mot_text, read_text
+from boatbench.dataset.motchallenge import check_track_ids, empty_lines, parse_mot_text, read_text
 from boatbench.errors import InputError, ProblemCollector
 from boatbench.scoring.tracking_prep import (MOT_BENCHMARKS, MOT_PEDESTRIAN, MOT_VALID_CLASSES,
                                              build_motchallenge_sequence)
@@ -158,7 +158,12 @@ def load_tracker(tracks, gt: dict[str, tuple[int, np.ndarray]], *, max_bytes: in
             continue
         try:
             a, n, lineno = parse_mot_text(text, _TRACKER_NAMES, 6, label)
+            check_track_ids(a, lineno, label)
             _check_rows(a, lineno, gt[seq][0], label, "tracker")
+            blank = empty_lines(text)
+            if blank:
+                warnings.append(f"{label}: {len(blank)} empty line(s) skipped (line {blank[0]}"
+                                f"{', ...' if len(blank) > 1 else ''}); TrackEval refuses such a file")
             if n >= 8 and len(a):
                 bad = np.flatnonzero(a[:, 7].astype(np.int64) > MOT_PEDESTRIAN)
                 if bad.size:

@@ -97,13 +97,14 @@ def zip_members(data: bytes, *, name: str, max_bytes: int) -> list[tuple[str, st
 def read_mot_zip(data: bytes, *, name: str, sha256: str, dataset: str | None, split: str | None,
                  max_bytes: int) -> Submission:
     """Parse a MOTChallenge zip into a task-``tracking`` :class:`Submission`."""
-    from boatbench.dataset.motchallenge import RESULT_COUNTS, RESULT_READ_COLUMNS, parse_mot_text
+    from boatbench.dataset.motchallenge import RESULT_COUNTS, RESULT_READ_COLUMNS, check_track_ids, parse_mot_text
 
     pc = ProblemCollector(file=name)
     frames, ids, boxes, confs, yaws, videos, origin = [], [], [], [], [], [], []
     for member, video, text in zip_members(data, name=name, max_bytes=max_bytes):
         try:
             a, n, lineno = parse_mot_text(text, RESULT_READ_COLUMNS, 6, f"{name}:{member}", counts=RESULT_COUNTS)
+            check_track_ids(a, lineno, f"{name}:{member}")
         except InputError as exc:
             pc.problems.extend(exc.problems[:max(0, pc.limit - len(pc.problems))])
             pc.total += exc.total
