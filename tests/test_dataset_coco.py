@@ -90,8 +90,9 @@ def test_seadronessee_mot_shape_loads_unchanged(tmp_path):
     assert ds.warnings == []
     boats = load_coco_video(write(tmp_path, sds_mot_doc()))    # default: boats only (SeaDronesSee-3D)
     assert boats.videos["DJI_0057.MP4"].boxes.ann_id.tolist() == [1, 2]
-    assert boats.warnings == ["instances_val.json: annotations of 1 categories that are not boats are left out "
+    assert boats.warnings == ["instances_val.json: 1 of 4 annotations left out: their categories are not boats "
                               "(swimmer; --categories all keeps them)"]
+    assert boats.left_out_by_category == [1, 4] and ds.left_out_by_category == []
 
 
 def test_detection_v2_key_family_and_derived_ids(tmp_path):

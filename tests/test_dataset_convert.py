@@ -125,3 +125,69 @@ def test_interpolate_dataset_adds_frames(tmp_path):
     assert v.frames.frame_index.tolist() == list(range(11))
     assert v.frames.file_name[3] == "v/000003.jpg"
     assert len(v.boxes) == 11 and v.boxes.yaw[1] == pytest.approx(9.0)
+
+
+def _mot17_split(root):
+    """A MOT17 train split of the released shape: seqinfo.ini as MOTChallenge writes it (no
+    gtColumns), 9-column gt lines with every class (zero-marked rows too), 10-column det lines."""
+    split = root / "MOT17" / "train"
+    for seq, shift in (("MOT17-02-DPM", 0), ("MOT17-04-DPM", 7)):
+        (split / seq / "gt").mkdir(parents=True)
+        (split / seq / "det").mkdir()
+        (split / seq / "seqinfo.ini").write_text(
+            f"[Sequence]\r\nname={seq}\r\nimDir=img1\r\nframeRate=30\r\nseqLength=4\r\nimWidth=1920\r\n"
+            "imHeight=1080\r\nimExt=.jpg\r\n\r\n")
+        lines = []
+        for obj, (cls, conf) in enumerate([(1, 1), (1, 0), (2, 0), (7, 1), (8, 0), (12, 0)], 1):
+            for f in range(1, 5):
+                lines.append(f"{f},{obj + shift},{912 + 40 * obj},{484 + f},{97},{109},{conf},{cls},{0.16 * (f % 5):g}")
+        (split / seq / "gt" / "gt.txt").write_text("\n".join(lines) + "\n")
+        (split / seq / "det" / "det.txt").write_text("1,-1,1338.2,418,167.1,379.1,1.61,-1,-1,-1\n")
+    return split
+
+
+def test_mot_split_round_trip_keeps_every_class_and_row(tmp_path, capsys):
+    """MOT -> coco-video -> mot keeps every class and row by default; the coco-video file declares
+    every class with MOTChallenge's names and records the dataset as MOT."""
+    import json
+
+    from boatbench.cli import main
+
+    split = _mot17_split(tmp_path)
+    assert main(["data", "convert", str(split), str(tmp_path / "mot17.json"), "--to", "coco-video"]) == 0
+    doc = json.loads((tmp_path / "mot17.json").read_text())
+    assert doc["info"]["dataset"] == "mot"
+    assert doc["categories"] == [{"id": 1, "name": "pedestrian"}, {"id": 2, "name": "person_on_vehicle"},
+                                 {"id": 7, "name": "static_person"}, {"id": 8, "name": "distractor"},
+                                 {"id": 12, "name": "reflection"}]
+    assert len(doc["annotations"]) == 2 * 24
+    assert main(["data", "convert", str(tmp_path / "mot17.json"), str(tmp_path / "back"), "--to", "mot"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    for seq in ("MOT17-02-DPM", "MOT17-04-DPM"):
+        want = sorted((split / seq / "gt" / "gt.txt").read_text().splitlines())
+        got = sorted((tmp_path / "back" / seq / "gt" / "gt.txt").read_text().splitlines())
+        assert len(got) == len(want) == 24
+        assert [line.split(",")[:2] + line.split(",")[6:8] for line in got] == \
+            [line.split(",")[:2] + line.split(",")[6:8] for line in want]          # frame, id, conf, class
+    assert main(["data", "info", "--gt", str(split)]) == 0
+    assert capsys.readouterr().out.splitlines()[2].split()[:2] == ["mot", "train"]
+
+
+def test_lossy_category_filter_only_when_asked_with_a_count(tmp_path, capsys):
+    """SeaDronesSee-MOT's boats and swimmers: data convert keeps both; --categories boats leaves the
+    swimmers out with one warning that counts them."""
+    import json
+
+    from boatbench.cli import main
+
+    from test_dataset_coco import sds_mot_doc
+
+    src = tmp_path / "instances_val.json"
+    src.write_text(json.dumps(sds_mot_doc()))
+    assert main(["data", "convert", str(src), str(tmp_path / "all"), "--to", "mot"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    assert load_path(tmp_path / "all").num_boxes == 4
+    assert main(["data", "convert", str(src), str(tmp_path / "boats"), "--to", "mot", "--categories", "boats"]) == 0
+    assert capsys.readouterr().err == ("warning: instances_val.json: 1 of 4 annotations left out: their categories "
+                                       "are not boats (swimmer; --categories all keeps them)\n")
+    assert load_path(tmp_path / "boats").num_boxes == 3

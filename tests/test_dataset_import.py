@@ -132,3 +132,19 @@ def test_import_keeps_any_name_inside_or_refuses_it(tmp_path):
             assert outside == []
 
     check()
+
+
+def test_data_info_lists_imported_mot17(tmp_path):
+    """After `data import mot17`, `data info` lists it with its splits (MOTChallenge text)."""
+    seq = tmp_path / "MOT17" / "train" / "MOT17-02-DPM"
+    (seq / "gt").mkdir(parents=True)
+    (seq / "seqinfo.ini").write_text("[Sequence]\nname=MOT17-02-DPM\nimDir=img1\nframeRate=30\nseqLength=2\n"
+                                     "imWidth=1920\nimHeight=1080\nimExt=.jpg\n")
+    (seq / "gt" / "gt.txt").write_text("1,1,912,484,97,109,0,7,1\n2,1,912,485,97,109,0,7,1\n")
+    root = tmp_path / "root"
+    assert bb("data", "import", "mot17", tmp_path / "MOT17", "--data-root", root).returncode == 0
+    r = bb("data", "info", "--data-root", root, "--format", "json")
+    assert r.returncode == 0, r.stderr
+    rows = {row["dataset"]: row for row in __import__("json").loads(r.stdout)}
+    assert rows["mot17"]["layout"] == "mot" and rows["mot17"]["splits"] == "train"
+    assert "--benchmark MOT17" in rows["mot17"]["description"]

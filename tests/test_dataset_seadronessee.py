@@ -101,12 +101,12 @@ def test_released_mot_file_loads_with_counted_warnings(tmp_path):
     assert w.frames.meta["latitude"][2] == 47.67195 and w.frames.meta["longitude"][2] == 9.26972
     n_imgs_unlisted = 2
     assert ds.warnings == [
-        f"{path.name}: annotations of 2 categories that are not boats are left out (swimmer, buoy; "
-        "--categories all keeps them)",
         f"{path.name}: {n_imgs_unlisted} images name 1 video ids missing from videos[] (7): each is read as its own "
         "video, named after the images' source.video or video_<id> (--unlisted-videos drop leaves them out)",
         f"{path.name}: 2 latitude/longitude values stand in gps_latitude_ref/gps_longitude_ref (no value key): "
         "read as the values",
+        f"{path.name}: 9 of 28 annotations left out: their categories are not boats (swimmer; "
+        "--categories all keeps them)",
         f"{path.name}: 1 boxes repeat a track in a frame that already has a box of it: the largest (by area, else "
         "w*h; the first on ties) is kept, the others dropped"]
     dropped = load_coco_video(path, unlisted_videos="drop")       # as community MOT converters do
@@ -217,6 +217,34 @@ def test_zip_of_video_ids_scores_against_the_gt_without_flags(tmp_path, columns)
     assert any("video ids missing from videos[]" in w for w in out["ids.zip"]["warnings"])
     s = bb("evaluate", tmp_path / "ids.zip", "--gt", gt_path, "--strict")
     assert s.returncode == 2 and s.stderr.startswith("error: ") and "Traceback" not in s.stderr
+
+
+def test_seadronessee_protocol_scores_every_object(tmp_path):
+    """A zip of <video_id>.txt with the exact boxes of SeaDronesSee-MOT's file (boats and swimmers,
+    10-column CRLF lines): --benchmark seadronessee-mot scores every object, as the SeaDronesSee
+    server does; the default (boats only) says in one warning line why the swimmers are FPs."""
+    gt_path = tmp_path / "instances_val.json"
+    gt_path.write_text(json.dumps(sds_mot_doc()))
+    ds = load_coco_video(gt_path, categories="all")
+    members = {f"{v.info.id}.txt": [f"{f},{t},{x:g},{y:g},{w:g},{h:g},1,-1,-1,-1\r" for f, t, x, y, w, h in rows]
+               for v, rows in zip(ds, gt_tracks(ds).values())}
+    (tmp_path / "all.zip").write_bytes(zip_of(members))
+    out = {}
+    for flags in ((), ("--benchmark", "seadronessee-mot")):
+        r = bb("evaluate", tmp_path / "all.zip", "--gt", gt_path, "--format", "json", *flags)
+        assert r.returncode == 0, r.stderr
+        out[flags] = json.loads(r.stdout)
+    every = out[("--benchmark", "seadronessee-mot")]
+    assert every["metrics"]["tracking"]["MOTA"] == 100.0 and every["metrics"]["tracking"]["FP"] == 0
+    assert not any("carry no class" in w for w in every["warnings"])
+    boats = out[()]
+    swimmers = sum(1 for v in ds for c in v.boxes.category_id if c == 1)
+    assert boats["metrics"]["tracking"]["FP"] == swimmers and boats["metrics"]["tracking"]["MOTA"] < 100
+    notes = [w for w in boats["warnings"] if "carry no class" in w]
+    assert notes == ["all.zip: MOTChallenge lines carry no class, but the ground truth is read with boats only "
+                     "(9 of 28 annotations of other categories left out): predictions of those objects count as "
+                     "false positives (--benchmark seadronessee-mot or --categories all scores every object, as "
+                     "the SeaDronesSee server does)"]
 
 
 def test_zip_member_fitting_two_videos_is_an_input_error(tmp_path):

@@ -56,7 +56,7 @@ def register(subparsers) -> None:
     c.add_argument("--to", required=True, choices=("coco-video", "boarient", "mot"))
     c.add_argument("--dataset", help="dataset id to record")
     c.add_argument("--split", help="split name to record")
-    add_loading_flags(c)
+    add_loading_flags(c, categories="all")
     c.set_defaults(func=cmd_convert)
 
     m = sub.add_parser("import", help="lay a downloaded dataset into the data root (links or copies, sha256 "
@@ -78,10 +78,12 @@ def register(subparsers) -> None:
     n.set_defaults(func=cmd_interpolate)
 
 
-def add_loading_flags(p) -> None:
-    """``--categories`` and ``--strict``: how COCO-video ground truth is read (docs/formats.md)."""
-    p.add_argument("--categories", choices=("boats", "all"), default="boats",
-                   help="which annotations count: boats (default, the SeaDronesSee-3D protocol) or all objects")
+def add_loading_flags(p, categories: str = "boats") -> None:
+    """``--categories`` and ``--strict``: how COCO-video ground truth is read (docs/formats.md).
+    ``categories``: the default (``all`` for ``data convert``: a conversion keeps every row)."""
+    p.add_argument("--categories", choices=("boats", "all"), default=categories,
+                   help="which annotations count: boats (the SeaDronesSee-3D protocol) or all objects "
+                        f"(default: {categories})")
     p.add_argument("--strict", action="store_true",
                    help="make the tolerated quirks of a ground-truth file (warnings) errors")
     p.add_argument("--unlisted-videos", choices=("keep", "drop"), default="keep",
@@ -186,6 +188,14 @@ def cmd_info(args) -> int:
                 splits = []
             rows.append({"dataset": sid, "layout": spec.layout, "splits": ",".join(splits) or "-",
                          "description": spec.description})
+        from boatbench.dataset.importer import MOT_IMPORTS
+
+        for sid, description in MOT_IMPORTS.items():         # imported MOTChallenge data, where present
+            folder = root / sid
+            if folder.is_dir():
+                splits = sorted(p.name for p in folder.iterdir() if p.is_dir() and any(p.glob("*/seqinfo.ini")))
+                rows.append({"dataset": sid, "layout": "mot", "splits": ",".join(splits) or "-",
+                             "description": description})
         if args.format == "table":
             sys.stdout.write(f"data root: {root}\n")
         _print(rows, ["dataset", "layout", "splits", "description"], args.format)

@@ -44,13 +44,25 @@ def add_ground_truth_options(p: argparse.ArgumentParser) -> None:
                    help="refuse submissions larger than N bytes (default 1 GiB)")
 
 
+#: ``--benchmark`` of SeaDronesSee-MOT: boatbench's rule with every category of the ground truth counted.
+SEADRONESSEE_MOT = "seadronessee-mot"
+
+
+def _protocol_of(args) -> None:
+    """``--benchmark seadronessee-mot`` is boatbench's own scoring with ``--categories all``."""
+    if args.benchmark == SEADRONESSEE_MOT:
+        args.benchmark, args.categories = None, "all"
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("submission", nargs="+", metavar="SUB", help="submission .json (or MOTChallenge .zip for tracking)")
     add_ground_truth_options(p)
-    p.add_argument("--benchmark", choices=("MOT15", "MOT16", "MOT17", "MOT20"),
+    p.add_argument("--benchmark", choices=("MOT15", "MOT16", "MOT17", "MOT20", SEADRONESSEE_MOT),
                    help="MOTChallenge tracker files (zip or folder of <seq>.txt) against --gt SPLIT_DIR "
                         "(<seq>/gt/gt.txt, <seq>/seqinfo.ini) by that benchmark's protocol, as TrackEval's "
-                        "MotChallenge2DBox (default: boatbench's rule for boat data)")
+                        "MotChallenge2DBox; seadronessee-mot: a zip of <video_id>.txt against a COCO-video --gt "
+                        "FILE, every object scored, as the SeaDronesSee server does (default: boatbench's rule "
+                        "for boat data)")
 
 
 def register(subparsers) -> None:
@@ -120,6 +132,7 @@ def run_evaluate(args) -> int:
     from boatbench.scoring.scorer import evaluate
     from boatbench.scoring.report import format_results
 
+    _protocol_of(args)
     if args.benchmark:
         return _run_benchmark(args)
     results, details = [], []
@@ -205,6 +218,7 @@ def _run_benchmark(args) -> int:
 def run_validate(args) -> int:
     from boatbench.scoring.scorer import validate
 
+    _protocol_of(args)
     if args.benchmark:
         from boatbench.scoring.mot_benchmark import validate_benchmark
 

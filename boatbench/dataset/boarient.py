@@ -236,6 +236,24 @@ def load_sequence(seq: Path, video_id: int = 1, split_dir: Path | None = None) -
     return Video(info, FrameTable(frames, np.full(length, -1, np.int64), names, meta), boxes)
 
 
+def mot_split(split_dir) -> str | None:
+    """Whose split folder of sequence folders this is: ``"motchallenge"`` (as MOTChallenge releases
+    it: no sequence declares ``gtColumns``), ``"boatbench"`` (MOTChallenge text written by
+    ``data convert --to mot``: ``gtColumns`` declared, no yaw or heading column), or None: a
+    BOArienT split (a camera.csv, or a declared yaw or heading column)."""
+    split_dir = Path(split_dir)
+    seqs = [split_dir] if is_sequence_dir(split_dir) else sequence_dirs(split_dir)
+    declared_any = False
+    for seq in seqs:
+        if (seq / CAMERA_FILE).is_file():
+            return None
+        declared = _seqinfo(seq)[5].get("gtColumns")
+        if declared and ("yaw" in declared or "heading" in declared):
+            return None
+        declared_any |= bool(declared)
+    return None if not seqs else "boatbench" if declared_any else "motchallenge"
+
+
 def load_boarient(split_dir, dataset_id: str = "boarient", split: str | None = None) -> Dataset:
     """Load every sequence folder of a split folder."""
     split_dir = Path(split_dir)

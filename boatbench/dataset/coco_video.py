@@ -202,6 +202,10 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
     extra = {k.name: an.columns[k.name] for k in COCO_BOX_NUMBERS if an.present[k.name].any()}
     keep = np.isin(category_id, np.array(sorted(counted), dtype=np.int64)) if counted is not None else \
         np.ones(an.n, bool)
+    note = _left_out_by_category(category_id, keep, categories_raw, label)
+    if note:
+        warnings.append(note)
+    left_out = [int(np.count_nonzero(~keep)), int(an.n)] if note else []
     keep &= np.isin(ann_video, np.array(sorted(video_infos), dtype=np.int64))   # unlisted videos dropped
     if has_tracks and len(repeated_rows(ann_video[keep], ann_frame[keep], track_id[keep])):
         area = an.columns["area"]
@@ -256,7 +260,8 @@ def load_coco_video(path, dataset_id: str | None = None, split: str | None = Non
                           [vname[v] for v in ann_video.tolist()], ann_frame, track_id,
                           columns={k.name for k in COCO_BOX_NUMBERS})
     return Dataset(dataset=str(ds_id), split=str(sp), videos=videos, categories=category_list, info=info,
-                   source=str(path), image_root=str(image_root), warnings=warnings, extra=extra)
+                   source=str(path), image_root=str(image_root), warnings=warnings, extra=extra,
+                   left_out_by_category=left_out)
 
 
 #: ``--unlisted-videos`` choices (images whose video id is missing from videos[]).
@@ -277,11 +282,29 @@ def _counted_categories(categories_raw, choice: str, warnings: list[str], label:
     if not ids:
         warnings.append(f"{label}: no category is named or has the supercategory \"boat\": every category is kept")
         return None
-    if len(ids) < len(categories_raw):
-        names = [str(c.get("name")) for c in categories_raw if c["id"] not in ids]
-        warnings.append(f"{label}: annotations of {len(names)} categories that are not boats are left out "
-                        f"({', '.join(names[:6])}{', ...' if len(names) > 6 else ''}; --categories all keeps them)")
     return ids
+
+
+def declared_categories(ds: Dataset) -> list[dict]:
+    """``categories[]`` of a written file: the dataset's, and every other category id its boxes use
+    (named ``category <id>``), so no annotation's category is undeclared."""
+    out = [{**c, "id": int(c["id"]), "name": c["name"]} for c in ds.categories]
+    known = {c["id"] for c in out}
+    used = sorted(set(np.concatenate([v.boxes.category_id for v in ds] or [np.zeros(0, np.int64)]).tolist()))
+    out += [{"id": int(k), "name": f"category {k}"} for k in used if k not in known]
+    return out
+
+
+def _left_out_by_category(category_id, keep, categories_raw, label: str) -> str | None:
+    """The warning that counts the annotations ``--categories boats`` leaves out (None: none)."""
+    dropped = int(np.count_nonzero(~keep))
+    if not dropped:
+        return None
+    other = sorted(set(category_id[~keep].tolist()))
+    names = {c["id"]: str(c.get("name")) for c in categories_raw}
+    shown = ", ".join(names.get(k, f"id {k}, not in categories[]") for k in other[:6]) + (", ..." if len(other) > 6 else "")
+    return (f"{label}: {dropped} of {len(keep)} annotations left out: their categories are not boats ({shown}; "
+            f"--categories all keeps them)")
 
 
 def _smaller_duplicates(video, frame, track, area, keep) -> np.ndarray:
@@ -536,7 +559,7 @@ def coco_video_document(ds: Dataset) -> dict:
             anns.append({**box_extra(ds, vi.name, b.frame[j], b.track_id[j]), **a})
     top = {k: v for k, v in ((ds.extra or {}).get("top") or {}).items() if k not in TOP_KEYS}
     return {"info": info, **top, "videos": videos, "images": images, "annotations": anns,
-            "categories": [{**c, "id": int(c["id"]), "name": c["name"]} for c in ds.categories]}
+            "categories": declared_categories(ds)}
 
 
 def save_coco_video(ds: Dataset, path) -> Path:

@@ -81,9 +81,10 @@ def guess_file_name(fr: FrameTable, frame: int, video_name: str) -> str:
 
 
 def convert(src, dst, to: str, dataset_id: str | None = None, split: str | None = None, *,
-            categories: str = "boats", strict: bool = False, unlisted_videos: str = "keep",
+            categories: str = "all", strict: bool = False, unlisted_videos: str = "keep",
             on_load=None) -> Path:
-    """Read ``src`` (any layout) and write it to ``dst`` in format ``to``.
+    """Read ``src`` (any layout) and write it to ``dst`` in format ``to``. Every category and row is
+    kept unless ``categories="boats"`` asks to leave the other categories out (a warning counts them).
 
     ``on_load(dataset)`` is called between reading and writing (the CLI prints the warnings).
     """

@@ -27,6 +27,10 @@ from pathlib import Path, PurePosixPath
 from boatbench.errors import InputError
 
 IMPORTABLE = ("seadronessee3d", "boarient", "pascal3d", "mot17")
+#: Imported datasets of MOTChallenge text that boatbench scores by ``--benchmark`` (no yaw; not in
+#: the dataset table): what ``data info`` says of them.
+MOT_IMPORTS = {"mot17": "MOTChallenge MOT17 pedestrians (imported): evaluate TRACKS --gt <root>/mot17/train "
+                        "--benchmark MOT17"}
 ALIASES = {"seadronessee-mot": "seadronessee3d", "seadronessee-3d": "seadronessee3d", "sds-mot": "seadronessee3d"}
 MANIFEST = "import-manifest.json"
 _SKIP = {".DS_Store", "Thumbs.db"}

@@ -192,6 +192,8 @@ class Dataset:
     image_root: str | None = None     # FrameTable.file_name is relative to this folder
     warnings: list[str] = field(default_factory=list)   # quirks of the source a loader tolerated
     extra: dict = field(default_factory=dict)            # fields without a column (dataset/carried.py)
+    #: ``[left out, of all]`` annotations that ``categories="boats"`` left out (empty: none left out)
+    left_out_by_category: list = field(default_factory=list)
 
     def __iter__(self):
         return iter(self.videos.values())

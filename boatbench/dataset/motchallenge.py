@@ -56,6 +56,10 @@ RESULT_READ_COLUMNS = RESULT_COLUMNS[:7] + ("yaw, class or x3d", "visibility or 
 #: Column counts a tracker result line may have (8 = boatbench's yaw; 9 and 10: extra columns ignored).
 RESULT_COUNTS = (6, 7, 8, 9, 10)
 INTEGER_COLUMNS = {"frame", "id", "class"}
+#: The classes of MOTChallenge gt (MOT16/17/20), by id, as TrackEval names them.
+MOT_CLASS_NAMES = {1: "pedestrian", 2: "person_on_vehicle", 3: "car", 4: "bicycle", 5: "motorbike",
+                   6: "non_mot_vehicle", 7: "static_person", 8: "distractor", 9: "occluder", 10: "occluder_on_ground",
+                   11: "occluder_full", 12: "reflection", 13: "crowd"}
 #: The gt layouts a declaration may name (``gtColumns=`` / ``# columns=``): BOArienT with 10, 11
 #: or 12 columns, and the two devkit layouts.
 DECLARABLE_GT = (GT_BOARIENT[:10], GT_BOARIENT[:11], GT_BOARIENT, GT_MOT16, GT_MOT15)

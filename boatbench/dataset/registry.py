@@ -119,9 +119,19 @@ def load_path(path, dataset_id: str | None = None, split: str | None = None, *,
     if layout == "boarient":
         from boatbench.dataset.boarient import load_boarient
 
-        # <root>/<dataset>/<split>: take the dataset id from the folder when it is a known one
+        from boatbench.dataset.boarient import mot_split
+        from boatbench.dataset.importer import MOT_IMPORTS
+
+        # <root>/<dataset>/<split>: take the dataset id from the folder when it is a known one;
+        # else a MOTChallenge split is recorded as "mot", and one as MOTChallenge released it has
+        # its classes named as MOTChallenge names them
         parent = path.parent.name if not (path / "seqinfo.ini").is_file() else path.parent.parent.name
-        return load_boarient(path, dataset_id or (parent if parent in DATASETS else "boarient"), split)
+        mot = mot_split(path)
+        known = parent in DATASETS or parent in MOT_IMPORTS
+        ds = load_boarient(path, dataset_id or (parent if known else "mot" if mot else "boarient"), split)
+        if mot == "motchallenge":
+            ds.categories = mot_categories(ds)
+        return ds
     if layout == "pascal3d":
         from boatbench.dataset.pascal3d import load_pascal3d
 
@@ -129,6 +139,16 @@ def load_path(path, dataset_id: str | None = None, split: str | None = None, *,
     from boatbench.dataset.mot_dataset import load_mot_dataset
 
     return load_mot_dataset(path, dataset_id or "mot", split or "unknown")
+
+
+def mot_categories(ds: Dataset) -> list[dict]:
+    """The categories of MOTChallenge boxes: every class id present, named as MOTChallenge names it."""
+    import numpy as np
+
+    from boatbench.dataset.motchallenge import MOT_CLASS_NAMES
+
+    used = sorted(set(np.concatenate([v.boxes.category_id for v in ds] or [np.zeros(0, np.int64)]).tolist()))
+    return [{"id": int(k), "name": MOT_CLASS_NAMES.get(int(k), f"class {k}")} for k in used] or list(ds.categories)
 
 
 def load_split(dataset_id: str, split: str, data_root=None, gt_file=None, *,

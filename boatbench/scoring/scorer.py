@@ -325,6 +325,12 @@ def _prepare(submission, *, dataset, split, data_root, gt_file, max_bytes, gt, s
     from boatbench.scoring.mot_zip import match_members_to_videos
 
     match_members_to_videos(sub, ds)
+    if sub.kind == "mot-zip" and ds.left_out_by_category:
+        left, total = ds.left_out_by_category
+        sub.warnings.append(f"{sub.name}: MOTChallenge lines carry no class, but the ground truth is read with "
+                            f"boats only ({left} of {total} annotations of other categories left out): predictions "
+                            f"of those objects count as false positives (--benchmark seadronessee-mot or "
+                            f"--categories all scores every object, as the SeaDronesSee server does)")
     if strict and ds.warnings:
         raise InputError(problems=[Problem(f"{w} (--strict)") for w in ds.warnings])
     return sub, ds, digest
