@@ -74,7 +74,7 @@ def test_bad_coco_video_exits_2_with_one_line(tmp_path, capsys, what, change, li
 
 
 BAD_OTHER = [
-    ("not json", lambda t: gt_file(t, raw=b"{nope"), "error: instances_val.json: line 1 column 2: invalid JSON"),
+    ("not json", lambda t: gt_file(t, raw=b"{nope"), "error: instances_val.json: not valid JSON: unexpected character, expected a string key: line 1 column 2"),
     ("mot cell", lambda t: gt_file(t, raw=b"1,1,1,2,3,4,1,1,1,10\n2,1,x,2,3,4,1,1,1,10\n", name="gt.txt"),
      'error: gt.txt: line 2: column 3 (x): expected a number, got "x"'),
     ("mot columns", lambda t: gt_file(t, raw=b"1,1,1,2\n", name="gt.txt"),
