@@ -245,3 +245,61 @@ def launch_chromium():
                 b.close()
 
     return running()
+
+
+# ---- what a person sees ----------------------------------------------------------------------------
+
+#: JavaScript for ``page.evaluate``: every link and button of the page with its text, whether it is
+#: visible (a box, not hidden, fully opaque) and its WCAG 2.1 contrast ratio: the computed text colour
+#: composited over the computed background, found by walking up to the first opaque background
+#: (the white canvas below all).
+CONTROLS_JS = r"""
+() => {
+  // WCAG 2.1 contrast of every link and button against the first opaque background below it.
+  const parse = (c) => {
+    const m = c.match(/rgba?\(([^)]+)\)/);
+    if (!m) return null;
+    const p = m[1].split(/[ ,\/]+/).filter(Boolean).map(Number);
+    return {r: p[0], g: p[1], b: p[2], a: p.length > 3 ? p[3] : 1};
+  };
+  const over = (top, bottom) => {            // top composited over an opaque bottom
+    const a = top.a;
+    return {r: top.r * a + bottom.r * (1 - a), g: top.g * a + bottom.g * (1 - a),
+            b: top.b * a + bottom.b * (1 - a), a: 1};
+  };
+  const background = (el) => {
+    const layers = [];
+    for (let e = el; e; e = e.parentElement) {
+      const c = parse(getComputedStyle(e).backgroundColor);
+      if (c && c.a > 0) { layers.push(c); if (c.a >= 1) break; }
+    }
+    let bg = {r: 255, g: 255, b: 255, a: 1};   // the canvas
+    for (let i = layers.length - 1; i >= 0; i--) bg = over(layers[i], bg);
+    return bg;
+  };
+  const lum = (c) => {
+    const f = (v) => { v /= 255; return v <= 0.03928 ? v / 12.92 : Math.pow((v + 0.055) / 1.055, 2.4); };
+    return 0.2126 * f(c.r) + 0.7152 * f(c.g) + 0.0722 * f(c.b);
+  };
+  const opacity = (el) => { let o = 1; for (let e = el; e; e = e.parentElement) o *= Number(getComputedStyle(e).opacity); return o; };
+  const out = [];
+  for (const el of document.querySelectorAll("a[href], button, input[type=submit], input[type=button]")) {
+    const s = getComputedStyle(el);
+    const r = el.getBoundingClientRect();
+    const bg = background(el);
+    const fg = over(parse(s.color), bg);
+    const l1 = lum(fg), l2 = lum(bg);
+    const ratio = (Math.max(l1, l2) + 0.05) / (Math.min(l1, l2) + 0.05);
+    out.push({text: (el.innerText || el.value || el.getAttribute("aria-label") || "").trim().slice(0, 60),
+              tag: el.tagName.toLowerCase(), visible: r.width > 0 && r.height > 0 && s.visibility === "visible"
+              && s.display !== "none" && opacity(el) > 0.99, ratio: Math.round(ratio * 100) / 100,
+              color: s.color, background: `rgb(${Math.round(bg.r)}, ${Math.round(bg.g)}, ${Math.round(bg.b)})`});
+  }
+  return out;
+}
+"""
+
+
+def unreadable_controls(page) -> list[dict]:
+    """The page's links and buttons that are invisible or below WCAG AA's 4.5:1 text contrast."""
+    return [c for c in page.evaluate(CONTROLS_JS) if not c["visible"] or c["ratio"] < 4.5]
