@@ -153,6 +153,17 @@ def test_info_listing_and_dataset(tmp_path, capsys, synth_root):
     assert out[2].split()[:2] == ["synth-usv", "val"]
     assert main(["data", "info", "nope", "--data-root", str(synth_root)]) == 2
     assert capsys.readouterr().err.startswith('error: dataset: unknown dataset "nope"')
+    # --videos: the split's video names, as a phase's --private-videos takes them
+    from boatbench.dataset.registry import load_split
+
+    names = list(load_split("synth-usv", "val", str(synth_root)).videos)
+    assert main(["data", "info", "synth-usv", "--split", "val", "--videos", "--data-root", str(synth_root)]) == 0
+    assert capsys.readouterr().out.splitlines() == names
+    assert main(["data", "info", "synth-usv", "--split", "val", "--videos", "--format", "json",
+                 "--data-root", str(synth_root)]) == 0
+    assert json.loads(capsys.readouterr().out) == names
+    assert main(["data", "info", "nope", "--data-root", str(synth_root)]) == 2
+    assert capsys.readouterr().err.startswith('error: dataset: unknown dataset "nope"')
 
 
 def test_synth_command_writes_into_out(tmp_path, capsys, monkeypatch, synth_root):

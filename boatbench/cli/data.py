@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 
 from boatbench.cli.groups import command_group
@@ -12,6 +13,7 @@ EPILOG = """examples:
   boatbench data synth --dataset synth-uav --split val   # one split (into the default cache: its marker too)
   boatbench data info                       # the datasets and the splits on disk
   boatbench data info synth-uav --split val
+  boatbench data info synth-uav --split test --videos   # the video names, one a line
   boatbench data info --gt instances_val.json
   boatbench data convert instances_val.json val_boarient --to boarient
   boatbench data import seadronessee3d ~/Downloads/SeaDronesSee_MOT
@@ -46,6 +48,9 @@ def register(subparsers) -> None:
     i.add_argument("--data-root", metavar="DIR")
     i.add_argument("--gt", metavar="FILE", help="a COCO-video .json, a BOArienT split folder or MOT gt .txt")
     i.add_argument("--per-video", action="store_true", help="one row per video")
+    i.add_argument("--videos", action="store_true",
+                   help="only the video names, one a line (json: a list), for instance for a leaderboard "
+                        "phase's --private-videos")
     i.add_argument("--format", choices=("table", "json"), default="table")
     add_loading_flags(i)
     i.set_defaults(func=cmd_info)
@@ -208,6 +213,10 @@ def cmd_info(args) -> int:
                              f"{resolve_data_root(args.data_root)}", pointer="DATASET")
         dss = [registry.load_split(args.dataset, s, args.data_root, **opts) for s in splits]
     print_warnings(dss)
+    if args.videos:
+        names = [v.name for ds in dss for v in ds]
+        sys.stdout.write(json.dumps(names) + "\n" if args.format == "json" else "".join(f"{n}\n" for n in names))
+        return 0
     if args.per_video:
         rows = []
         for ds in dss:
