@@ -566,3 +566,55 @@ def test_evalai_script_refuses_an_unsafe_annotation_zip(data, tmp_path, capsys):
                           capture_output=True, text=True, timeout=120, env=env, cwd=tmp_path / "run")
     assert proc.returncode != 0 and "unsafe member name" in proc.stderr
     assert not list(tmp_path.rglob("escaped.txt"))
+
+
+def test_export_from_the_leaderboard_database(data, tmp_path, capsys):
+    """`--from-leaderboard SLUG`: phases, windows, limits, public ground truth and the private split
+    come from the leaderboard's database; the bundle has public_data and a starting kit whose sample
+    submission the scorer accepts, readable column titles and an image with Python >= 3.10."""
+    from boatbench.dataset.registry import load_path
+    from boatbench.leaderboard.service import Board
+
+    gt = data / "instances_test.json"
+    videos = list(load_path(str(gt), "synth-uav", "test").videos)
+    db = ["--db", f"sqlite:///{tmp_path / 'lb.db'}", "--storage", str(tmp_path / "files")]
+    b = Board(db[1], tmp_path / "files")
+    b.create_challenge("boats", "Boat yaw 2027", "Estimate the **yaw** of boats.")
+    t0 = dt.datetime(2027, 1, 1, tzinfo=dt.timezone.utc).timestamp()
+    b.add_phase("boats", "dev", title="Development", dataset="synth-uav", split="test", task="yaw", gt_file=str(gt),
+                gt_public=True, max_per_day=3, max_total=None, opens_at=t0, closes_at=t0 + 31 * 86400)
+    b.add_phase("boats", "final", title="Final", dataset="synth-uav", split="test", task="yaw", gt_file=str(gt),
+                private_videos=videos[1:], max_per_day=2, max_total=10, opens_at=t0 + 31 * 86400,
+                closes_at=t0 + 45 * 86400)
+    b.add_phase("boats", "open-ended", dataset="synth-uav", split="test", task="yaw", gt_file=str(gt))
+    rc, out, err = export(["--to", "codabench", "--out", tmp_path / "nope", "--from-leaderboard", "boats", *db], capsys)
+    assert rc == 2 and one_error_line(err) == ("error: phase boats/open-ended: has no closing time; the platforms need "
+                                                "one (admin edit-phase boats/open-ended --closes TIME)")
+    b.edit_phase(b.find_phase("boats/open-ended").id, opens_at=t0 + 45 * 86400, closes_at=t0 + 60 * 86400)
+    b.close()
+    rc, out, err = export(["--to", "codabench", "--out", tmp_path / "out", "--from-leaderboard", "boats", *db], capsys)
+    assert rc == 0, err
+    root = tmp_path / "unzipped"
+    comp = check_codabench_bundle(Path(json.loads(out)["zip"]), root)
+    assert comp["title"] == "Boat yaw 2027" and comp["docker_image"] == "python:3.11-slim"
+    dev, final, _ = comp["phases"]
+    assert (dev["name"], dev["start"], dev["end"]) == ("Development", dt.datetime(2027, 1, 1), dt.datetime(2027, 2, 1))
+    assert (dev["max_submissions_per_day"], dev["max_submissions"]) == (3, 100000)     # no total limit: the largest
+    assert (final["max_submissions_per_day"], final["max_submissions"]) == (2, 10)
+    assert (root / dev["public_data"] / gt.name).read_bytes() == gt.read_bytes()       # the public ground truth
+    assert "public_data" not in final                                                   # hidden stays hidden
+    ref = json.loads((root / comp["tasks"][1]["reference_data"] / "boatbench.json").read_text())
+    assert ref["private_videos"] == sorted(videos[1:])
+    assert [c["title"] for c in comp["leaderboards"][0]["columns"]][:2] == ["acc30 ↑ (%)", "median_error ↓ (deg)"]
+    kit = root / final["starting_kit"]
+    readme = (kit / "README.md").read_text()
+    assert "boatbench validate --dataset synth-uav --split test sample-submission.json" in readme
+    assert "boatbench baseline run --task yaw --method trajectory --dataset synth-uav --split test" in readme
+    cli = subprocess.run([sys.executable, "-m", "boatbench", "validate", str(kit / "sample-submission.json"),
+                          "--gt", str(gt)], capture_output=True, text=True)
+    assert cli.returncode == 0, cli.stderr
+    proc, outdir = run_codabench_program(root, comp["tasks"][0], kit / "sample-submission.json", tmp_path / "run")
+    assert proc.returncode == 0, proc.stderr                           # the program scores the kit's sample
+    assert "acc30" in json.loads((outdir / "scores.json").read_text())
+    rc, out, err = export(["--to", "codabench", "--out", tmp_path / "o2", "--from-leaderboard", "ghost", *db], capsys)
+    assert rc == 2 and "no challenge 'ghost'" in one_error_line(err)

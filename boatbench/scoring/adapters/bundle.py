@@ -52,6 +52,8 @@ class Phase:
     rank_by: str | None = None          # metric key; default RANKING[task][0]
     gt: Path | None = None              # ground-truth file or folder; default from the data root
     description: str = ""
+    public_gt: bool = False             # the ground truth is published: a copy goes to Codabench's public_data
+    private_videos: list[str] | None = None   # a split test set's private part (kept in boatbench.json)
 
     @property
     def rank_key(self) -> str:
@@ -69,11 +71,16 @@ class Texts:
     submission_guidelines: str = ""
 
 
+#: Codabench's default image for the scoring program: the official Python 3.11 image (boatbench needs
+#: Python >= 3.10); the program installs what requirements.txt lists and the image lacks (run.py).
+DEFAULT_DOCKER_IMAGE = "python:3.11-slim"
+
+
 @dataclass
 class Challenge:
     texts: Texts
     phases: list[Phase] = field(default_factory=list)
-    docker_image: str = "codalab/codalab-legacy:py39"
+    docker_image: str = DEFAULT_DOCKER_IMAGE
     engine: str = "fast"
 
 
@@ -325,6 +332,13 @@ def _columns(phases: list[Phase]) -> list[str]:
     return keys
 
 
+def column_title(key: str) -> str:
+    """A leaderboard column's title: the metric's key, direction and unit (``acc30 ↑ (%)``), at most 36
+    characters (Codabench's field)."""
+    m = METRICS[key]
+    return f"{key} {m.arrow} ({m.unit})".replace("  ", " ")[:36]
+
+
 def _phase_md(p: Phase) -> str:
     m = METRICS[p.rank_key]
     lines = [f"Scored on {p.dataset} / {p.split} (task {p.task}), ranked by {p.rank_key} "
@@ -398,7 +412,7 @@ def codabench_yaml(ch: Challenge) -> dict:
     columns = []
     for i, k in enumerate(keys):
         m = METRICS[k]
-        columns.append({"title": (m.label or k)[:36], "key": k, "index": i,
+        columns.append({"title": column_title(k), "key": k, "index": i,
                         "sorting": "asc" if m.higher_is_better is False else "desc",
                         "computation": None, "computation_indexes": None, "hidden": False, "precision": 2})
     return {
@@ -420,7 +434,8 @@ def codabench_yaml(ch: Challenge) -> dict:
         "phases": [{"index": i, "name": p.name, "description": _phase_md(p).strip(),
                     "start": p.start, "end": p.end,
                     "max_submissions_per_day": p.max_submissions_per_day, "max_submissions": p.max_submissions,
-                    "tasks": [i], "solutions": []}
+                    "tasks": [i], "solutions": [], "starting_kit": f"starting_kit/phase_{i}",
+                    **({"public_data": f"public_data/phase_{i}"} if p.public_gt else {})}
                    for i, p in enumerate(ch.phases)],
         "leaderboards": [{"index": 0, "title": "Results", "key": "main", "primary_index": 0,
                           "submission_rule": "Add_And_Delete_Multiple", "columns": columns}],
@@ -450,17 +465,83 @@ def _write_codabench(ch: Challenge, comp: dict, out: Path) -> dict:
     b.write("pages/submission.md", t.submission_guidelines or _DEFAULT_GUIDELINES)
     b.write("pages/terms.md", t.terms or _DEFAULT_TERMS)
     b.yaml("scoring_program/metadata.yaml", {
-        "command": "python3 -m boatbench.scoring.adapters.codabench /app/input /app/output",
+        "command": "python3 run.py /app/input /app/output",
         "description": "boatbench scoring program (boat yaw estimation); writes scores.json"})
+    b.write("scoring_program/run.py", CODABENCH_RUN)
     b.write("scoring_program/requirements.txt", _requirements())
     b.vendor_boatbench("scoring_program")
     for i, p in enumerate(ch.phases):
         b.copy(p.gt, f"reference_data/phase_{i}/{_gt_name(p)}")
         b.write(f"reference_data/phase_{i}/boatbench.json",
-                json.dumps({"dataset": p.dataset, "split": p.split, "engine": ch.engine}, indent=2) + "\n")
+                json.dumps({"dataset": p.dataset, "split": p.split, "engine": ch.engine,
+                            **({"private_videos": p.private_videos} if p.private_videos else {})}, indent=2) + "\n")
+        if p.public_gt:
+            b.copy(p.gt, f"public_data/phase_{i}/{_gt_name(p)}")
+        _starting_kit(b, p, f"starting_kit/phase_{i}")
     zip_path = b.zip(".", out / CODABENCH_ZIP)
     return {"platform": "codabench", "folder": str(b.root), "zip": str(zip_path.resolve()),
             "phases": [p.name for p in ch.phases], "columns": [c["key"] for c in comp["leaderboards"][0]["columns"]]}
+
+
+#: scoring_program/run.py: installs the requirements the image lacks (into ./deps, once), then scores.
+CODABENCH_RUN = '''"""Codabench scoring program of a boatbench challenge (written by `boatbench challenge export`).
+
+Installs what requirements.txt lists and the image lacks into ./deps (pip; needs the network once),
+then runs boatbench.scoring.adapters.codabench INPUT OUTPUT with the copy of boatbench beside it.
+"""
+
+import importlib.util
+import os
+import re
+import runpy
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+DEPS = os.path.join(HERE, "deps")
+sys.path[:0] = [HERE, DEPS]
+IMPORT_NAMES = {"pyyaml": "yaml", "pillow": "PIL", "av": "av"}
+
+
+def missing():
+    with open(os.path.join(HERE, "requirements.txt"), encoding="utf-8") as f:
+        reqs = [r.strip() for r in f if r.strip() and not r.startswith("#")]
+    out = []
+    for r in reqs:
+        name = re.split(r"[<>=!~ \\[]", r, maxsplit=1)[0]
+        module = IMPORT_NAMES.get(name.lower(), name.replace("-", "_").lower())
+        if importlib.util.find_spec(module) is None:
+            out.append(r)
+    return out
+
+
+if __name__ == "__main__":
+    need = missing()
+    if need:
+        subprocess.check_call([sys.executable, "-m", "pip", "install", "--quiet", "--no-cache-dir",
+                               "--target", DEPS, *need])
+        importlib.invalidate_caches()
+    sys.argv = ["boatbench.scoring.adapters.codabench", *sys.argv[1:]]
+    runpy.run_module("boatbench.scoring.adapters.codabench", run_name="__main__")
+'''
+
+
+def _starting_kit(b: "_Bundle", p: Phase, rel: str) -> None:
+    """A phase's starting kit: a sample submission the scorer accepts and a README (format, check, baseline)."""
+    from boatbench.dataset.registry import load_split
+    from boatbench.scoring.sample import FILE_NAMES, baseline_command, example, sample_submission
+
+    ds = load_split(p.dataset, p.split, gt_file=str(p.gt))
+    name = FILE_NAMES[p.task]
+    b.write(f"{rel}/{name}", sample_submission(ds, p.task))
+    b.write(f"{rel}/README.md", "\n".join([
+        f"# Starting kit: {p.name}", "",
+        f"Task `{p.task}` on `{p.dataset}` / `{p.split}`. `{name}` is a valid submission that shows the "
+        "format (its predictions are constant: it scores badly).", "",
+        "The format, in short:", "", "```", example(p.task, p.dataset, p.split), "```", "",
+        "Check a file before uploading it (`pip install boatbench`):", "",
+        "```", f"boatbench validate --dataset {p.dataset} --split {p.split} {name}", "```", "",
+        "A real submission from a bundled baseline:", "", "```", baseline_command(p.task, p.dataset, p.split), "```", ""]))
 
 
 # ----------------------------------------------------------------------------- EvalAI
@@ -620,7 +701,7 @@ def _write_evalai(ch: Challenge, out: Path) -> dict:
 # ----------------------------------------------------------------------------- phases file
 
 _PHASE_KEYS = {"name", "dataset", "split", "task", "start", "end", "max_submissions_per_day", "max_submissions",
-               "rank_by", "gt", "description"}
+               "rank_by", "gt", "description", "public_gt"}
 
 
 def phases_from_json(path) -> list[Phase]:
@@ -641,6 +722,8 @@ def phases_from_json(path) -> list[Phase]:
             if not isinstance(obj.get(k), str):
                 raise InputError(f'"{k}" (a string) is required', file=str(path), pointer=f"/{i}")
         kw = dict(obj)
+        if not isinstance(kw.get("public_gt", False), bool):
+            raise InputError('"public_gt" must be true or false', file=str(path), pointer=f"/{i}/public_gt")
         if "gt" in kw:
             if not isinstance(kw["gt"], str):
                 raise InputError('"gt" must be a path', file=str(path), pointer=f"/{i}/gt")
