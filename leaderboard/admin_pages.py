@@ -1,27 +1,88 @@
 """The hosts' web page (``/admin``): challenges' phases, teams, the queue, failed jobs with their
 internal errors, and the audit log; buttons for what ``boatbench leaderboard admin`` does most
-(reveal, hide, final reveal, re-score, approve a team, add and remove a team's members). Only a signed-in admin token sees it (others get 404);
-its form posts must come from the site's own pages, and each action is written to the audit log.
+(reveal, hide, final reveal, re-score, approve a team, add and remove a team's members), and a page
+per phase (``/admin/phases/ID``) to edit it and list its submissions. The final reveal and a re-score
+ask for a confirmation first. Only an admin token sees these pages, signed in or sent as
+``Authorization: Bearer`` (others get 404); form posts must come from the site's own pages, and
+each action is written to the audit log.
 """
 
+import datetime as dt
+import logging
 from typing import Callable
 
 from fastapi import APIRouter, Form, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 
-from boatbench.leaderboard.service import Board, NotFound, Principal, ServiceError
+from boatbench.leaderboard.service import HARD_MAX_BYTES, RULES, Board, NotFound, Principal, ServiceError
+from boatbench.leaderboard.times import readable
 
 ACTIONS = ("reveal", "hide", "final", "rescore")
+# Actions that cannot be taken back with one click: the page asks first.
+CONFIRM = {
+    "final": "Rank the phase on the private part of its test set and show both parts to everyone. Teams then see "
+             "which videos decided; hiding the leaderboard again does not undo what they saw.",
+    "rescore": "Queue every submission of the phase again (after a ground-truth fix). Its leaderboard is empty "
+               "until the workers have scored them all again.",
+}
+log = logging.getLogger("boatbench.leaderboard.app")
+
+
+def parse_time(text: str, what: str) -> float | None:
+    """A form's ISO 8601 time (UTC unless it has an offset) as Unix seconds; empty: none."""
+    text = (text or "").strip()
+    if not text:
+        return None
+    try:
+        t = dt.datetime.fromisoformat(text)
+    except ValueError:
+        raise ServiceError(f"{what}: expected an ISO 8601 time like 2025-03-01T12:00:00Z, got {text[:40]!r}") from None
+    return (t if t.tzinfo else t.replace(tzinfo=dt.timezone.utc)).timestamp()
+
+
+def parse_limit(text: str, what: str) -> int | None:
+    """A form's limit: a whole number >= 0, or empty for none."""
+    text = (text or "").strip()
+    if not text or text.lower() == "none":
+        return None
+    if not text.isdigit():
+        raise ServiceError(f"{what}: expected a whole number or nothing (no limit), got {text[:20]!r}")
+    return int(text)
+
+
+def phase_changes(ph, form) -> dict:
+    """The changes the hosts' edit form asks for (only fields that differ from the phase)."""
+    new = {"title": (form.get("title") or "").strip(), "description": form.get("description") or "",
+           "rule": form.get("rule") or ph.rule, "reveal": form.get("reveal") or ph.reveal,
+           "opens_at": parse_time(form.get("opens_at"), "opens"),
+           "closes_at": parse_time(form.get("closes_at"), "closes"),
+           "frozen_at": parse_time(form.get("frozen_at"), "frozen"),
+           "gt_public": form.get("gt_public") == "on", "show_per_video": form.get("show_per_video") == "on"}
+    for k in ("max_per_day", "max_total", "max_attempts", "max_failed_per_day"):
+        new[k] = parse_limit(form.get(k), k.replace("_", " "))
+    mb = (form.get("max_mb") or "").strip()
+    try:
+        new["max_bytes"] = int(float(mb) * (1 << 20))
+    except ValueError:
+        raise ServiceError(f"largest upload: expected a size in MiB (at most {HARD_MAX_BYTES >> 20}), got {mb[:20]!r}") from None
+    if new["rule"] not in RULES:
+        raise ServiceError(f"rule {new['rule']!r}: expected one of {', '.join(RULES)}")
+    return {k: v for k, v in new.items() if getattr(ph, k) != v}
 
 
 def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Request], Principal | None],
-                 require_same_origin: Callable[[Request], None], id_type) -> APIRouter:
-    """The routes; ``id_type``: the app's path-id type (range-checked ints). No postponed
-    annotations in this module: FastAPI must see ``id_type`` itself."""
+                 require_same_origin: Callable[[Request], None], id_type,
+                 viewer: Callable[[Request], Principal | None] | None = None,
+                 on_approved: Callable[[object], str | None] | None = None) -> APIRouter:
+    """The routes; ``id_type``: the app's path-id type (range-checked ints); ``viewer``: who asks by
+    cookie or bearer token (default ``page_principal``); ``on_approved(team)``: tells an approved
+    team (a mail), returns what to say to the hosts. No postponed annotations in this module:
+    FastAPI must see ``id_type`` itself."""
     router = APIRouter()
+    viewer = viewer or page_principal
 
     def host(request: Request) -> Principal:
-        who = page_principal(request)
+        who = viewer(request)
         if who is None or not who.admin:
             raise NotFound("no such page")
         return who
@@ -47,6 +108,9 @@ def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Re
         team = board.team(team_id)
         board.approve_team(team_id)
         board.record(f"admin token {who.token_id} (web)", "approve", team=team.name)
+        told = on_approved(team) if on_approved is not None else None
+        if told:
+            return page(request, approved={"team": team.name, "told": told})
         return RedirectResponse("/admin", status_code=303)
 
     @router.post("/admin/teams/{team_id}/members", response_class=HTMLResponse)
@@ -76,13 +140,44 @@ def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Re
                      email=m.email, member_id=m.id)
         return RedirectResponse("/admin", status_code=303)
 
-    @router.post("/admin/phases/{phase_id}/{action}")
-    def admin_action(request: Request, phase_id: id_type, action: str):
+    def phase_page(request: Request, phase_id: int, status: int = 200, **extra):
+        ph = board.phase(phase_id)
+        return render(request, "admin_phase.html", status=status, ph=ph, ch=board.challenge(ph.challenge_id),
+                      subs=board.submissions(phase_id, limit=1000), actions=ACTIONS,
+                      rules=RULES, **extra)
+
+    @router.get("/admin/phases/{phase_id}", response_class=HTMLResponse)
+    def admin_phase(request: Request, phase_id: id_type):
+        host(request)
+        return phase_page(request, phase_id)
+
+    @router.post("/admin/phases/{phase_id}/edit", response_class=HTMLResponse)
+    async def edit_phase(request: Request, phase_id: id_type):
+        """The edit form: the phase's texts, limits, window, freeze and visibility of its ground truth."""
+        require_same_origin(request)
+        who = host(request)
+        form = await request.form(max_files=0, max_fields=40)
+        ph = board.phase(phase_id)
+        try:
+            changes = phase_changes(ph, form)
+            if changes:
+                board.edit_phase(phase_id, **changes)
+        except ServiceError as exc:
+            return phase_page(request, phase_id, status=exc.status, form_error=str(exc))
+        if changes:
+            board.record(f"admin token {who.token_id} (web)", "edit-phase", phase=phase_id, **changes)
+        return phase_page(request, phase_id, edited=readable(changes) if changes else {})
+
+    @router.post("/admin/phases/{phase_id}/{action}", response_class=HTMLResponse)
+    def admin_action(request: Request, phase_id: id_type, action: str, confirm: str = Form("")):
         require_same_origin(request)
         who = host(request)
         if action not in ACTIONS:
             raise NotFound("no such action")
-        board.phase(phase_id)
+        ph = board.phase(phase_id)
+        if action in CONFIRM and confirm != "yes":
+            return render(request, "admin_confirm.html", ph=ph, ch=board.challenge(ph.challenge_id), action=action,
+                          explanation=CONFIRM[action], queued=len(board.submissions(phase_id, limit=100000)))
         detail: dict = {"phase": phase_id}
         if action == "rescore":
             detail["queued"] = board.rescore(phase_id)

@@ -47,7 +47,8 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
     for exc_class, handler in error_handlers(site).items():
         app.add_exception_handler(exc_class, handler)
     app.include_router(admin_router(board, render=site.render, page_principal=site.page_principal,
-                                    require_same_origin=require_same_origin, id_type=Id))
+                                    require_same_origin=require_same_origin, id_type=Id, viewer=site.viewer,
+                                    on_approved=site.tell_approved))
     for router in (pages_router, files_router, auth_router, team_router, api_router):
         app.include_router(router(site))
     return app

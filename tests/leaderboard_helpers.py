@@ -303,3 +303,99 @@ CONTROLS_JS = r"""
 def unreadable_controls(page) -> list[dict]:
     """The page's links and buttons that are invisible or below WCAG AA's 4.5:1 text contrast."""
     return [c for c in page.evaluate(CONTROLS_JS) if not c["visible"] or c["ratio"] < 4.5]
+
+
+# ---- a populated site ---------------------------------------------------------------------------------
+
+SITE_DESCRIPTION = ("Estimate the **yaw** of every boat box. Ranked by `acc30`; see "
+                    "[the metrics](https://example.org/metrics).")
+
+
+def offset_submission(data_root: Path, split: str, offsets: dict[str, float], name: str) -> bytes:
+    """Every labelled box at truth + the video's offset (degrees)."""
+    ann = json.loads((data_root / "synth-uav" / "annotations" / f"instances_{split}.json").read_text())
+    names = {v["id"]: v["name"] for v in ann["videos"]}
+    video = {im["id"]: names[im["video_id"]] for im in ann["images"]}
+    preds = [{"annotation_id": a["id"], "yaw": (a["yaw"] + offsets.get(video[a["image_id"]], 0.0)) % 360}
+             for a in ann["annotations"] if a.get("yaw") is not None and not a.get("ignore")]
+    return json.dumps({"dataset": "synth-uav", "split": split, "task": "yaw", "method": {"name": name},
+                       "predictions": preds}).encode()
+
+
+def populate_site(root: Path, data: Path | None = None) -> dict:
+    """The data, the database and the files of a site in the middle of a challenge (for the pages'
+    tests and scripts/leaderboard_screenshots.py): the small synth-uav benchmark; challenge ``boats``
+    with a dev phase on val (public ground truth, closing in 3 d 4 h), a split test phase (private part
+    ``uav-test-001``) and a tracking phase; teams with finished submissions on both, one failed
+    upload, a registered team awaiting approval; tokens. Submissions are queued (a server's workers
+    score them)."""
+    from boatbench.leaderboard.service import Board
+    from boatbench.synth import write_benchmark
+
+    if data is None:
+        data = root / "data"
+        write_benchmark(data, preset="small", seed=0, datasets=("synth-uav",), workers=1)
+    url, storage = f"sqlite:///{root / 'lb.db'}", root / "files"
+    b = Board(url, storage)
+    b.create_challenge("boats", "Boat yaw from UAVs", SITE_DESCRIPTION)
+    dev = b.add_phase("boats", "dev", title="Development", description=SITE_DESCRIPTION, dataset="synth-uav",
+                      split="val", task="yaw", gt_public=True, data_root=str(data), max_per_day=5,
+                      closes_at=time.time() + 3 * 86400 + 4 * 3600)
+    test = b.add_phase("boats", "test", title="Final test", dataset="synth-uav", split="test", task="yaw",
+                       public=False, data_root=str(data), private_videos=["uav-test-001"], max_per_day=2)
+    tracking = b.add_phase("boats", "tracking", title="Tracking", dataset="synth-uav", split="val", task="tracking",
+                           data_root=str(data))
+    for name in ("Harbour Lab", "Kiel Vision"):
+        b.add_team(name, contact=f"owner@{name.split()[0].lower()}.example", owner=f"{name.split()[0]} Owner")
+    b.add_member("Harbour Lab", "Ben Keel", "ben@harbour.example")
+    b.add_team("boatbench baselines", baseline=True)
+    b.register_team("Night Owls", "owls@night.example", "Olga Owl")
+    tokens = {"Harbour Lab": b.issue_token("Harbour Lab"), "admin": b.issue_token(admin=True)}
+    runs = [("Harbour Lab", {"uav-val-000": 8.0, "uav-val-001": 20.0}, {"uav-test-000": 5.0, "uav-test-001": 40.0},
+             "harbour-net"),
+            ("Kiel Vision", {"uav-val-000": 25.0, "uav-val-001": 35.0}, {"uav-test-000": 35.0, "uav-test-001": 3.0},
+             "kiel-pdf"),
+            ("boatbench baselines", {"uav-val-000": 50.0, "uav-val-001": 70.0},
+             {"uav-test-000": 45.0, "uav-test-001": 60.0}, "trajectory")]
+    for team, val_off, test_off, method in runs:
+        t = b.team(team)
+        owner = b.members(t.id)[0].id
+        b.submit(dev, t.id, f"{method}-val.json", offset_submission(data, "val", val_off, method), member_id=owner)
+        b.submit(test, t.id, f"{method}-test.json", offset_submission(data, "test", test_off, method), member_id=owner)
+    bad = json.loads(offset_submission(data, "val", {}, "broken"))
+    for p in bad["predictions"][:25]:          # 25 problems: the first 20 are listed, then "... and 5 more"
+        p["yaw"] = "abc"
+    t = b.team("Harbour Lab")
+    b.submit(dev, t.id, "broken.json", json.dumps(bad).encode(), member_id=b.members(t.id)[1].id)
+    b.close()
+    return {"url": url, "storage": storage, "data": data, "dev": dev, "test": test, "tracking": tracking,
+            "tokens": tokens}
+
+
+def wait_scored(url: str, storage: Path, timeout: float = 900, plots: bool = True) -> None:
+    """Until every submission is finished or failed (and, with ``plots``, every finished one has its plots)."""
+    from boatbench.leaderboard.service import Board
+
+    b = Board(url, storage, migrate=False)
+    end = time.time() + timeout
+    try:
+        while time.time() < end:
+            subs = [b.submission(s.id) for s in b.submissions()]
+            if all(s.status == "failed" or (s.status == "finished" and (s.plots or not plots)) for s in subs):
+                return
+            time.sleep(1)
+        raise AssertionError(f"the submissions were not scored in {timeout} s")
+    finally:
+        b.close()
+
+
+def finish_split_phase(url: str, storage: Path, phase: int) -> None:
+    """The deadline passes and the hosts reveal the final ranking (the private part)."""
+    from boatbench.leaderboard.service import Board
+
+    b = Board(url, storage, migrate=False)
+    b.edit_phase(phase, closes_at=time.time() - 3600)
+    b.set_public(phase, True)
+    b.edit_phase(phase, final=True)
+    b.record("cli", "reveal", phase=phase, final=True)
+    b.close()

@@ -269,6 +269,8 @@ def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     assert "this phase closed at" in team.locator(".alert").inner_text()
     host.goto(f"{base}/admin")
     host.click(f"form[action='/admin/phases/{pid}/final'] button")
+    assert "Rank the phase on the private part" in host.locator("#confirm").inner_text()   # it asks first
+    host.click("#confirm-yes")
     host.wait_for_url(re.compile(r"/admin$"))
     assert re.search(r"\(web\)\s+final", host.locator("#audit").inner_text())
     team.goto(f"{base}/phases/{pid}")

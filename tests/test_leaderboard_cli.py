@@ -35,11 +35,30 @@ def test_admin_commands_build_a_challenge(tmp_path, capsys, data_root):
     token = capsys.readouterr().out.strip()
     assert token.startswith("bbt_") and len(token) > 40
     assert main(["leaderboard", "admin", "reveal", "boats/test", *db]) == 0
+    assert main(["leaderboard", "admin", "add-phase", "boats", "final", "--dataset", "synth-uav", "--split", "test",
+                 "--task", "yaw", "--private-videos", "uav-test-001", "--closes", "2031-05-01T12:00:00Z",
+                 *dr, *db]) == 0
+    assert main(["leaderboard", "admin", "reveal", "boats/final", "--final", *db]) == 0
+    capsys.readouterr()
+    assert main(["leaderboard", "admin", "edit-phase", "boats/final", "--closes", "2031-05-02T08:30:00Z", *db]) == 0
+    assert capsys.readouterr().out == "phase 3 changed: closes_at 2031-05-02T08:30:00Z\n"   # a time, not an epoch
     assert main(["leaderboard", "admin", "list", *db]) == 0
     listing = capsys.readouterr().out
-    assert "boats/dev: synth-uav/val task yaw public rule best" in listing
+    assert "boats/dev: synth-uav/val task yaw public rule best, reveal results, ground-truth hidden" in listing
     assert "boats/test: synth-uav/test task tracking public rule latest" in listing
-    assert "team 2 baselines (baseline)" in listing
+    assert "limits per day 3, total none, attempts none, failed per day 5, files up to 50 MiB" in listing
+    final = next(line for line in listing.splitlines() if "boats/final" in line)
+    assert "closes 2031-05-02T08:30:00Z" in final
+    assert "split test set, private part uav-test-001, final (ranked on the private part)" in final
+    assert "team 2 baselines (baseline), 1 member(s)" in listing
+    # every host command is in the audit log, create-challenge too, with readable times
+    assert main(["leaderboard", "admin", "audit", *db]) == 0
+    audit = capsys.readouterr().out.splitlines()
+    assert [line.split()[2].rstrip(":") for line in audit][::-1] == [
+        "create-challenge", "add-phase", "add-phase", "add-team", "add-team", "token", "reveal", "add-phase", "reveal",
+        "edit-phase"]
+    assert audit[0].endswith("cli edit-phase: phase 3, closes_at 2031-05-02T08:30:00Z")
+    assert audit[-1].endswith("cli create-challenge: challenge boats, title Boats")
     b = Board(db[1], tmp_path / "files")
     assert b.authenticate(token).team_name == "Team A"
     with b.engine.connect() as c:

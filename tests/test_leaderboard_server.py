@@ -156,7 +156,7 @@ def test_exports_and_rescore(site, data_root):
     teams = [r["team"] for r in lb["rows"]]
     assert teams[0] == "bravo" and lb["ranking"][0] == {"metric": "yaw.acc30", "order": "desc"}
     csv_text = c.get(f"/phases/{site['dev']}/leaderboard.csv").text.splitlines()
-    assert csv_text[0].startswith("rank,team,baseline,method,submission_id,submitted_at,yaw.acc30,yaw.median_error")
+    assert csv_text[0].startswith("rank,team,baseline,method,submission_id,submitted_at,part,yaw.acc30,yaw.median_error")
     assert csv_text[1].startswith(f"1,bravo,0,plus20,{sid},")
     r = c.post(f"/api/admin/phases/{site['dev']}/rescore", headers=_auth(site["admin"]))
     assert r.status_code == 200 and r.json()["queued"] >= 1

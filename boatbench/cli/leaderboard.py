@@ -394,6 +394,7 @@ def _guard(fn):
 def _create_challenge(args) -> int:
     b = _board(args)
     cid = b.create_challenge(args.slug, args.title or args.slug, args.description)
+    b.record("cli", "create-challenge", challenge=args.slug, title=args.title or args.slug)
     print(f"challenge {args.slug} (id {cid})")
     return 0
 
@@ -440,9 +441,12 @@ def _edit_phase(args) -> int:
         changes["show_per_video"] = args.show_per_video
     if not changes:
         raise InputError("nothing to change (give at least one option; see --help)")
+    from boatbench.leaderboard.times import readable
+
     new = b.edit_phase(ph.id, **changes)
     b.record("cli", "edit-phase", phase=ph.id, **changes)
-    print(f"phase {ph.id} changed: " + ", ".join(f"{k} {getattr(new, k)}" for k in sorted(changes)))
+    shown = readable({k: getattr(new, k) for k in sorted(changes)})
+    print(f"phase {ph.id} changed: " + ", ".join(f"{k} {'none' if v is None else v}" for k, v in shown.items()))
     return 0
 
 
@@ -542,8 +546,10 @@ def _purge(args) -> int:
 def _audit(args) -> int:
     import time
 
+    from boatbench.leaderboard.times import readable_detail
+
     for r in _board(args).audit_log(args.limit):
-        print(f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime(r.at))} {r.actor} {r.action} {r.detail}")
+        print(f"{time.strftime('%Y-%m-%dT%H:%M:%SZ', time.gmtime(r.at))} {r.actor} {r.action}: {readable_detail(r.detail)}")
     return 0
 
 
@@ -590,6 +596,8 @@ def _admin_submit(args) -> int:
 
 @_guard
 def _list(args) -> int:
+    import json
+
     from boatbench.leaderboard.service import fmt_utc
 
     b = _board(args)
@@ -598,12 +606,22 @@ def _list(args) -> int:
         for ph in b.phases(ch.id):
             window = "".join(f" {w} {fmt_utc(t)}" for w, t in (("opens", ph.opens_at), ("closes", ph.closes_at),
                                                                ("frozen", ph.frozen_at)) if t is not None)
+            limits = ", ".join(f"{name} {'none' if v is None else v}" for name, v in (
+                ("per day", ph.max_per_day), ("total", ph.max_total), ("attempts", ph.max_attempts),
+                ("failed per day", ph.max_failed_per_day)))
+            split = ""
+            if ph.private_videos:
+                split = (f"; split test set, private part {', '.join(json.loads(ph.private_videos))}, "
+                         f"{'final (ranked on the private part)' if ph.final else 'not final (ranked on the public part)'}")
             print(f"  phase {ph.id} {ch.slug}/{ph.slug}: {ph.dataset}/{ph.split} task {ph.task} "
-                  f"{'public' if ph.public else 'private'} rule {ph.rule}"
-                  f"{' ground-truth public' if ph.gt_public else ''}{window}")
+                  f"{'public' if ph.public else 'private'} rule {ph.rule}, reveal {ph.reveal},"
+                  f"{' ground-truth public' if ph.gt_public else ' ground-truth hidden'}"
+                  f"{' per-video shown' if ph.show_per_video else ''}{window}; limits {limits}, "
+                  f"files up to {ph.max_bytes / (1 << 20):g} MiB; scoring version {ph.score_version}{split}")
     for t in b.teams():
         print(f"team {t.id} {t.name}{' (baseline)' if t.baseline else ''}"
-              f"{'' if t.approved else ' (awaiting approval, ' + (t.contact or '') + ')'}")
+              f"{'' if t.approved else ' (awaiting approval, ' + (t.contact or '') + ')'}"
+              f"{' contact ' + t.contact if t.contact and t.approved else ''}, {len(b.members(t.id))} member(s)")
     print("queue: " + ", ".join(f"{k} {v}" for k, v in sorted(b.counts().items())) if b.counts() else "queue: empty")
     return 0
 

@@ -44,7 +44,8 @@ def auth_router(site: Site) -> APIRouter:
                           contact=contact, owner=owner)
         board.record(f"registration from {client(request)}", "register", team=name, contact=contact,
                      owner=owner.strip())
-        return render(request, "register.html", token=token, team_name=name.strip(), owner=owner.strip())
+        return render(request, "register.html", token=token, team_name=name.strip(), owner=owner.strip(),
+                      contact=contact.strip(), mail=settings.smtp is not None)
 
     def recovery_on() -> None:
         if settings.smtp is None or not settings.public_url:

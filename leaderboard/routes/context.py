@@ -5,6 +5,7 @@ kept on ``app.state.site``). Times are Unix seconds, shown as UTC.
 """
 
 import json
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -19,8 +20,9 @@ from starlette.datastructures import UploadFile
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from boatbench import __version__
-from boatbench.leaderboard import ranking
+from boatbench.leaderboard import markdown, ranking, times
 from boatbench.leaderboard.middleware import BodyTooLarge
+from boatbench.leaderboard.phase_files import PhaseFiles
 from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS, PER_VIDEO_PLOTS
 from boatbench.leaderboard.plots import ORDER as PLOT_ORDER
 from boatbench.leaderboard.security import DbRateLimiter, RateLimiter
@@ -82,7 +84,13 @@ def make_templates() -> Jinja2Templates:
     templates.env.filters["value"] = fmt_value
     templates.env.filters["date"] = lambda t: "" if t is None else time.strftime("%Y-%m-%d", time.gmtime(t))
     templates.env.filters["fromjson"] = json.loads
+    templates.env.filters["countdown"] = times.countdown
+    templates.env.filters["time_iso"] = times.fmt_utc
+    templates.env.filters["md"] = markdown.render
+    templates.env.filters["md_inline"] = markdown.render_inline
+    templates.env.filters["detail"] = times.readable_detail
     templates.env.globals.update(label=ranking.label, describe=ranking.describe, ranking_of=ranking.ranking,
+                                 meaning=lambda key: markdown.render_inline(ranking.describe(key)),
                                  version=__version__)
     return templates
 
@@ -153,6 +161,7 @@ class Site:
         self.settings = settings
         self.board = board
         self.templates = make_templates()
+        self.phase_files = PhaseFiles()
         if settings.shared_limits:      # kept in the database: one count for all web processes
             self.uploads = DbRateLimiter(board.engine, "upload", settings.upload_rate)
             self.api_requests = DbRateLimiter(board.engine, "api", settings.request_rate)
@@ -223,8 +232,27 @@ class Site:
         resp.set_cookie(COOKIE, token, httponly=True, samesite="strict", secure=self.settings.secure_cookies,
                         max_age=COOKIE_MAX_AGE, path="/")
 
+    def tell_approved(self, team) -> str | None:
+        """Mail an approved team's contact that its token works now (where the site has a mail
+        server); what to tell the hosts (None: nothing was sent)."""
+        from boatbench.leaderboard.mail import send_mail
+
+        if self.settings.smtp is None or not team.contact:
+            return None
+        where = (self.settings.public_url or "").rstrip("/")
+        try:
+            send_mail(self.settings.smtp, team.contact, "Your team is approved",
+                      f"The hosts approved team {team.name!r}. The token shown when you registered works now:\n"
+                      f"sign in at {where or 'the challenge site'}/login and open a phase to get started.\n")
+        except Exception:   # noqa: BLE001 - the hosts' mail server; logged, the hosts are told
+            logging.getLogger("boatbench.leaderboard.app").exception("approval mail to team %r failed", team.name)
+            return f"the mail to {team.contact} could not be sent (see the server's log); tell the team yourself"
+        return f"a mail told {team.contact}"
+
     # ---- pages ---------------------------------------------------------------------------------
     def render(self, request: Request, name: str, status: int = 200, **ctx):
+        ctx.setdefault("registration", self.settings.registration)
+        ctx.setdefault("now", time.time())
         if "who" not in ctx:
             try:
                 ctx["who"] = self.page_principal(request)

@@ -1,5 +1,6 @@
 """The public pages: the challenges, a phase with its leaderboard and upload form, a submission."""
 
+import json
 import time
 
 from fastapi import APIRouter, Request
@@ -7,8 +8,24 @@ from fastapi.responses import HTMLResponse, RedirectResponse
 from starlette.concurrency import run_in_threadpool
 
 from boatbench.leaderboard import ranking
+from boatbench.scoring import sample
 from boatbench.leaderboard.routes.context import Id, Site, require_same_origin, visible_board
 from boatbench.leaderboard.service import NotFound, Principal, ServiceError
+
+
+def shake_up(public: dict, private: dict) -> list[dict]:
+    """The final (private part's) leaderboard beside the public part's: per entry of the private
+    board, its rank and first ranking metric on both parts and how many places it moved."""
+    key = private["ranking"][0][0]
+    by_group = {(r["team_id"], r["method"] if r["baseline"] else None): r for r in public["rows"]}
+    out = []
+    for r in private["rows"]:
+        p = by_group.get((r["team_id"], r["method"] if r["baseline"] else None))
+        out.append({"team": r["team"], "method": r["method"], "baseline": r["baseline"],
+                    "private_rank": r["rank"], "private": r["metrics"].get(key),
+                    "public_rank": p["rank"] if p else None, "public": p["metrics"].get(key) if p else None,
+                    "moved": (p["rank"] - r["rank"]) if p else None})
+    return out
 
 
 def pages_router(site: Site) -> APIRouter:
@@ -28,12 +45,41 @@ def pages_router(site: Site) -> APIRouter:
     def phase_context(request: Request, phase_id: int, who: Principal | None) -> dict:
         ph = board.phase(phase_id)
         ch = board.challenge(ph.challenge_id)
-        ctx = {"ph": ph, "ch": ch, "who": who, "ranking": ranking.ranking(ph.task), "now": time.time(),
-               "board": board.leaderboard(phase_id) if visible_board(ph, who) else None}
+        now = time.time()
+        ctx = {"ph": ph, "ch": ch, "who": who, "ranking": ranking.ranking(ph.task), "now": now,
+               "board": board.leaderboard(phase_id) if visible_board(ph, who) else None,
+               "closed": ph.closes_at is not None and now >= ph.closes_at,
+               "not_open": ph.opens_at is not None and now < ph.opens_at,
+               "parts": split_parts(ph), "example": sample.example(ph.task, ph.dataset, ph.split),
+               "sample_name": sample.FILE_NAMES[ph.task],
+               "baseline": sample.baseline_command(ph.task, ph.dataset, ph.split)}
+        if ctx["board"] is not None and ph.private_videos and ph.final:
+            ctx["shakeup"] = shake_up(board.leaderboard(phase_id, part="public"), ctx["board"])
         if who is not None and who.team_id is not None:
             ctx["mine"] = board.submissions(phase_id, who.team_id, limit=50)
             ctx["usage"] = board.usage(phase_id, who.team_id)
+            ctx["ranked_id"] = ranked_submission(phase_id, who.team_id)
         return ctx
+
+    def split_parts(ph) -> dict | None:
+        """How many videos each part of the phase's test set has (the whole split for no split;
+        ``None`` counts where the ground truth cannot be read here)."""
+        videos = site.phase_files.videos(ph)
+        n = len(videos) if videos is not None else None
+        if not ph.private_videos:
+            return {"all": n, "public": n, "private": 0, "ranked": n}
+        n_private = len(json.loads(ph.private_videos))
+        n_public = n - n_private if n is not None else None
+        return {"all": n, "public": n_public, "private": n_private,
+                "ranked": n_private if ph.final else n_public}
+
+    def ranked_submission(phase_id: int, team_id: int) -> int | None:
+        """The team's submission that the phase ranks (its choice, else the rule's), even while the
+        leaderboard is private."""
+        for row in board.leaderboard(phase_id)["rows"]:
+            if row["team_id"] == team_id and not row["baseline"]:
+                return row["submission_id"]
+        return None
 
     @router.get("/phases/{phase_id}", response_class=HTMLResponse)
     def phase_page(request: Request, phase_id: Id):
@@ -84,8 +130,14 @@ def pages_router(site: Site) -> APIRouter:
         view = site.sub_view(sub, ph, who)
         plots_pending = (sub.status == "finished" and not sub.plots
                          and time.time() - (sub.finished_at or 0) < 120)
+        now = time.time()
+        ranked = None
+        if who is not None and who.team_id == sub.team_id and sub.status == "finished":
+            ranked = next((r["submission_id"] for r in board.leaderboard(ph.id)["rows"]
+                           if r["team_id"] == sub.team_id and (not r["baseline"] or r["method"] == sub.method)), None)
         return render(request, "submission.html", s=view, ph=ph, ch=board.challenge(ph.challenge_id),
-                      plots_pending=plots_pending,
+                      plots_pending=plots_pending, now=now, ranked_id=ranked, parts=split_parts(ph),
+                      closed=ph.closes_at is not None and now >= ph.closes_at,
                       keys=[k for k, _ in ranking.ranking(ph.task)],
                       can_download=board.can_download(who, sub))
 
