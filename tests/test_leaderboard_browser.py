@@ -264,9 +264,11 @@ def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     team.goto(f"{base}/phases/{pid}")
     assert team.locator("table.board").count() == 0 and "public part of the test set" in team.content()
     time.sleep(max(closes - time.time() + 0.5, 0))                                      # the deadline passes
-    team.set_input_files("input[name=file]", str(tmp_path / "final.json"))
-    team.click("form.submit button[type=submit]")
-    assert "this phase closed at" in team.locator(".alert").inner_text()
+    team.goto(f"{base}/phases/{pid}")
+    assert "closed on" in team.locator("#closed").inner_text() and team.locator("input[name=file]").count() == 0
+    late = team.request.post(f"{base}/phases/{pid}/submit", multipart={"file": {
+        "name": "final.json", "mimeType": "application/json", "buffer": (tmp_path / "final.json").read_bytes()}})
+    assert late.status == 403 and "this phase closed at" in late.text()
     host.goto(f"{base}/admin")
     host.click(f"form[action='/admin/phases/{pid}/final'] button")
     assert "Rank the phase on the private part" in host.locator("#confirm").inner_text()   # it asks first

@@ -81,7 +81,8 @@ def test_the_phase_window_is_enforced_shown_and_edited(site, phase, capsys):
         main(["leaderboard", "admin", "edit-phase", str(phase), "--closes", "next friday", *site["db"]])
     assert "expected an ISO 8601 time" in capsys.readouterr().err
     assert main(["leaderboard", "admin", "audit", *site["db"]]) == 0
-    assert re.search(rf"cli edit-phase .*\"phase\": {phase}", capsys.readouterr().out)
+    assert re.search(rf"cli edit-phase: phase {phase}, closes_at \d{{4}}-\d\d-\d\dT\d\d:\d\d:\d\dZ$",
+                     capsys.readouterr().out, re.M)                    # a readable time, not an epoch
 
 
 def test_a_frozen_leaderboard_ranks_only_earlier_submissions(site, phase):
