@@ -52,7 +52,8 @@ def parse_limit(text: str, what: str) -> int | None:
 
 def phase_changes(ph, form) -> dict:
     """The changes the hosts' edit form asks for (only fields that differ from the phase)."""
-    new = {"title": (form.get("title") or "").strip(), "description": form.get("description") or "",
+    new = {"title": (form.get("title") or "").strip(),
+           "description": (form.get("description") or "").replace("\r\n", "\n"),   # browsers send CRLF
            "rule": form.get("rule") or ph.rule, "reveal": form.get("reveal") or ph.reveal,
            "opens_at": parse_time(form.get("opens_at"), "opens"),
            "closes_at": parse_time(form.get("closes_at"), "closes"),
