@@ -42,6 +42,13 @@ LABEL = {"implicitpdf": "ImplicitPDF", "hyperposepdf": "HyperPosePDF",
          "distribution-running-mean-paper": "+Distribution Running Mean (paper's equations only)",
          "distribution-running-mean": "+Distribution Running Mean (extended: fusion, re-init, pooling)",
          "trajectory": "Trajectory-based"}
+#: The primary comparison, declared before any result is read: does the distribution running mean
+#: improve the single image's acc30? One test per (dataset, task) cell of a split; the family of
+#: those tests is corrected by Holm (boatbench.scoring.intervals.adjust_p_values). Every other row
+#: (other pairs, the median error) is exploratory: shown with its raw p, never called significant.
+PRIMARY_PAIR = ("hyperposepdf", "distribution-running-mean")
+PRIMARY_METRIC = "acc30"
+CORRECTION = "holm"
 #: Paired comparisons reported (a, b): b - a on the same videos.
 PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf-marginal-mode", "distribution-running-mean"),
          ("hyperposepdf-marginal-mode", "distribution-running-mean-paper"), ("hyperposepdf", "implicitpdf"))
@@ -270,24 +277,35 @@ def _pool_seeds(runs: Path, data_root, ds: str, split: str, name: str, seeds, re
     return rec if rec["comparisons"] else None
 
 
-def pooled_table(pooled: dict) -> str:
-    """The paired differences over all seeds pooled (:func:`pooled_seed_comparisons`)."""
-    lines = ["| Dataset | Task | b − a | seeds | Δacc30 [95% CI] | p | ΔME ° [95% CI] | p | verdict (acc30) |",
-             "|---|---|---|---|--:|--:|--:|--:|---|"]
+def pooled_table(pooled: dict, comps: dict | None = None, split: str | None = None) -> str:
+    """The paired differences over all seeds pooled (:func:`pooled_seed_comparisons`), the primary
+    rows Holm-corrected together, and beside each row the per-seed acc30 gains (``comps``: the
+    per-seed comparisons ``(ds, split, task, a, b, seed)`` of ``split``) with a t-test over seeds."""
+    adjusted = corrected(pooled)
+    lines = ["| Dataset | Task | b − a | seeds | Δacc30 [95% CI] | p | ΔME ° [95% CI] | p | verdict (acc30) "
+             "| Δacc30 per seed | test over seeds |",
+             "|---|---|---|---|--:|--:|--:|--:|---|---|--:|"]
     for ds in DATASETS:
         for task in TASK_NAMES:
             for a, b in SEED_PAIRS:
                 c = pooled.get((ds, task, a, b))
                 if c is None:
                     continue
-                lines.append(comparison_row(ds, task, a, b, ", ".join(map(str, c["seeds"])), c))
+                gains = [((comps or {}).get((ds, split, task, a, b, sd)) or {}).get("acc30", {}).get("difference")
+                         for sd in c["seeds"]]
+                mean, p = seed_test(gains)
+                cell = (", ".join("-" if g is None else f"{g:+.2f}" for g in gains) + " | "
+                        + ("-" if p is None else f"mean {mean:+.2f}, t-test p = {_p(p)}"))
+                lines.append(comparison_row(ds, task, a, b, ", ".join(map(str, c["seeds"])), c,
+                                            adjusted.get((ds, task, a, b)), seeds_cell=cell))
     return "\n".join(lines)
 
 
 def pooled_statement(pooled: dict, split: str) -> str:
     """The plain sentence over all seeds: is the DRM's gain over the single image significant?"""
-    parts = _gain_parts(lambda ds, task: pooled.get((ds, task, "hyperposepdf", "distribution-running-mean")),
-                        "not every seed run")
+    adjusted = corrected(pooled)
+    parts = _gain_parts(lambda ds, task: pooled.get((ds, task) + PRIMARY_PAIR), "not every seed run",
+                        lambda ds, task: adjusted.get((ds, task) + PRIMARY_PAIR))
     return ("Over all training seeds pooled (" + split + "; each video's boxes of every seed's run together, "
             "videos resampled and the two methods swapped within a video for all seeds at once; "
             "docs/metrics.md), the distribution running mean's acc30 gain over the single image: "
@@ -295,25 +313,28 @@ def pooled_statement(pooled: dict, split: str) -> str:
 
 
 def summary(comps, pooled, splits, all_results) -> str:
-    """Where the DRM's gain over the single image is significant (p < 0.05) and where not, in one
-    paragraph: per split with the shipped checkpoints, and over all seeds pooled."""
-    def listed(cells):
-        yes = [f"{ds} {task} ({c['acc30']['difference']:+.1f})" for ds, task, c in cells if c["acc30"]["p_value"] < 0.05]
-        no = [f"{ds} {task} ({c['acc30']['difference']:+.1f} [{c['acc30']['interval'][0]:+.1f}, "
-              f"{c['acc30']['interval'][1]:+.1f}])" for ds, task, c in cells if c["acc30"]["p_value"] >= 0.05]
+    """Where the DRM's gain over the single image (the primary comparison) is significant after
+    Holm's correction over its cells and where not, in one paragraph: per split with the shipped
+    checkpoints, and over all seeds pooled."""
+    def listed(cells, adjusted):
+        significant = {k: adjusted.get(k, 1.0) < 0.05 for k, _ in cells}
+        yes = [f"{k[0]} {k[-3]} ({c['acc30']['difference']:+.1f})" for k, c in cells if significant[k]]
+        no = [f"{k[0]} {k[-3]} ({c['acc30']['difference']:+.1f} [{c['acc30']['interval'][0]:+.1f}, "
+              f"{c['acc30']['interval'][1]:+.1f}])" for k, c in cells if not significant[k]]
         return ("significant on " + (", ".join(yes) or "none")
                 + ("; **not significant** on " + ", ".join(no) if no else ""))
 
-    pair = ("hyperposepdf", "distribution-running-mean")
+    pair = PRIMARY_PAIR
     parts = []
     for split in splits:
-        cells = [(ds, t, comps[(ds, split, t) + pair]) for ds in DATASETS for t in TASK_NAMES
+        cells = [((ds, split, t) + pair, comps[(ds, split, t) + pair]) for ds in DATASETS for t in TASK_NAMES
                  if (ds, split, t) + pair in comps]
         if cells:
-            parts.append(f"with the shipped checkpoints on {split}, {listed(cells)}")
-    cells = [(ds, t, pooled[(ds, t) + pair]) for ds in DATASETS for t in TASK_NAMES if (ds, t) + pair in pooled]
+            parts.append(f"with the shipped checkpoints on {split}, {listed(cells, corrected(dict(cells)))}")
+    cells = [((ds, t) + pair, pooled[(ds, t) + pair]) for ds in DATASETS for t in TASK_NAMES if (ds, t) + pair in pooled]
     if cells:
-        parts.append(f"over the {len(cells[0][2]['seeds'])} training seeds pooled ({splits[0]}), {listed(cells)}")
+        parts.append(f"over the {len(cells[0][1]['seeds'])} training seeds pooled ({splits[0]}), "
+                     f"{listed(cells, corrected(dict(cells)))}")
     by_cell: dict = {}          # (dataset, task) -> HyperPosePDF's acc30 per seed on the first split
     for (ds, split, task, m, _), r in all_results.items():
         if split == splits[0] and m == "hyperposepdf":
@@ -322,7 +343,8 @@ def summary(comps, pooled, splits, all_results) -> str:
     seeds_note = (f" (HyperPosePDF's seeds differ by up to {max(spread):.1f} acc30 points on {splits[0]})"
                   if spread else "")
     return ("**Summary.** The distribution running mean's acc30 gain over the single image (HyperPosePDF, "
-            "paired over videos, permutation p < 0.05): " + "; ".join(parts) + ". One training run is a "
+            "paired over videos; the primary comparison, declared up front, Holm-corrected over its "
+            "dataset x task cells, adjusted p < 0.05): " + "; ".join(parts) + ". One training run is a "
             f"noisy sample of a method{seeds_note}; the pooled comparison averages that out, and the test "
             "split checks the shipped models once.")
 
@@ -335,6 +357,8 @@ def fmt_ci(result, key, family="yaw"):
 
 
 def significance_table(comps, results, split):
+    """The split's paired comparisons; the primary ones Holm-corrected together (:func:`corrected`)."""
+    adjusted = corrected({k: v for k, v in comps.items() if k[1] == split and k[3:5] in PAIRS})
     lines = ["| Dataset | Task | b − a | videos | Δacc30 [95% CI] | p | ΔME ° [95% CI] | p | verdict (acc30) |",
              "|---|---|---|--:|--:|--:|--:|--:|---|"]
     for ds in DATASETS:
@@ -343,36 +367,81 @@ def significance_table(comps, results, split):
                 if (ds, split, task, a, b) not in comps:
                     continue
                 lines.append(comparison_row(ds, task, a, b, results[(ds, split, task, a)]["videos"],
-                                            comps[(ds, split, task, a, b)]))
+                                            comps[(ds, split, task, a, b)], adjusted.get((ds, split, task, a, b))))
     return "\n".join(lines)
 
 
-def comparison_row(ds, task, a, b, column, c) -> str:
+def is_primary(a, b, metric: str = PRIMARY_METRIC) -> bool:
+    """Whether ``b - a`` on ``metric`` is the declared primary comparison."""
+    return (a, b) == PRIMARY_PAIR and metric == PRIMARY_METRIC
+
+
+def corrected(cells: dict) -> dict:
+    """``{key: adjusted p}`` of the primary comparisons among ``cells`` (``key -> comparison``, the
+    keys ending in ``(a, b)``), corrected together by :data:`CORRECTION`."""
+    from boatbench.scoring.intervals import adjust_p_values
+
+    keys = [k for k in cells if is_primary(*k[-2:]) and cells[k][PRIMARY_METRIC].get("p_value") is not None]
+    return dict(zip(keys, adjust_p_values([cells[k][PRIMARY_METRIC]["p_value"] for k in keys], CORRECTION)))
+
+
+def _p(p) -> str:
+    from boatbench.scoring.comparison_report import format_p
+
+    return format_p(p)
+
+
+def comparison_row(ds, task, a, b, column, c, p_adjusted=None, seeds_cell: str | None = None) -> str:
     """One Markdown row: dataset, task, ``b − a``, ``column`` (videos or seeds), Δacc30 and ΔME with
-    intervals and p-values, the acc30 verdict."""
+    intervals and p-values (acc30's Holm-adjusted too where the row is primary), the acc30 verdict;
+    ``seeds_cell``: the per-seed gains and the test over seeds (rows of seeds pooled)."""
     acc, me = c["acc30"], c["median_error"]
+    primary = is_primary(a, b)
+    p_acc = _p(acc["p_value"]) + (f" (Holm {_p(p_adjusted)})" if primary and p_adjusted is not None else "")
+    extra = "" if seeds_cell is None else f" {seeds_cell} |"
     return (f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {column} | "
             f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
-            f"{acc['p_value']:.4f} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
-            f"{me['interval'][1]:+.1f}] | {me['p_value']:.4f} | {verdict(acc)} |")
+            f"{p_acc} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
+            f"{me['interval'][1]:+.1f}] | {_p(me['p_value'])} | {verdict(acc, p_adjusted, primary)} |" + extra)
 
 
-def verdict(comparison) -> str:
-    p = comparison["p_value"]
-    return "significant (p < 0.05)" if p is not None and p < 0.05 else "not significant"
+def verdict(comparison, p_adjusted=None, primary: bool = True) -> str:
+    """The acc30 verdict: a primary row by its Holm-adjusted p; the others are exploratory."""
+    if not primary:
+        return "exploratory"
+    p = comparison["p_value"] if p_adjusted is None else p_adjusted
+    return "significant (Holm p < 0.05)" if p is not None and p < 0.05 else "not significant"
+
+
+def seed_test(gains) -> tuple:
+    """``(mean, p)``: the mean per-seed gain and the two-sided one-sample t-test p-value of "the
+    mean gain over training seeds is 0" (the seed as the unit, so training variance counts);
+    ``p`` None below 2 seeds."""
+    from scipy.stats import ttest_1samp
+
+    gains = np.asarray([g for g in gains if g is not None], dtype=float)
+    if gains.size < 2:
+        return (float(gains.mean()) if gains.size else None), None
+    if np.all(gains == gains[0]):
+        return float(gains[0]), (1.0 if gains[0] == 0 else 0.0)
+    return float(gains.mean()), float(ttest_1samp(gains, 0.0).pvalue)
 
 
 def drm_statement(comps, split) -> str:
     """The plain sentence: is the DRM's gain over the single image significant, per dataset and task?"""
-    parts = _gain_parts(lambda ds, task: comps.get((ds, split, task, "hyperposepdf", "distribution-running-mean")),
-                        "not run")
+    cells = {(ds, split, task) + PRIMARY_PAIR: comps[(ds, split, task) + PRIMARY_PAIR] for ds in DATASETS
+             for task in TASK_NAMES if (ds, split, task) + PRIMARY_PAIR in comps}
+    adjusted = corrected(cells)
+    parts = _gain_parts(lambda ds, task: comps.get((ds, split, task) + PRIMARY_PAIR), "not run",
+                        lambda ds, task: adjusted.get((ds, split, task) + PRIMARY_PAIR))
     return ("On " + split + ", the distribution running mean's gain over the single image (HyperPosePDF), "
             "shipped checkpoints: " + "; ".join(parts) + ".")
 
 
-def _gain_parts(comparison_of, absent: str) -> list:
-    """``"<dataset>, <task>: +x acc30 points [lo, hi], p = ..., significant"`` per dataset and task;
-    ``comparison_of(ds, task)`` gives the comparison or None (then ``absent`` is said)."""
+def _gain_parts(comparison_of, absent: str, adjusted_of) -> list:
+    """``"<dataset>, <task>: +x acc30 points [lo, hi], p = ... (Holm ...), significant"`` per dataset
+    and task; ``comparison_of(ds, task)`` gives the comparison or None (then ``absent`` is said),
+    ``adjusted_of(ds, task)`` its Holm-adjusted p, which decides."""
     parts = []
     for ds in DATASETS:
         for task in TASK_NAMES:
@@ -382,8 +451,9 @@ def _gain_parts(comparison_of, absent: str) -> list:
                 continue
             acc = c["acc30"]
             parts.append(f"{ds}, {task}: {acc['difference']:+.1f} acc30 points "
-                         f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], p = {acc['p_value']:.3f}, "
-                         + ("significant" if acc["p_value"] < 0.05 else "**not significant**"))
+                         f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], p = {_p(acc['p_value'])} "
+                         f"(Holm {_p(adjusted_of(ds, task))}), "
+                         + ("significant" if (adjusted_of(ds, task) or 1.0) < 0.05 else "**not significant**"))
     return parts
 
 
@@ -436,7 +506,7 @@ def seed_table(results, comps, split, seeds):
                     acc = c["acc30"]
                     lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {sd} | "
                                  f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
-                                 f"{acc['p_value']:.4f} | {verdict(acc)} |")
+                                 f"{_p(acc['p_value'])} | {verdict(acc, primary=False)} |")
     return "\n".join(lines)
 
 
@@ -740,8 +810,14 @@ def main(argv=None) -> int:
         "see docs/metrics.md for the others and docs/baselines.md for the methods.",
         "",
         f"Values in brackets are 95 % bootstrap intervals over videos ({args.resamples} resamples, seed 0); "
-        "differences between methods are paired (same videos) with a paired permutation test "
-        "(docs/metrics.md, \"Intervals and paired tests\").",
+        "differences between methods are paired (same videos), with the p-value stored with each group "
+        "(docs/metrics.md, \"Intervals and paired tests\"). **Primary comparison, declared before the "
+        "results were read:** the distribution running mean minus the single image (HyperPosePDF) on acc30, "
+        "one test per dataset and task of a split, Holm-corrected over those cells (\"Holm p\"); only it "
+        "is called significant or not. Every other row (other pairs, the median error, single seeds) is "
+        "**exploratory**: its raw p is shown, and it is not corrected. Beside every seeds-pooled row stand "
+        "the per-seed gains and a t-test over the seeds (the seed as the unit, so the training variance "
+        "counts, which the pooled test leaves out).",
         "",
         "Three tasks: **yaw** on the ground-truth boxes (the paper's Table 1 regime), **yaw on detector "
         "boxes** (each labelled box crops the public detection matched to it, IoU ≥ 0.5; a box without "
@@ -766,7 +842,7 @@ def main(argv=None) -> int:
            seed_table(all_results, all_comps, args.splits[0], seeds), ""]
     if pooled:
         md += [f"### All seeds pooled ({args.splits[0]})", "", pooled_statement(pooled, args.splits[0]), "",
-               pooled_table(pooled), ""]
+               pooled_table(pooled, all_comps, args.splits[0]), ""]
     for split in args.splits:
         md += [f"## Yaw from detector boxes ({split})", "", table_detector_boxes(results, split), ""]
     for split in args.splits:

@@ -140,3 +140,41 @@ def test_a_missing_split_is_one_error_line(script, extra, tmp_path):
                          capture_output=True, text=True, cwd=tmp_path)
     lines = out.stderr.strip().splitlines()
     assert out.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: ") and "not found" in lines[0]
+
+
+def _comparison(diff, p):
+    return {"acc30": {"difference": diff, "interval": [diff - 1, diff + 1], "p_value": p},
+            "median_error": {"difference": -diff, "interval": [-diff - 1, -diff + 1], "p_value": p}}
+
+
+def test_the_primary_comparison_is_holm_corrected_and_the_rest_is_exploratory(mr):
+    primary = mr.PRIMARY_PAIR
+    comps = {("synth-uav", "val", "yaw") + primary: _comparison(2.0, 0.01),
+             ("synth-usv", "val", "yaw") + primary: _comparison(1.0, 0.04),
+             ("synth-usv", "val", "tracking") + primary: _comparison(0.5, 0.30),
+             ("synth-uav", "val", "yaw", "hyperposepdf", "implicitpdf"): _comparison(3.0, 0.001)}
+    adjusted = mr.corrected(comps)
+    # Holm over the three primary cells: 3 * 0.01, 2 * 0.04, 1 * 0.30 (monotone): 0.03, 0.08, 0.30
+    assert adjusted == pytest.approx({("synth-uav", "val", "yaw") + primary: 0.03,
+                                      ("synth-usv", "val", "yaw") + primary: 0.08,
+                                      ("synth-usv", "val", "tracking") + primary: 0.30})
+    results = {k[:4]: {"videos": 30} for k in comps}
+    table = mr.significance_table(comps, results, "val")
+    rows = {line.split(" | ")[1] + line.split(" | ")[2][:5]: line for line in table.splitlines()[2:]}
+    assert "0.010 (Holm 0.030)" in table and "significant (Holm p < 0.05)" in table
+    assert "0.040 (Holm 0.080)" in table and table.count("not significant") == 2
+    # the other pair is exploratory whatever its p
+    assert rows["yawImpli"].endswith("| exploratory |") and "Holm" not in rows["yawImpli"]
+
+
+def test_seeds_pooled_rows_show_the_per_seed_gains_and_a_test_over_seeds(mr):
+    primary = mr.PRIMARY_PAIR
+    pooled = {("synth-usv", "tracking") + primary: {"seeds": [0, 1, 2], **_comparison(2.2, 0.0002)}}
+    comps = {("synth-usv", "val", "tracking") + primary + (sd,): _comparison(g, 0.1)
+             for sd, g in zip((0, 1, 2), (2.48, 0.54, 3.56))}
+    table = mr.pooled_table(pooled, comps, "val")
+    from scipy.stats import ttest_1samp
+
+    p = ttest_1samp([2.48, 0.54, 3.56], 0.0).pvalue          # about 0.13: training variance counts
+    assert "+2.48, +0.54, +3.56" in table and f"mean +2.19, t-test p = {p:.3f}" in table
+    assert mr.seed_test([1.0]) == (1.0, None) and mr.seed_test([0.0, 0.0]) == (0.0, 1.0)

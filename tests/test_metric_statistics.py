@@ -115,7 +115,7 @@ def test_every_yaw_metric_has_a_paired_comparison_equal_to_direct_resamples_and_
                                                 abs=1e-9), key
         dstar = np.array([_value(y[key]) - _value(x[key]) for x, y in swaps])
         dstar = dstar[np.isfinite(dstar)]
-        assert row["p_value"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9 * max(1.0, abs(d))),
+        assert row["p_permutation"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9 * max(1.0, abs(d))),
                                                abs=1e-12), key
 
 
@@ -163,7 +163,7 @@ def test_every_tracking_metric_has_an_interval_and_comparison_equal_to_scoring_t
         assert rows[key]["difference"] == pytest.approx(d, abs=1e-9), key
         assert rows[key]["interval"] == pytest.approx(_quantiles([y[key] - x[key] for x, y in boot]), abs=1e-9), key
         dstar = np.array([y[key] - x[key] for x, y in swaps])
-        assert rows[key]["p_value"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9 * max(1.0, abs(d))),
+        assert rows[key]["p_permutation"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9 * max(1.0, abs(d))),
                                                      abs=1e-12), key
 
 

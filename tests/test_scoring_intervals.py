@@ -117,7 +117,9 @@ def test_yaw_intervals_equal_an_independent_bootstrap():
     got = iv.bootstrap_intervals(scores, resamples=resamples, seed=SEED)["yaw"]
     # every metric the result reports has one, counts included
     assert set(got) == {"acc30", "acc15", "median_error", "mean_error", "n", "n_missing", "yaw_aos", "loglik",
-                        "coverage50", "coverage90", "flip_rate", "jitter", "n_pairs"}
+                        "coverage50", "coverage90", "flip_rate", "jitter", "n_pairs", "persistence",
+                        "wrong_in_runs_1_2", "wrong_in_runs_3_4", "wrong_in_runs_5_9", "wrong_in_runs_10_19",
+                        "wrong_in_runs_20_plus", "always_wrong_tracks", "mostly_wrong_tracks", "consensus_ceiling"}
     draws = np.random.default_rng(SEED).integers(0, len(videos), size=(resamples, len(videos)))
     reps = [_metric_values(videos, preds, list(row)) for row in draws]
     for key, interval in got.items():
@@ -214,7 +216,9 @@ def test_paired_interval_and_exact_permutation_test_equal_independent_loops():
         assert row["interval"] == pytest.approx(_independent_interval([rb[k] - ra[k] for ra, rb in boot]), abs=1e-9)
         dstar = np.array([pb[k] - pa[k] for pa, pb in perms])
         p = np.mean(np.abs(dstar) >= abs(d) - 1e-9)
-        assert row["p_value"] == pytest.approx(p, abs=1e-12), k
+        assert row["p_permutation"] == pytest.approx(p, abs=1e-12), k
+        independent = np.array([rb[k] - ra[k] for ra, rb in boot], dtype=float)
+        assert row["p_value"] == pytest.approx(max(1 / (resamples + 1), iv.bootstrap_p_value(independent)), abs=1e-9)
         assert (row["a"], row["b"]) == ("a", "b")
 
 
@@ -249,7 +253,9 @@ def test_one_video_comparison_is_never_significant():
     _, b = _scores(videos, preds, "b")
     row = iv.paired_comparison(a, b, metrics=["acc30"], resamples=100)[0]
     assert row["interval"][0] == row["interval"][1] == pytest.approx(row["difference"])
-    assert row["p_value"] == 1.0
+    # every resample is the one video: the bootstrap sees no spread (its p sits at the floor,
+    # docs/metrics.md), the permutation test sees no evidence
+    assert row["p_permutation"] == 1.0 and row["p_value"] == row["p_floor"] == 1 / 101
 
 
 # --- command line -----------------------------------------------------------------------------------
@@ -339,7 +345,8 @@ def test_compare_json_and_formats(files, capsys):
     assert [(c["a"], c["b"], c["metric"]) for c in out["comparisons"]] == [
         ("a", "b", k) for k in ("HOTA", "MOTA", "acc30", "median_error")]
     for c in out["comparisons"]:
-        assert set(c) == {"a", "b", "metric", "difference", "interval", "p_value"}
+        assert set(c) == {"a", "b", "metric", "difference", "interval", "p_value", "p_floor", "p_permutation",
+                          "p_adjusted"}
         assert 0 < c["p_value"] <= 1
     for fmt in ("table", "markdown", "latex", "csv"):
         assert main(args + ["--format", fmt]) == 0
@@ -447,7 +454,7 @@ def test_pooled_runs_comparison_equals_independent_loops():
         assert row["difference"] == pytest.approx(d, abs=1e-9)
         assert row["interval"] == pytest.approx(_independent_interval([rb[k] - ra[k] for ra, rb in boot]), abs=1e-9)
         dstar = np.array([pb[k] - pa[k] for pa, pb in perms])
-        assert row["p_value"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9), abs=1e-12), k
+        assert row["p_permutation"] == pytest.approx(np.mean(np.abs(dstar) >= abs(d) - 1e-9), abs=1e-12), k
     # with the same boxes in both runs, the pooled acc30 is the mean of the runs' acc30
     assert full_a["acc30"] == pytest.approx((runs["a"].metrics["yaw"]["acc30"] + runs["a2"].metrics["yaw"]["acc30"]) / 2)
 
@@ -460,3 +467,63 @@ def test_pooling_runs_of_other_videos_is_an_input_error():
         iv.pool_runs([a, small])
     with pytest.raises(iv.InputError):
         iv.pool_runs([])
+
+
+# --- p-values that agree with the intervals, and multiplicity ---------------------------------------
+
+def test_the_p_value_inverts_the_interval_at_every_level():
+    """p < alpha exactly when numpy's percentile interval at level 1 - alpha excludes 0."""
+    rng = np.random.default_rng(3)
+    for trial in range(300):
+        n = int(rng.integers(1, 60))
+        x = rng.normal(rng.normal(0, 1.5), 1, n)
+        if trial % 5 == 0:
+            x = np.round(x)                       # ties and exact zeros
+        p = iv.bootstrap_p_value(x)
+        for alpha in (0.01, 0.05, 0.1, 0.2, 0.5, p * 0.999, p * 1.001):
+            if not 0 < alpha < 1:
+                continue
+            lo, hi = np.quantile(x, [alpha / 2, 1 - alpha / 2])
+            excludes = lo > 0 or hi < 0
+            assert excludes == (p < alpha), (x, alpha, p, lo, hi)
+
+
+def test_holm_and_benjamini_hochberg_by_hand():
+    p = [0.01, 0.04, None, 0.03, 0.2]
+    # Holm, m = 4: sorted 0.01, 0.03, 0.04, 0.2 -> 4*0.01, 3*0.03, 2*0.04, 1*0.2 = 0.04, 0.09, 0.08 -> 0.09, 0.2
+    assert iv.adjust_p_values(p, "holm") == pytest.approx([0.04, 0.09, None, 0.09, 0.2])
+    # BH: 0.2*4/4 = 0.2, 0.04*4/3 = 0.0533, 0.03*4/2 = 0.06 -> min from the top: 0.0533, 0.0533 ... 0.01*4 = 0.04
+    assert iv.adjust_p_values(p, "bh") == pytest.approx([0.04, 0.04 * 4 / 3, None, 0.04 * 4 / 3, 0.2])
+    assert iv.adjust_p_values(p, "none") == p
+    from scipy.stats import false_discovery_control
+    rng = np.random.default_rng(0)
+    q = rng.uniform(0, 0.2, 17)
+    assert iv.adjust_p_values(list(q), "bh") == pytest.approx(false_discovery_control(q, method="bh"))
+
+
+def test_compare_corrects_for_several_comparisons(files, capsys):
+    d, gt = files
+    args = ["compare", str(d / "a.json"), str(d / "b.json"), "--gt", str(gt), "--resamples", "300", "--format", "json"]
+    assert main(args) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["correction"] == "holm" and len(out["comparisons"]) == 2     # acc30 and median_error
+    want = iv.adjust_p_values([c["p_value"] for c in out["comparisons"]], "holm")
+    assert [c["p_adjusted"] for c in out["comparisons"]] == want
+    assert main(args + ["--correction", "none"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["correction"] == "none" and all(c["p_adjusted"] == c["p_value"] for c in out["comparisons"])
+    assert main(args[:-2] + ["--metrics", "acc30"]) == 0
+    assert "(none)" in capsys.readouterr().out                                # one comparison: no correction
+    assert main(args + ["--correction", "sidak"]) == 2
+    err = capsys.readouterr().err
+    assert err == 'error: --correction: unknown correction "sidak" (expected one of holm, bh, none)\n'
+
+
+
+def test_p_below_the_resolution_is_shown_as_below_the_floor():
+    from boatbench.scoring.comparison_report import format_p
+
+    assert format_p(1 / 10001, 1 / 10001) == "< 0.001"
+    assert format_p(1 / 301, 1 / 301) == "< 0.004"
+    assert format_p(0.0004, 1 / 10001) == "< 0.001"
+    assert format_p(0.0123, 1 / 10001) == "0.012" and format_p(None) == "-"

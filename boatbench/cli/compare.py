@@ -12,8 +12,10 @@ EPILOG = """examples:
   boatbench compare a.zip b.zip --dataset synth-usv --split val --metrics HOTA,acc30 --format json
 
 Each later submission is compared with the first (b minus a); --all-pairs compares every pair.
-The interval is a 95% paired bootstrap over videos, the p-value a two-sided paired permutation test
-(within-video swap of the two methods); see docs/metrics.md, "Intervals and paired tests".
+The interval is a 95% paired bootstrap over videos and the p-value inverts it (p < 0.05 exactly
+when the interval excludes 0); with more than one comparison the p-values are adjusted by Holm's
+method (--correction holm|bh|none) and "sig" reads the adjusted one. The paired permutation test's
+p-value is in --format json as p_permutation. See docs/metrics.md, "Intervals and paired tests".
 exit status: 0 compared, 2 bad submission or usage, 1 internal fault
 """
 
@@ -29,6 +31,9 @@ def register(subparsers) -> None:
     p.add_argument("--metrics", metavar="KEYS",
                    help="comma-separated metric keys (default: the task's headline rates, e.g. acc30,median_error)")
     p.add_argument("--all-pairs", action="store_true", help="every pair i < j (b = j minus a = i), not only vs the first")
+    p.add_argument("--correction", metavar="holm|bh|none",
+                   help="multiplicity correction over all comparisons of the call (default: holm when more than "
+                        "one comparison, else none); bh = Benjamini-Hochberg")
     p.add_argument("--format", default="table", choices=("table", "json", "csv", "markdown", "latex"))
     p.add_argument("-o", "--output", metavar="FILE", help="write there (atomically) instead of stdout")
     add_interval_flags(p, ci=False)
@@ -49,5 +54,6 @@ def run_compare(args) -> int:
         if not metrics:
             raise InputError("expected comma-separated metric keys", pointer="--metrics")
     report = compare_submissions(args.submission, metrics=metrics, all_pairs=args.all_pairs, resamples=args.resamples,
-                                 seed=args.seed, engine=args.engine, **ground_truth_kwargs(args))
+                                 seed=args.seed, engine=args.engine, correction=args.correction,
+                                 **ground_truth_kwargs(args))
     return emit_text(args, format_comparisons(report, args.format))

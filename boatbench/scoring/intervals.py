@@ -201,7 +201,9 @@ def default_compare_metrics(task: str) -> list:
 def paired_comparison(a: VideoScores, b: VideoScores, *, metrics=None, resamples: int = DEFAULT_RESAMPLES,
                       seed: int = DEFAULT_SEED, level: float = DEFAULT_LEVEL) -> list:
     """``b - a`` for each metric on the same videos: ``[{"a", "b", "metric", "difference",
-    "interval", "p_value"}]`` (paired bootstrap interval, paired permutation p-value)."""
+    "interval", "p_value", "p_floor", "p_permutation"}]``: the paired bootstrap interval, the p-value
+    that inverts it (:func:`bootstrap_p_value`, never below ``p_floor = 1 / (resamples + 1)``, the
+    resolution of the resamples) and the paired permutation test's p-value."""
     check_settings(resamples, level, seed)
     if a.task != b.task:
         raise InputError(f'cannot compare task "{b.task}" with task "{a.task}"', file=b.name)
@@ -235,15 +237,83 @@ def paired_comparison(a: VideoScores, b: VideoScores, *, metrics=None, resamples
         fam = _family(key)
         d = float(obs_b[fam][key][0] - obs_a[fam][key][0])
         row = {"a": a.name, "b": b.name, "metric": key, "difference": d if np.isfinite(d) else None,
-               "interval": None, "p_value": None}
+               "interval": None, "p_value": None, "p_floor": None, "p_permutation": None}
         if v and np.isfinite(d):
-            row["interval"] = _quantiles(boot_b[fam][key] - boot_a[fam][key], level)
+            replicates = boot_b[fam][key] - boot_a[fam][key]
+            row["interval"] = _quantiles(replicates, level)
+            finite = int(np.count_nonzero(np.isfinite(replicates)))
+            if finite:
+                row["p_floor"] = 1.0 / (finite + 1)
+                row["p_value"] = max(row["p_floor"], bootstrap_p_value(replicates))
             dp = perm_b[fam][key] - perm_a[fam][key]
             dp = dp[np.isfinite(dp)]
             extreme = int(np.count_nonzero(np.abs(dp) >= abs(d) - _TIE_RTOL * max(1.0, abs(d))))
             p = extreme / dp.size if exact else (1 + extreme) / (dp.size + 1)
-            row["p_value"] = float(min(1.0, p))
+            row["p_permutation"] = float(min(1.0, p))
         out.append(row)
+    return out
+
+
+def bootstrap_p_value(replicates: np.ndarray) -> float:
+    """The two-sided p-value that inverts the percentile interval of ``replicates`` (the paired
+    bootstrap differences): the smallest ``alpha`` at which the ``1 - alpha`` interval
+    ``numpy.quantile(replicates, [alpha / 2, 1 - alpha / 2])`` (linear) excludes 0. So, by
+    construction, the interval at level ``1 - alpha`` excludes 0 exactly when ``p < alpha``.
+    NaN replicates are left out; 1.0 for none."""
+    x = np.sort(np.asarray(replicates, dtype=np.float64)[np.isfinite(replicates)])
+    n = x.size
+    if n == 0:
+        return 1.0
+
+    def position(i, j):            # the quantile level where the line from x[i] to x[j] reaches 0
+        return (i + (0.0 - x[i]) / (x[j] - x[i])) / (n - 1) if n > 1 else float(x[i] <= 0)
+
+    # lower side: sup{tau: q(tau) <= 0}; the interval's lower end is > 0 iff alpha / 2 > it
+    last_le = int(np.searchsorted(x, 0.0, side="right")) - 1
+    if last_le < 0:
+        below = 0.0
+    elif last_le == n - 1:
+        below = 1.0
+    else:
+        below = position(last_le, last_le + 1) if x[last_le + 1] > x[last_le] else last_le / (n - 1)
+    # upper side: inf{tau: q(tau) >= 0}; the upper end is < 0 iff 1 - alpha / 2 < it
+    first_ge = int(np.searchsorted(x, 0.0, side="left"))
+    if first_ge >= n:
+        above = 1.0
+    elif first_ge == 0:
+        above = 0.0
+    else:
+        above = position(first_ge - 1, first_ge) if x[first_ge] > x[first_ge - 1] else first_ge / (n - 1)
+    return float(min(1.0, 2.0 * min(below, 1.0 - above)))
+
+
+#: Multiplicity corrections of :func:`adjust_p_values` (``compare --correction``).
+CORRECTIONS = ("holm", "bh", "none")
+
+
+def adjust_p_values(p_values, method: str) -> list:
+    """Adjusted p-values of one family of tests, in the input order (``None`` stays ``None`` and
+    does not count): ``holm`` (Holm's step-down, controls the family-wise error rate), ``bh``
+    (Benjamini-Hochberg step-up, controls the false discovery rate) or ``none``."""
+    if method not in CORRECTIONS:
+        raise InputError(f'unknown correction "{method}" (expected one of {", ".join(CORRECTIONS)})',
+                         pointer="--correction")
+    index = [i for i, p in enumerate(p_values) if p is not None]
+    out = list(p_values)
+    if method == "none" or not index:
+        return out
+    p = np.array([p_values[i] for i in index], dtype=np.float64)
+    m = p.size
+    order = np.argsort(p, kind="stable")
+    ranked = p[order]
+    if method == "holm":
+        adjusted = np.maximum.accumulate(np.minimum(1.0, (m - np.arange(m)) * ranked))
+    else:
+        adjusted = np.minimum.accumulate(np.minimum(1.0, m / np.arange(1, m + 1) * ranked)[::-1])[::-1]
+    back = np.empty(m)
+    back[order] = adjusted
+    for i, v in zip(index, back):
+        out[i] = float(v)
     return out
 
 
@@ -307,9 +377,13 @@ def evaluate_with_intervals(submission, *, resamples: int = DEFAULT_RESAMPLES, s
 
 def compare_submissions(submissions: list, *, names=None, metrics=None, all_pairs: bool = False,
                         resamples: int = DEFAULT_RESAMPLES, seed: int = DEFAULT_SEED, level: float = DEFAULT_LEVEL,
-                        **evaluate_kwargs) -> dict:
-    """``{"comparisons": [...], "settings": {...}}``: each later submission against the first
-    (``all_pairs``: every pair ``i < j`` as ``b = j`` minus ``a = i``), on the same ground truth."""
+                        correction: str | None = None, **evaluate_kwargs) -> dict:
+    """``{"correction", "comparisons": [...], "settings": {...}}``: each later submission against the
+    first (``all_pairs``: every pair ``i < j`` as ``b = j`` minus ``a = i``), on the same ground
+    truth. Every comparison of the call is one family: ``p_adjusted`` by ``correction`` (``holm``,
+    ``bh``, ``none``; default: ``holm`` when there is more than one comparison, else ``none``)."""
+    if correction is not None and correction not in CORRECTIONS:
+        adjust_p_values([], correction)            # the one error message
     from boatbench.scoring.scorer import evaluate
 
     check_settings(resamples, level, seed)
@@ -341,9 +415,15 @@ def compare_submissions(submissions: list, *, names=None, metrics=None, all_pair
     for i, j in pairs:
         comparisons += paired_comparison(scored[i][1], scored[j][1], metrics=metrics, resamples=resamples,
                                          seed=seed, level=level)
-    return {"comparisons": comparisons, "dataset": first["dataset"], "split": first["split"], "task": first["task"],
+    if correction is None:
+        correction = "holm" if len(comparisons) > 1 else "none"
+    for row, p in zip(comparisons, adjust_p_values([c["p_value"] for c in comparisons], correction)):
+        row["p_adjusted"] = p
+    return {"correction": correction, "comparisons": comparisons, "dataset": first["dataset"], "split": first["split"],
+            "task": first["task"],
             "settings": {**settings(resamples, seed, level),
-                         "test": "paired permutation (within-video swap), two-sided"}}
+                         "test": "paired bootstrap, two-sided: p inverts the percentile interval "
+                                 "(p_permutation: paired permutation, within-video swap)"}}
 
 
 def _unique_names(scores: list, submissions: list) -> None:
