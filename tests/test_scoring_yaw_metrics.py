@@ -226,3 +226,37 @@ def test_temporal_diagnostics_by_hand():
     assert t["persistence"] == 50.0
     # track 2 now has 1 wrong of 3 scored: mostly right -> its 3 boxes count right; track 1 stays (1 right)
     assert t["consensus_ceiling"] == 100.0 * (1 + 3) / 7
+
+
+def test_breakdowns_by_camera_bearing_track_length_and_hull(tmp_path):
+    import dataclasses
+    import json
+
+    from boatbench.dataset.coco_video import save_coco_video
+    from boatbench.scoring.scorer import evaluate
+    from scoring_helpers import dumps, make_dataset, make_video
+
+    # track 1: 12 frames, bow-on (yaw 10); track 2: 3 frames, stern-on (yaw 185); frames 1-6 pitched
+    # 10 deg (low), 7-12 pitched 70 deg (steep); the camera at 5 m (low)
+    boxes = [{"frame": f, "track": 1, "bbox": [10 * f, 10, 40, 30], "yaw": 10.0} for f in range(1, 13)]
+    boxes += [{"frame": f, "track": 2, "bbox": [500, 10 * f, 40, 30], "yaw": 185.0} for f in range(1, 4)]
+    video = make_video("clip", boxes, 12)
+    meta = {"gimbal_pitch": np.where(np.arange(12) < 6, 10.0, 70.0), "altitude": np.full(12, 5.0)}
+    video = dataclasses.replace(video, frames=dataclasses.replace(video.frames, meta=meta))
+    (tmp_path / "annotations").mkdir()
+    gt = tmp_path / "annotations" / "instances_val.json"
+    save_coco_video(make_dataset([video]), gt)
+    (tmp_path / "synth_tracks_val.json").write_text(json.dumps({"clip": {"1": {"hull": "canoe", "symmetric": True},
+                                                                         "2": {"hull": "tug", "symmetric": False}}}))
+    preds = [{"video": "clip", "frame": b["frame"], "track_id": b["track"], "yaw": b["yaw"]} for b in boxes]
+    doc = dumps({"dataset": "synth-uav", "split": "val", "task": "yaw", "method": {"name": "m"}, "predictions": preds})
+    b = evaluate(doc, gt_file=gt)["breakdowns"]
+    count = {k: {g: v["n"] for g, v in groups.items()} for k, groups in b.items()}
+    assert count["pitch"] == {"low": 6 + 3, "steep": 6}             # track 2 lies in frames 1-3
+    assert count["altitude"] == {"low": 15}
+    assert count["bearing"] == {"bow": 12, "stern": 3}
+    assert count["track_length"] == {"short": 3, "medium": 12}      # 3 < 10 <= 12 < 50
+    assert count["hull"] == {"symmetric": 12, "asymmetric": 3}
+    # without the tracks file there is no hull breakdown
+    (tmp_path / "synth_tracks_val.json").unlink()
+    assert "hull" not in evaluate(doc, gt_file=gt)["breakdowns"]

@@ -643,8 +643,10 @@ def results_schema() -> dict:
             "per_video": {"type": "object", "additionalProperties": {"$ref": "#/$defs/families"}},
             "breakdowns": {
                 "type": "object",
-                "description": "yaw metrics per box size (small/medium/large), distance (near/mid/far) and "
-                               "motion (moving/stationary)",
+                "description": "yaw metrics per box size (small/medium/large), distance (near/mid/far), "
+                               "motion (moving/stationary), camera pitch (low/mid/steep), camera altitude "
+                               "(low/mid/high), bearing band of the true yaw (bow/side/stern), track length "
+                               "(short/medium/long) and hull (symmetric/asymmetric)",
                 "additionalProperties": {"type": "object", "additionalProperties": {"$ref": "#/$defs/yaw"}},
             },
             "warnings": {"type": "array", "items": {"type": "string"}},

@@ -177,7 +177,49 @@ def heading_errors(video: Video, pred_yaw: np.ndarray, count_missing: bool) -> n
     return np.where(np.isnan(gt) | np.isnan(cam), np.nan, err).reshape(-1)
 
 
-def _stats_for(video: Video, rows: np.ndarray, sub: Submission) -> ym.YawStats:
+def frame_values(video: Video, frame_index: np.ndarray, key: str) -> np.ndarray | None:
+    """The per-frame metadata column ``key`` at each of ``frame_index`` (NaN where the frame or the
+    value is unknown); None where the video has no such column."""
+    fr = video.frames
+    col = fr.meta.get(key) if len(fr) else None
+    if col is None or np.isnan(col).all():
+        return None
+    at = np.minimum(np.searchsorted(fr.frame_index, frame_index), len(fr) - 1)
+    return np.where(fr.frame_index[at] == frame_index, col[at], np.nan)
+
+
+def hull_symmetry(ds: Dataset, data_root=None, gt_file=None) -> dict | None:
+    """``{video: {track id: near-symmetric hull}}`` from the synthetic benchmark's
+    ``synth_tracks_<split>.json`` beside the ground truth (None where there is none, or it is not
+    readable as such: the breakdown by hull is then left out)."""
+    import json
+
+    if not str(ds.dataset).startswith("synth-"):
+        return None
+    name = f"synth_tracks_{ds.split}.json"
+    if gt_file is not None:
+        where = [Path(gt_file).parent / name, Path(gt_file).parent.parent / name]
+    else:
+        from boatbench.dataset.root import data_root_for
+
+        try:
+            root = Path(data_root_for(ds.dataset, data_root))
+            where = [root / ds.dataset / name, root / name]
+        except (InputError, OSError):
+            return None
+    for path in where:
+        if not path.is_file():
+            continue
+        try:
+            doc = json.loads(path.read_text("utf-8"))
+            return {str(v): {int(t): bool(info["symmetric"]) for t, info in tracks.items() if "symmetric" in info}
+                    for v, tracks in doc.items()}
+        except (OSError, ValueError, TypeError, AttributeError, KeyError):
+            continue
+    return None
+
+
+def _stats_for(video: Video, rows: np.ndarray, sub: Submission, hulls: dict | None = None) -> ym.YawStats:
     """Statistics over the labelled boxes of ``video``; ``rows[k]`` = prediction row of labelled box k (-1 none)."""
     b = video.boxes
     lab = b.labelled
@@ -194,11 +236,17 @@ def _stats_for(video: Video, rows: np.ndarray, sub: Submission) -> ym.YawStats:
                           np.where(have, sub.theta[r], np.nan) if sub.n else pred)
     dist = b.extra.get("distance")
     heading = heading_errors(video, pred, count_missing=sub.task == "yaw") if b.heading is not None else None
+    symmetric = None
+    if hulls and video.name in hulls:
+        known = hulls[video.name]
+        symmetric = np.array([int(known[t]) if t in known else -1 for t in b.track_id[lab].tolist()], np.int8)
     return ym.video_stats(
         gt_yaw=b.yaw[lab], pred_yaw=pred, track_id=b.track_id[lab], frame=b.frame[lab], bbox=b.bbox[lab],
         yaw_probs=probs, has_probs=sub.yaw_probs is not None, so3_err=so3,
         distance=None if dist is None else dist[lab], moving=track_motion(video, lab)[lab],
-        video_name=video.name, yaw_bins=sub.yaw_bins, heading_err=heading)
+        video_name=video.name, yaw_bins=sub.yaw_bins, heading_err=heading,
+        pitch=frame_values(video, b.frame[lab], "gimbal_pitch"), altitude=frame_values(video, b.frame[lab], "altitude"),
+        symmetric=symmetric)
 
 
 def _plain(v):
@@ -233,8 +281,9 @@ def _tracking_engine(engine: str):
 
 def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool = False,
           resolved: Resolved | None = None, breakdowns: bool = True, details: dict | None = None,
-          gt: GtIndex | None = None) -> dict:
-    """Metrics of a checked submission: ``{"metrics", "per_video", "breakdowns", "warnings"}``."""
+          gt: GtIndex | None = None, hulls: dict | None = None) -> dict:
+    """Metrics of a checked submission: ``{"metrics", "per_video", "breakdowns", "warnings"}``
+    (``hulls``: :func:`hull_symmetry`'s map, for the breakdown by hull)."""
     warnings: list[str] = []
     gt = gt or GtIndex.build(ds)
     if resolved is None:
@@ -258,7 +307,7 @@ def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool 
             rows = np.where(m >= 0, pr[np.maximum(m, 0)] if pr.size else -1, -1)[lab]
             if rows.size and sub.n:
                 rows = np.where((rows >= 0) & ~np.isnan(sub.yaw[np.maximum(rows, 0)]), rows, -1)
-        st = _stats_for(video, rows, sub)
+        st = _stats_for(video, rows, sub, hulls)
         parts.append(st)
         per_video[video.name] = {"yaw": ym.finalize(st, count_missing=count_missing)}
     pooled = ym.combine(parts)
@@ -369,8 +418,9 @@ def evaluate(submission, *, dataset: str | None = None, split: str | None = None
                                max_bytes=max_bytes, gt=gt, strict=strict, categories=categories)
     gt_index = GtIndex.build(ds)
     resolved, warnings = resolve(sub, ds, gt_index)
+    hulls = hull_symmetry(ds, data_root, gt_file) if breakdowns and gt is None else None
     scored = score(sub, ds, engine=engine, progress=progress, resolved=resolved, breakdowns=breakdowns,
-                   details=details, gt=gt_index)
+                   details=details, gt=gt_index, hulls=hulls)
     result = {
         "boatbench": __version__,
         "dataset": ds.dataset,

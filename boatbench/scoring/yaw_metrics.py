@@ -112,11 +112,17 @@ class YawStats:
     pair_jit: np.ndarray | None = None      # per pair: err(pred_j - pred_i, gt_j - gt_i)
     heading_err: np.ndarray | None = None   # absolute-heading error per box (deg), NaN where not labelled
     step: np.ndarray | None = None          # position among its track's labelled boxes (0, 1, ...; -1 unknown)
+    pitch: np.ndarray | None = None         # camera pitch of the box's frame (deg down from the horizon; NaN unknown)
+    altitude: np.ndarray | None = None      # camera height above the water of the box's frame (m; NaN unknown)
+    symmetric: np.ndarray | None = None     # the boat's hull is near-symmetric: 1 yes, 0 no, -1 unknown
 
     def __post_init__(self):
-        for k in ("frame", "track", "step"):
+        for k in ("frame", "track", "step", "symmetric"):
             if getattr(self, k) is None:
-                setattr(self, k, np.full(self.gt.shape[0], -1, np.int64))
+                setattr(self, k, np.full(self.gt.shape[0], -1, np.int8 if k == "symmetric" else np.int64))
+        for k in ("pitch", "altitude"):
+            if getattr(self, k) is None:
+                setattr(self, k, np.full(self.gt.shape[0], np.nan))
         if self.heading_err is None:
             self.heading_err = np.full(self.gt.shape[0], np.nan)
         if self.err is None:
@@ -165,7 +171,7 @@ class YawStats:
 
 
 _BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving", "frame", "track", "err",
-               "heading_err", "step")
+               "heading_err", "step", "pitch", "altitude", "symmetric")
 _PAIR_FIELDS = ("pair_steady", "pair_flip", "pair_jit")
 
 
@@ -252,6 +258,42 @@ DISTANCE_THRESHOLDS_M = (50.0, 150.0)
 DISTANCE_NAMES = ("near", "mid", "far")
 
 
+#: Camera pitch classes (deg down from the horizon): low < 20 <= mid < 50 <= steep.
+PITCH_THRESHOLDS_DEG = (20.0, 50.0)
+PITCH_NAMES = ("low", "mid", "steep")
+#: Camera altitude classes (m above the water): low < 10 <= mid < 50 <= high.
+ALTITUDE_THRESHOLDS_M = (10.0, 50.0)
+ALTITUDE_NAMES = ("low", "mid", "high")
+#: Track length classes (labelled boxes of the ground-truth track): short < 10 <= medium < 50 <= long.
+TRACK_LENGTH_THRESHOLDS = (10, 50)
+TRACK_LENGTH_NAMES = ("short", "medium", "long")
+#: Bearing bands of the true yaw (docs/conventions.md: 0 = bow towards the camera): bow within
+#: 45 deg of 0, stern within 45 deg of 180, side otherwise (45 and 135 themselves are side).
+BEARING_NAMES = ("bow", "side", "stern")
+
+
+def band(values, thresholds) -> np.ndarray:
+    """0, 1, 2 ... by ``thresholds`` (a value equal to one goes up), -1 where NaN."""
+    v = np.asarray(values, dtype=np.float64)
+    cls = np.searchsorted(np.asarray(thresholds, dtype=np.float64), v, side="right").astype(np.int8)
+    return np.where(np.isnan(v), -1, cls).astype(np.int8)
+
+
+def bearing_band(gt_yaw) -> np.ndarray:
+    """0 bow, 1 side, 2 stern from the true (camera-relative) yaw in degrees."""
+    off = np.asarray(yaw_error_deg(gt_yaw, 0.0), dtype=np.float64).reshape(-1)     # 0 bow-on ... 180 stern-on
+    return np.where(off < 45.0, 0, np.where(off > 135.0, 2, 1)).astype(np.int8)
+
+
+def track_lengths(video, track) -> np.ndarray:
+    """Per box: the number of labelled boxes of its ground-truth track (in its video)."""
+    video, track = np.asarray(video, dtype=np.int64), np.asarray(track, dtype=np.int64)
+    if not video.size:
+        return np.zeros(0, np.int64)
+    _, inv, counts = np.unique(np.stack([video, track], axis=1), axis=0, return_inverse=True, return_counts=True)
+    return counts[inv.reshape(-1)]
+
+
 def size_class(bbox) -> np.ndarray:
     """0 small, 1 medium, 2 large from ``[x, y, w, h]`` pixel boxes (area thresholds 32^2, 96^2)."""
     bbox = np.asarray(bbox, dtype=np.float64).reshape(-1, 4)
@@ -280,7 +322,7 @@ def track_steps(track_id, frame) -> np.ndarray:
 
 def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_probs=False,
                 so3_err=None, distance=None, moving=None, video_name: str = "", yaw_bins: int | None = None,
-                heading_err=None) -> YawStats:
+                heading_err=None, pitch=None, altitude=None, symmetric=None) -> YawStats:
     """Statistics of one video from its labelled ground-truth boxes (all arrays (N,) or (N, 4)).
 
     ``pred_yaw`` is NaN where no prediction; ``yaw_probs`` (N, B) with NaN rows where none.
@@ -310,7 +352,10 @@ def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_
         video=np.zeros(n, np.int64), pair_i=i, pair_j=j, video_names=[video_name],
         has_probs=bool(has_probs), frame=np.asarray(frame, dtype=np.int64).reshape(n),
         track=np.asarray(track_id, dtype=np.int64).reshape(n),
-        heading_err=None if heading_err is None else np.asarray(heading_err, dtype=np.float64).reshape(n))
+        heading_err=None if heading_err is None else np.asarray(heading_err, dtype=np.float64).reshape(n),
+        pitch=None if pitch is None else np.asarray(pitch, dtype=np.float64).reshape(n),
+        altitude=None if altitude is None else np.asarray(altitude, dtype=np.float64).reshape(n),
+        symmetric=None if symmetric is None else np.asarray(symmetric, dtype=np.int8).reshape(n))
     return st
 
 
@@ -341,7 +386,9 @@ class _Subset:
 
 
 def breakdowns(stats: YawStats, *, count_missing: bool = True) -> dict:
-    """Metrics per box size, distance class and motion (only groups with boxes)."""
+    """Metrics per box size, distance class, motion, camera pitch, camera altitude, bearing band
+    of the true yaw, track length and hull symmetry (groups without boxes, and breakdowns whose
+    label is unknown for every box, are left out)."""
     out: dict[str, dict] = {}
 
     has_so3, has_heading = stats.has_so3, stats.has_heading
@@ -357,4 +404,16 @@ def breakdowns(stats: YawStats, *, count_missing: bool = True) -> dict:
         out["distance"] = parts(dcls, enumerate(DISTANCE_NAMES))
     if np.any(stats.moving >= 0):
         out["motion"] = parts(stats.moving, ((1, "moving"), (0, "stationary")))
+    for key, values, thresholds, names in (("pitch", stats.pitch, PITCH_THRESHOLDS_DEG, PITCH_NAMES),
+                                           ("altitude", stats.altitude, ALTITUDE_THRESHOLDS_M, ALTITUDE_NAMES)):
+        cls = band(values, thresholds)
+        if np.any(cls >= 0):
+            out[key] = parts(cls, enumerate(names))
+    if len(stats):
+        out["bearing"] = parts(bearing_band(stats.gt), enumerate(BEARING_NAMES))
+        if np.all(stats.step >= 0):
+            out["track_length"] = parts(band(track_lengths(stats.video, stats.track), TRACK_LENGTH_THRESHOLDS),
+                                        enumerate(TRACK_LENGTH_NAMES))
+    if np.any(stats.symmetric >= 0):
+        out["hull"] = parts(stats.symmetric, ((1, "symmetric"), (0, "asymmetric")))
     return out
