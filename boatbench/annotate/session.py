@@ -110,12 +110,13 @@ class Session:
 
     # --- undo ------------------------------------------------------------------------------
     def _snapshot(self) -> dict:
-        return {"tracks": copy.deepcopy(self.tracks), "pitch": (self.cameras.default_pitch, self.cameras.pitch_given)}
+        return {"tracks": copy.deepcopy(self.tracks), "proposals": copy.deepcopy(self.proposals),
+                "pitch": (self.cameras.default_pitch, self.cameras.pitch_given)}
 
     def _restore(self, snap: dict) -> None:
         self.tracks = copy.deepcopy(snap["tracks"])
         self.cameras.default_pitch, self.cameras.pitch_given = snap["pitch"]
-        self.proposals = {}
+        self.proposals = copy.deepcopy(snap["proposals"])
 
     def _changing(self) -> None:
         self._undo.append(self._snapshot())

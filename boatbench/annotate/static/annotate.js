@@ -217,10 +217,11 @@
     return best;
   }
 
+  // a new box joins the selected track where that track has no box here or only the tracker's proposal
   function trackForNewBox() {
     if (st.selected === null) return null;
-    const has = st.frame.boxes.some((b) => b.track === st.selected);
-    return has ? null : st.selected;
+    const here = st.frame.boxes.find((b) => b.track === st.selected);
+    return !here || here.kind === "proposal" ? st.selected : null;
   }
 
   view.addEventListener("mousedown", (ev) => {
