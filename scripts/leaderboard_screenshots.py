@@ -41,8 +41,11 @@ def start_server(site: dict) -> tuple[subprocess.Popen, str]:
     raise SystemExit("the server did not start")
 
 
-def shoot(page, name: str, prefix: str, ext: str) -> None:
-    """A full-page picture; prints its path and the page's unreadable controls (tests/leaderboard_helpers.py)."""
+def shoot(page, name: str, prefix: str, ext: str, url: str | None = None) -> None:
+    """A full-page picture (of ``url``, else of the page as it is); prints its path and the page's
+    unreadable controls (tests/leaderboard_helpers.py)."""
+    if url is not None:
+        page.goto(url)
     page.wait_for_load_state("networkidle")
     path = OUT / f"leaderboard_{prefix}{name}.{ext}"
     page.screenshot(path=str(path), full_page=True, **({"type": "jpeg", "quality": 70} if ext == "jpg" else {}))
@@ -78,12 +81,8 @@ def main() -> None:
             with sync_playwright() as p:
                 browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=ARGS)
                 anon = browser.new_page(viewport={"width": 1280, "height": 800})
-                anon.goto(f"{base}/")
-                shoot(anon, "index", args.prefix, ext)
-                anon.goto(f"{base}/login")
-                shoot(anon, "login", args.prefix, ext)
-                anon.goto(f"{base}/register")
-                shoot(anon, "register", args.prefix, ext)
+                for name, path in (("index", "/"), ("login", "/login"), ("register", "/register")):
+                    shoot(anon, name, args.prefix, ext, base + path)
                 anon.fill("input[name=name]", "Sea Gulls")
                 anon.fill("input[name=owner]", "Gina Gull")
                 anon.fill("input[name=contact]", "gina@gulls.example")
@@ -92,25 +91,17 @@ def main() -> None:
                 team = browser.new_page(viewport={"width": 1280, "height": 800})
                 sign_in(team, base, site["tokens"]["Harbour Lab"], f"/phases/{site['dev']}")
                 shoot(team, "phase", args.prefix, ext)
-                team.goto(f"{base}/phases/{site['test']}")
-                shoot(team, "phase_final", args.prefix, ext)
-                test_subs = submission_links(team)
-                team.goto(f"{base}/phases/{site['dev']}")
                 dev_subs = submission_links(team)
-                team.goto(f"{base}/submissions/{dev_subs[0]}")
-                shoot(team, "result", args.prefix, ext)
-                team.goto(f"{base}/submissions/{max(dev_subs)}")
-                shoot(team, "failed", args.prefix, ext)
-                team.goto(f"{base}/submissions/{test_subs[0]}")
-                shoot(team, "result_final", args.prefix, ext)
-                team.goto(f"{base}/team")
-                shoot(team, "team", args.prefix, ext)
+                shoot(team, "phase_final", args.prefix, ext, f"{base}/phases/{site['test']}")
+                test_subs = submission_links(team)
+                for name, path in (("result", f"/submissions/{dev_subs[0]}"), ("failed", f"/submissions/{max(dev_subs)}"),
+                                   ("result_final", f"/submissions/{test_subs[0]}"), ("team", "/team")):
+                    shoot(team, name, args.prefix, ext, base + path)
                 host = browser.new_page(viewport={"width": 1280, "height": 800})
                 sign_in(host, base, site["tokens"]["admin"], "/admin")
                 shoot(host, "admin", args.prefix, ext)
                 if not args.prefix.startswith("before"):
-                    host.goto(f"{base}/admin/phases/{site['test']}")
-                    shoot(host, "admin_phase", args.prefix, ext)
+                    shoot(host, "admin_phase", args.prefix, ext, f"{base}/admin/phases/{site['test']}")
                 browser.close()
         finally:
             proc.terminate()
