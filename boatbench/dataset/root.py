@@ -22,7 +22,7 @@ SYNTH_DATASETS = ("synth-uav", "synth-usv")
 SYNTH_SPLITS = ("train", "val", "test")
 MARKER = ".synth-version"
 #: Bumped whenever the synthetic generator's files change; cached data roots are regenerated then.
-GENERATOR_VERSION = 11
+GENERATOR_VERSION = 12
 #: Whether a preset renders with the video effects (``synth.generate.PRESETS`` takes it from here);
 #: a split whose marker records another setting than its preset's is not current.
 PRESET_VIDEO_EFFECTS = {"small": False, "default": True}

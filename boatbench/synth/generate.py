@@ -46,6 +46,7 @@ MIN_SIZE_PX = 4.0            # boxes below this (longer side) are ignore
 MIN_INSIDE = 0.5             # fraction of the projected box inside the image to keep it
 IGNORE_INSIDE = 0.75         # ... and to count it (else ignore)
 MIN_VISIBILITY = 0.1         # below: ignore
+MANOEUVRE_SHARE = 0.6        # video_effects: share of the moving boats that zigzag, U-turn or circle
 
 
 @dataclass(frozen=True)
@@ -74,9 +75,9 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
                                    video_effects=PRESET_VIDEO_EFFECTS["small"]),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 56, "val": 30, "test": 30}, (6, 14),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 40, "val": 30, "test": 30}, (4, 9), 60,
                                    video_effects=PRESET_VIDEO_EFFECTS["default"]),
-        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 78, "val": 60, "test": 60}, (4, 10), 90,
+        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 40, "val": 30, "test": 30}, (4, 9), 120,
                                    video_effects=PRESET_VIDEO_EFFECTS["default"]),
     },
 }
@@ -168,7 +169,7 @@ def build_scene(seed: int, dataset: str, split: str, index: int, preset: Dataset
                 video_effects: bool = False):
     """The scene (camera, boats, light) of one video; with ``video_effects``, longer synth-usv
     videos and manoeuvring boats (:func:`boatbench.synth.scene.add_manoeuvres`)."""
-    from boatbench.synth.scene import add_manoeuvres, make_scene
+    from boatbench.synth.scene import add_camera_shake, add_gimbal_pans, add_manoeuvres, make_scene
 
     preset = preset.with_effects(video_effects)
 
@@ -179,7 +180,10 @@ def build_scene(seed: int, dataset: str, split: str, index: int, preset: Dataset
     scene = make_scene(rng, kind, video_name(dataset, split, index), preset.frames, preset.width,
                       preset.height, preset.fps, preset.boats, track_id_base=(index + 1) * 1000, strata=strata)
     if video_effects:
-        add_manoeuvres(scene, np.random.default_rng(_effects_seed(seed, dataset, split, index).spawn(1)[0]))
+        r_scene = np.random.default_rng(_effects_seed(seed, dataset, split, index).spawn(1)[0])
+        add_manoeuvres(scene, r_scene, share=MANOEUVRE_SHARE)
+        add_gimbal_pans(scene, r_scene)
+        add_camera_shake(scene, r_scene)
     return scene
 
 
@@ -254,6 +258,18 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
         for f, arr in enumerate(h264_roundtrip(recorded, scene.fps, look.crf)):
             Image.fromarray(arr).save(image_dir / f"{f + first:06d}.jpg", quality=JPEG_QUALITY)
     a = np.array(rows, dtype=np.float64).reshape(-1, 11)
+    # the public detections see the image: they jitter the TRUE boxes, not the labels
+    true_boxes = BoxTable.from_columns(frame=a[:, 0], track_id=a[:, 1], bbox=a[:, 2:6],
+                                       extra={"visibility": np.round(a[:, 9], 4)})
+    if video_effects:
+        # labels as the real datasets made them: annotated keyframes, interpolated between
+        from boatbench.synth.labels import annotate
+
+        r_ann = np.random.default_rng(_effects_seed(seed, dataset, split, index).spawn(3)[2])
+        a[:, 2:6], a[:, 7] = annotate(a[:, 0].astype(np.int64), a[:, 1], a[:, 2:6], a[:, 7], r_ann, W, H)
+        a[:, 7] = np.round(a[:, 7], 3)
+        fidx = a[:, 0].astype(np.int64) - first
+        a[:, 6] = yaw_to_heading(a[:, 7], rec_heading[fidx])
     yaw = a[:, 7].copy()
     # a few unlabelled runs (the annotator skipped some frames of some tracks)
     for tid in np.unique(a[:, 1]):
@@ -281,7 +297,7 @@ def render_video(seed: int, dataset: str, split: str, index: int, preset: Datase
     }
     frames = FrameTable(fi, np.full(len(fi), -1, np.int64), [f"{scene.name}/{sub}{i:06d}.jpg" for i in fi], meta)
     info = VideoInfo(id=index + 1, name=scene.name, width=W, height=H, fps=scene.fps, camera=scene.K)
-    det = public_detections(boxes, glints, r_det, first, W, H)
+    det = public_detections(true_boxes, glints, r_det, first, W, H)
     from boatbench.synth.hulls import SYMMETRIC_TYPES
 
     seen = set(np.unique(boxes.track_id).tolist())

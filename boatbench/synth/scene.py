@@ -391,3 +391,32 @@ def add_manoeuvres(scene: Scene, rng: np.random.Generator, share: float = 0.4) -
         b.east, b.north, b.heading = east, north, heading
         b.roll = b.roll + np.clip(-extra * b.speed * 0.08, -10, 10)
         b.motion = f"manoeuvring:{kind}"
+
+
+# --- camera sweep and shake (video_effects setting) --------------------------------------------
+
+def add_gimbal_pans(scene: Scene, rng: np.random.Generator, share: float = 0.5) -> None:
+    """Pan the UAV gimbal (in place) on a ``share`` of the videos: the camera heading swings
+    ``A sin(2 pi t / T + phi)`` about the drone's (A 10-35 deg, T 6-16 s), as a pilot follows or
+    scans, so the camera-relative yaw of every boat sweeps over tens of degrees along a track.
+    The recorded ``gimbal_heading`` follows (it is the exact heading plus sensor noise)."""
+    u, amp, per, ph = rng.uniform(), rng.uniform(10, 35), rng.uniform(6, 16), rng.uniform(0, 2 * np.pi)
+    if scene.kind != "uav" or u >= share:
+        return
+    t = scene.cam.timestamp
+    scene.cam.heading = np.mod(scene.cam.heading + amp * np.sin(2 * np.pi * t / per + ph), 360)
+
+
+def add_camera_shake(scene: Scene, rng: np.random.Generator) -> None:
+    """Per-frame camera shake (in place): white noise on the exact pitch, heading and roll the
+    frames are rendered with (UAV gimbal micro-jitter 0.02-0.1 deg, USV engine and hull vibration
+    0.04-0.2 deg, per video). Labels made at keyframes and interpolated do not follow it, so the
+    labelled box sits a pixel or two off the boat on the frames between keyframes, as in real
+    footage; the recorded metadata is the exact camera plus sensor noise, shake included."""
+    lo, hi = (0.02, 0.1) if scene.kind == "uav" else (0.04, 0.2)
+    sd = rng.uniform(lo, hi)
+    n = scene.num_frames
+    cam = scene.cam
+    cam.pitch = cam.pitch + rng.normal(0, sd, n)
+    cam.heading = np.mod(cam.heading + rng.normal(0, sd, n), 360)
+    cam.roll = cam.roll + rng.normal(0, sd * (0.5 if scene.kind == "uav" else 1.0), n)

@@ -39,7 +39,7 @@ from boatbench.synth.scene import Scene, _smooth_noise
 from boatbench.camera import camera_axes
 
 #: Boats below this size (longer side, px) flicker.
-FLICKER_PX = 24.0
+FLICKER_PX = 32.0
 #: Longest motion blur in px (a cap for very fast pans).
 MAX_BLUR_PX = 16.0
 #: Spray above this speed (m/s).
@@ -194,6 +194,58 @@ def waves_and_spray(arr: np.ndarray, scene: Scene, frame: int, results, look: Vi
                 arr[b0:b1, a0:a1] += (240.0 - arr[b0:b1, a0:a1]) * m[..., None]
 
 
+#: Hulls low enough for waves to wash over them (seen from above too).
+LOW_HULLS = ("canoe", "dinghy", "rib")
+#: Per frame, the chance that a wave or spray washes over part of a low hull.
+WASH_CHANCE = 0.35
+
+
+def hull_glints_and_wash(arr: np.ndarray, scene: Scene, frame: int, results, rng) -> None:
+    """Per-frame nuisance on the hulls (in place), drawn afresh every frame:
+
+    * **glints**: sun sparkles on wet hulls, windows and chrome, a few bright specks at random
+      places inside each boat's box (more on bigger boats; weak under an overcast sky), because
+      the boat's roll and pitch and the waves change which facets catch the sun;
+    * **wash**: on low hulls (canoes, kayaks, dinghies, RIBs), with chance ``WASH_CHANCE`` a wave
+      or spray hides a patch of 15-35 % of the box in the colour of the water around it.
+
+    Both change how a hull looks from one frame to the next without changing where it points,
+    so a single-image model's cue for bow against stern comes and goes, as in real video."""
+    H, W = arr.shape[:2]
+    strength = float(scene.sea.get("sun_strength", 1.0))
+    for r in results:
+        x0, y0, x1, y1 = _box(r, W, H)
+        bw, bh = x1 - x0, y1 - y0
+        if bw < 3 or bh < 3:
+            continue
+        size = float(max(bw, bh))
+        n = int(min(25, rng.poisson(1.0 + size / 15.0)))
+        if n:
+            cu = x0 + bw * (0.5 + 0.35 * rng.uniform(-1, 1, n))
+            cv = y0 + bh * (0.5 + 0.35 * rng.uniform(-1, 1, n))
+            rad = rng.uniform(0.4, 0.4 + 0.03 * size, n)
+            alpha = rng.uniform(0.3, 0.9, n) * strength
+            for u, v, rr, al in zip(cu, cv, rad, alpha):
+                a0, a1 = int(max(u - 2 * rr - 1, 0)), int(min(u + 2 * rr + 2, W))
+                b0, b1 = int(max(v - 2 * rr - 1, 0)), int(min(v + 2 * rr + 2, H))
+                if a1 <= a0 or b1 <= b0:
+                    continue
+                yy, xx = np.mgrid[b0:b1, a0:a1].astype(np.float32)
+                m = al * np.exp(-((xx + 0.5 - u) ** 2 + (yy + 0.5 - v) ** 2) / (2 * rr * rr))
+                arr[b0:b1, a0:a1] += (250.0 - arr[b0:b1, a0:a1]) * m[..., None]
+        hull = scene.boats[r.index].mesh.hull_type
+        if hull in LOW_HULLS and rng.random() < WASH_CHANCE:
+            a0, a1, b0, b1 = max(x0 - 2, 0), min(x1 + 2, W), max(y0 - 2, 0), min(y1 + 2, H)
+            ring = np.concatenate([arr[b0, a0:a1], arr[b1 - 1, a0:a1], arr[b0:b1, a0], arr[b0:b1, a1 - 1]])
+            sea = ring.mean(0)
+            rad = rng.uniform(0.15, 0.35) * size
+            u, v = x0 + bw * rng.uniform(0.1, 0.9), y0 + bh * rng.uniform(0.1, 0.9)
+            yy, xx = np.mgrid[y0:y1, x0:x1].astype(np.float32)
+            d2 = ((xx + 0.5 - u) ** 2 + (yy + 0.5 - v) ** 2) / (rad * rad)
+            m = float(rng.uniform(0.5, 0.9)) * np.clip(1.5 - d2, 0, 1)
+            arr[y0:y1, x0:x1] += (sea - arr[y0:y1, x0:x1]) * m[..., None]
+
+
 def flicker(arr: np.ndarray, results, rng) -> None:
     """Small boats lose part of their contrast on some frames (towards their border's mean)."""
     H, W = arr.shape[:2]
@@ -218,6 +270,7 @@ def apply_frame_effects(img, scene: Scene, frame: int, results, look: VideoLook,
     arr = np.asarray(img, dtype=np.float32).copy()
     H, W = arr.shape[:2]
     waves_and_spray(arr, scene, frame, results, look, rng)
+    hull_glints_and_wash(arr, scene, frame, results, rng)
     flicker(arr, results, rng)
     cam_v = camera_motion_px(scene, frame) * look.exposure
     out = line_blur(arr, cam_v)
