@@ -57,11 +57,16 @@ class DatasetPreset:
     frames: int                       # per video
     videos: dict                      # split -> number of videos
     boats: tuple[int, int]            # boats per video (min, max)
-    video_frames: int = 0             # per video with video_effects (0: ``frames``)
+    video_frames: int = 0             # per val / test video with video_effects (0: ``frames``)
     video_effects: bool = False       # rendered with the video effects unless told otherwise
+    train_frames: int = 0             # per train video with video_effects (0: ``video_frames``)
 
-    def with_effects(self, video_effects: bool) -> "DatasetPreset":
-        """The preset as rendered with or without the video effects (longer videos with them)."""
+    def with_effects(self, video_effects: bool, split: str = "val") -> "DatasetPreset":
+        """The preset as rendered with or without the video effects (longer videos with them;
+        with them, train videos may be shorter: a single-image model learns from distinct boats,
+        not from frames, while val and test need long tracks for the temporal methods)."""
+        if video_effects and split == "train" and self.train_frames:
+            return replace(self, frames=self.train_frames)
         if video_effects and self.video_frames:
             return replace(self, frames=self.video_frames)
         return self
@@ -75,10 +80,10 @@ PRESETS: dict[str, dict[str, DatasetPreset]] = {
                                    video_effects=PRESET_VIDEO_EFFECTS["small"]),
     },
     "default": {
-        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 40, "val": 30, "test": 30}, (4, 9), 60,
-                                   video_effects=PRESET_VIDEO_EFFECTS["default"]),
-        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 40, "val": 30, "test": 30}, (4, 9), 120,
-                                   video_effects=PRESET_VIDEO_EFFECTS["default"]),
+        "synth-uav": DatasetPreset(960, 540, 10.0, 30, {"train": 60, "val": 30, "test": 30}, (4, 9), 60,
+                                   video_effects=PRESET_VIDEO_EFFECTS["default"], train_frames=30),
+        "synth-usv": DatasetPreset(960, 540, 30.0, 30, {"train": 50, "val": 30, "test": 30}, (4, 9), 90,
+                                   video_effects=PRESET_VIDEO_EFFECTS["default"], train_frames=45),
     },
 }
 
@@ -171,7 +176,7 @@ def build_scene(seed: int, dataset: str, split: str, index: int, preset: Dataset
     videos and manoeuvring boats (:func:`boatbench.synth.scene.add_manoeuvres`)."""
     from boatbench.synth.scene import add_camera_shake, add_gimbal_pans, add_manoeuvres, make_scene
 
-    preset = preset.with_effects(video_effects)
+    preset = preset.with_effects(video_effects, split)
 
     ss = video_seed(seed, dataset, split, index)
     rng = np.random.default_rng(ss.spawn(1)[0])
