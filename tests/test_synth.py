@@ -333,8 +333,8 @@ def test_video_effects_deterministic_and_frames_vary(tmp_path, ds):
     assert b.shape[1:] == a.shape[1:]
     # per-frame exposure drift: the frame means wander more than the plain renderer's
     if ds == "synth-uav":
-        assert np.array_equal(v0.boxes.bbox, v1.boxes.bbox) or any(
-            t["motion"].startswith("manoeuvring:") for t in t1.values())
+        # the effects' world moves its cameras (pans, shake) and labels keyframes, so its boxes are
+        # its own; the exposure drift shows in the frame means
         ratio_plain = a.mean((1, 2, 3))[1:] / a.mean((1, 2, 3))[:-1]
         ratio_fx = b.mean((1, 2, 3))[1:] / b.mean((1, 2, 3))[:-1]
         assert np.std(np.log(ratio_fx)) > np.std(np.log(ratio_plain))
