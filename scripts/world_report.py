@@ -134,7 +134,8 @@ def world_facts(ds, t: dict, tracks_file: Path) -> dict:
     sym = None
     if tracks_file.exists():
         meta = json.loads(tracks_file.read_text())
-        flag = np.array([bool(meta.get(str(int(k)), {}).get("symmetric", False)) for k in t["track"]])
+        flag = np.array([bool(meta.get(str(v), {}).get(str(int(k)), {}).get("symmetric", False))
+                         for v, k in zip(t["video"], t["track"])])
         sym = round(100.0 * float(flag.mean()), 1) if len(flag) else None
     return {"videos": len(ds), "labelled_boxes": int(len(t["err"])), "tracks_5plus": len(lengths),
             "track_frames_median": float(np.median(lengths)) if lengths else None,
