@@ -20,7 +20,7 @@ Levers (generator 12; ``docs/synthetic.md``):
 Usage::
 
     python scripts/ablate_world.py --dataset synth-uav --videos 10 --work /tmp/ablate [--levers ...]
-        [--out results/world/ablation-synth-uav.json]
+        [--out results/world-ablation]   # then: python scripts/docs_tables.py
 """
 
 from __future__ import annotations
@@ -31,6 +31,10 @@ import subprocess
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+def here_store() -> Path:
+    return Path(__file__).resolve().parents[1] / "results" / "world-ablation"
+
 
 LEVERS = ("labels", "glints-wash", "pans", "shake", "manoeuvres", "flicker")
 
@@ -79,7 +83,8 @@ def main(argv=None) -> int:
     ap.add_argument("--work", type=Path, required=True)
     ap.add_argument("--levers", nargs="+", default=list(LEVERS))
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", type=Path)
+    ap.add_argument("--out", type=Path, default=here_store(),
+                    help="store folder (default: the repository's results/world-ablation)")
     args = ap.parse_args(argv)
     here = Path(__file__).resolve().parent
     names = ["world"] + [lv for lv in args.levers if not (lv == "pans" and args.dataset != "synth-uav")]
@@ -87,7 +92,10 @@ def main(argv=None) -> int:
     todo = [j for j in jobs if not (Path(j[3]) / args.dataset / "synth_tracks_val.json").exists()]
     with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
         list(ex.map(render, todo))
-    record = {"dataset": args.dataset, "videos": args.videos, "samples": {}}
+    from boatbench.dataset.root import generator_version
+
+    record = {"generator": generator_version(), "dataset": args.dataset, "split": "val", "videos": args.videos,
+              "samples": {}}
     for name, (_, _, _, root) in zip(names, jobs):
         runs = args.work / f"runs-{name}"
         sub = runs / f"{args.dataset}-val" / "yaw"
@@ -109,9 +117,9 @@ def main(argv=None) -> int:
         m = s["single"]
         print(f"| {label} | {m['acc30']:.1f} | {m['median_error']:.1f}° | {m['persistence']:.1f} % | "
               f"{m['consensus_ceiling']:.1f} | {s['drm_gain']:+.1f} |")
-    if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n")
+    from boatbench.baselines.results_store import write_record
+
+    write_record(args.out, args.dataset, record)
     return 0
 
 

@@ -10,7 +10,8 @@ writes the one line that says which command makes them. Usage::
 
 Records are written by: ``scripts/fit_temporal.py`` (``temporal/``), ``scripts/ablate_drm.py``
 (``ablation/``), ``scripts/sweep_drm.py`` (``sweep/``), ``scripts/power_splits.py`` (``power/``),
-``scripts/measure_temporal.py`` (``frame_to_frame/``) and ``scripts/record_counts.py`` (``counts/``).
+``scripts/measure_temporal.py`` (``frame_to_frame/``), ``scripts/record_counts.py`` (``counts/``),
+``scripts/world_report.py`` (``world/``) and ``scripts/ablate_world.py`` (``world-ablation/``).
 """
 
 from __future__ import annotations
@@ -145,8 +146,60 @@ def frame_to_frame_table(store) -> str:
     return "\n".join(lines) + "\n"
 
 
+def world_table(store) -> str:
+    recs = _records(store, "world")
+    if not recs:
+        return _missing("world", "python scripts/world_report.py --data-root DIR --runs RUNS --splits val test")
+    lines = ["| dataset / split | videos | labelled boxes | tracks (5+) | track length, median | GT yaw sweep per "
+             "track, median | method | acc30 % | median error | persistence | wrong boxes in runs of 1-2 / 3-9 / "
+             "10+ frames | boxes in tracks wrong on every / most frames | consensus ceiling |",
+             "|---|--:|--:|--:|--:|--:|---|--:|--:|--:|--:|--:|--:|"]
+    for _, r in _by_split(recs):
+        w = r["world"]
+        for name in sorted(r["methods"], key=lambda n: (n != "hyperposepdf", n)):
+            m = r["methods"][name]
+            lines.append(f"| {r['dataset']} {r['split']} | {w['videos']} | {w['labelled_boxes']:,} | {w['tracks_5plus']} | "
+                         f"{w['track_frames_median']:.0f} frames ({w['track_seconds_median']:.1f} s) | "
+                         f"{w['gt_yaw_sweep_median_deg']:.0f}° | {name} | {m['acc30']:.1f} | {m['median_error']:.1f}° | "
+                         f"{m['persistence']:.1f} % | {m['wrong_runs_1_2']:.0f} / {m['wrong_runs_3_9']:.0f} / "
+                         f"{m['wrong_runs_10_plus']:.0f} % | {m['boxes_in_tracks_wrong_every_frame']:.1f} / "
+                         f"{m['boxes_in_tracks_mostly_wrong']:.1f} % | {m['consensus_ceiling']:.1f} |")
+    lines += ["", "| dataset / split | B − A | Δ acc30 [95 % CI], p | Δ median error [95 % CI], p |", "|---|---|--:|--:|"]
+    for _, r in _by_split(recs):
+        pairs: dict = {}
+        for c in r["comparisons"]:
+            pairs.setdefault(f"{c['b']} − {c['a']}", {})[c["metric"]] = c
+        for pair, cs in pairs.items():
+            cells = [f"{_pm(c['difference'])} {_ci(c['interval'])}, p = {_p(c['p_value'])}" if c else ""
+                     for c in (cs.get("acc30"), cs.get("median_error"))]
+            lines.append(f"| {r['dataset']} {r['split']} | {pair} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines) + "\n"
+
+
+def world_ablation_table(store) -> str:
+    recs = _records(store, "world-ablation")
+    if not recs:
+        return _missing("world-ablation", "python scripts/ablate_world.py --dataset synth-uav --work DIR")
+    out = []
+    for name, r in _by_split(recs):
+        out.append(f"{r['dataset']} val sample of {r['videos']} videos (`results/world-ablation/{name}.json`), the "
+                   "shipped HyperPosePDF:\n")
+        out.append("| sample | labelled boxes | acc30 % | median error | persistence | consensus ceiling | "
+                   "DRM − single acc30 |")
+        out.append("|---|--:|--:|--:|--:|--:|--:|")
+        for sample, s in r["samples"].items():
+            m = s["single"]
+            label = "the whole world" if sample == "world" else f"without {sample}"
+            out.append(f"| {label} | {s['world']['labelled_boxes']:,} | {m['acc30']:.1f} | {m['median_error']:.1f}° | "
+                       f"{m['persistence']:.1f} % | {m['consensus_ceiling']:.1f} | {_pm(s['drm_gain'])} |")
+        out.append("")
+    return "\n".join(out)
+
+
 #: name -> (docs page, renderer)
 TABLES = {
+    "world": ("docs/synthetic.md", world_table),
+    "world-ablation": ("docs/synthetic.md", world_ablation_table),
     "counts": ("docs/synthetic.md", counts_table),
     "frame-to-frame": ("docs/synthetic.md", frame_to_frame_table),
     "power": ("docs/synthetic.md", power_table),

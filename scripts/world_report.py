@@ -18,7 +18,7 @@ For each dataset and split, from the ground truth and the submissions of ``boatb
 Usage::
 
     python scripts/world_report.py --data-root DIR --runs RUNS [--datasets synth-uav synth-usv]
-        [--splits val test] [--out results/world]
+        [--splits val test] [--out results/world]   # then: python scripts/docs_tables.py
 
 ``RUNS/<dataset>-<split>/yaw/<method>.json`` are the submissions (``boatbench baseline run --out
 RUNS/<dataset>-<split>``). Writes ``<out>/<dataset>-<split>.json`` and prints a Markdown table.
@@ -203,7 +203,8 @@ def main(argv=None) -> int:
     ap.add_argument("--datasets", nargs="+", default=["synth-uav", "synth-usv"])
     ap.add_argument("--splits", nargs="+", default=["val"])
     ap.add_argument("--resamples", type=int, default=2000)
-    ap.add_argument("--out", type=Path, default=Path("results") / "world")
+    ap.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "results" / "world",
+                    help="store folder of the records (default: the repository's results/world)")
     args = ap.parse_args(argv)
     records = []
     for ds in args.datasets:
@@ -212,8 +213,9 @@ def main(argv=None) -> int:
                 print(f"skip {ds} {sp}: no runs", file=sys.stderr)
                 continue
             rec = report(args.data_root, args.runs, ds, sp, args.resamples)
-            args.out.mkdir(parents=True, exist_ok=True)
-            (args.out / f"{ds}-{sp}.json").write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+            from boatbench.baselines.results_store import write_record
+
+            write_record(args.out, f"{ds}-{sp}", rec)
             records.append(rec)
     print(markdown(records))
     return 0
