@@ -10,7 +10,7 @@ For each dataset and split, from the ground truth and the submissions of ``boatb
   and the temporal diagnostics of its errors (``wrong`` = error > 30 deg, on consecutive labelled
   frames of a track): ``persistence`` = P(wrong at t+1 | wrong at t) in %, the share of wrong boxes
   in wrong runs of 1-2, 3-9 and 10+ frames, the share of boxes in tracks wrong on every frame and
-  on most frames, and the ``consensus_ceiling``: acc30 if every box of a track whose labelled
+  on most frames (not more than half right), and the ``consensus_ceiling``: acc30 if every box of a track whose labelled
   boxes are mostly (more than half) right were right, other tracks as they are;
 * the paired comparisons of every temporal method against the single image (``boatbench
   compare``'s paired bootstrap interval over videos and permutation p-value).
@@ -98,14 +98,13 @@ def temporal_diagnostics(t: dict) -> dict:
                 run = 1 if w[i] else 0
         if run:
             runs.append(run)
-        share_wrong = float(w.mean())
         if len(w) >= 5 and w.all():
             every += len(w)
-        if share_wrong > 0.5:
+        if int((~w).sum()) > len(w) / 2.0:          # mostly (more than half) right
+            ceiling_right += len(w)
+        else:
             most += len(w)
             ceiling_right += int((~w).sum())
-        else:
-            ceiling_right += len(w)
     runs = np.array(runs, dtype=np.int64)
     nw = max(int(runs.sum()), 1)
     return {
