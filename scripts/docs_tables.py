@@ -150,6 +150,11 @@ def world_table(store) -> str:
     recs = _records(store, "world")
     if not recs:
         return _missing("world", "python scripts/world_report.py --data-root DIR --runs RUNS --splits val test")
+    return world_rows(recs)
+
+
+def world_rows(recs: dict) -> str:
+    """The world records' two tables: methods with their temporal diagnostics, then the comparisons."""
     lines = ["| dataset / split | videos | labelled boxes | tracks (5+) | track length, median | GT yaw sweep per "
              "track, median | method | acc30 % | median error | persistence | wrong boxes in runs of 1-2 / 3-9 / "
              "10+ frames | boxes in tracks wrong on every / most frames | consensus ceiling |",
@@ -158,12 +163,14 @@ def world_table(store) -> str:
         w = r["world"]
         for name in sorted(r["methods"], key=lambda n: (n != "hyperposepdf", n)):
             m = r["methods"][name]
+            runs = (m["wrong_in_runs_1_2"], m["wrong_in_runs_3_4"] + m["wrong_in_runs_5_9"],
+                    m["wrong_in_runs_10_19"] + m["wrong_in_runs_20_plus"])
             lines.append(f"| {r['dataset']} {r['split']} | {w['videos']} | {w['labelled_boxes']:,} | {w['tracks_5plus']} | "
                          f"{w['track_frames_median']:.0f} frames ({w['track_seconds_median']:.1f} s) | "
                          f"{w['gt_yaw_sweep_median_deg']:.0f}° | {name} | {m['acc30']:.1f} | {m['median_error']:.1f}° | "
-                         f"{m['persistence']:.1f} % | {m['wrong_runs_1_2']:.0f} / {m['wrong_runs_3_9']:.0f} / "
-                         f"{m['wrong_runs_10_plus']:.0f} % | {m['boxes_in_tracks_wrong_every_frame']:.1f} / "
-                         f"{m['boxes_in_tracks_mostly_wrong']:.1f} % | {m['consensus_ceiling']:.1f} |")
+                         f"{m['persistence']:.1f} % | {runs[0]:.0f} / {runs[1]:.0f} / {runs[2]:.0f} % | "
+                         f"{m['always_wrong_tracks']:.1f} / {m['mostly_wrong_tracks']:.1f} % | "
+                         f"{m['consensus_ceiling']:.1f} |")
     lines += ["", "| dataset / split | B − A | Δ acc30 [95 % CI], p | Δ median error [95 % CI], p |", "|---|---|--:|--:|"]
     for _, r in _by_split(recs):
         pairs: dict = {}
