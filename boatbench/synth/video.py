@@ -142,6 +142,21 @@ def _box(r: BoatRender, W: int, H: int):
             int(np.ceil(min(x1, W))), int(np.ceil(min(y1, H))))
 
 
+def draw_specks(arr: np.ndarray, us, vs, radii, alphas, level: float) -> None:
+    """Blend round Gaussian specks into ``arr`` (H, W, 3, 0-255 floats) in place: centres ``us``,
+    ``vs`` (px), ``radii`` (px, the Gaussian's std), opacities ``alphas`` (0-1), towards grey
+    ``level`` (spray 240, glints 250)."""
+    H, W = arr.shape[:2]
+    for cu, cv, rr, al in zip(us, vs, radii, alphas):
+        a0, a1 = int(max(cu - 2 * rr - 1, 0)), int(min(cu + 2 * rr + 2, W))
+        b0, b1 = int(max(cv - 2 * rr - 1, 0)), int(min(cv + 2 * rr + 2, H))
+        if a1 <= a0 or b1 <= b0:
+            continue
+        yy, xx = np.mgrid[b0:b1, a0:a1].astype(np.float32)
+        m = al * np.exp(-((xx + 0.5 - cu) ** 2 + (yy + 0.5 - cv) ** 2) / (2 * rr * rr))
+        arr[b0:b1, a0:a1] += (level - arr[b0:b1, a0:a1]) * m[..., None]
+
+
 def waves_and_spray(arr: np.ndarray, scene: Scene, frame: int, results, look: VideoLook, rng) -> None:
     """Wave crests over the lower part of boats (USV) and bow spray of fast boats, in place."""
     H, W = arr.shape[:2]
@@ -184,14 +199,7 @@ def waves_and_spray(arr: np.ndarray, scene: Scene, frame: int, results, look: Vi
             pts = uv[None, :] + rng.normal(0, spread, (n, 2))
             rad = rng.uniform(0.6, 0.6 + 0.04 * size, n)
             alpha = rng.uniform(0.3, 0.8, n) * min(1.0, (sp - SPRAY_SPEED) / 4.0)
-            for (cu, cv), rr, al in zip(pts, rad, alpha):
-                a0, a1 = int(max(cu - 2 * rr - 1, 0)), int(min(cu + 2 * rr + 2, W))
-                b0, b1 = int(max(cv - 2 * rr - 1, 0)), int(min(cv + 2 * rr + 2, H))
-                if a1 <= a0 or b1 <= b0:
-                    continue
-                yy, xx = np.mgrid[b0:b1, a0:a1].astype(np.float32)
-                m = al * np.exp(-((xx + 0.5 - cu) ** 2 + (yy + 0.5 - cv) ** 2) / (2 * rr * rr))
-                arr[b0:b1, a0:a1] += (240.0 - arr[b0:b1, a0:a1]) * m[..., None]
+            draw_specks(arr, pts[:, 0], pts[:, 1], rad, alpha, 240.0)
 
 
 #: Hulls low enough for waves to wash over them (seen from above too).
@@ -225,14 +233,7 @@ def hull_glints_and_wash(arr: np.ndarray, scene: Scene, frame: int, results, rng
             cv = y0 + bh * (0.5 + 0.35 * rng.uniform(-1, 1, n))
             rad = rng.uniform(0.4, 0.4 + 0.03 * size, n)
             alpha = rng.uniform(0.3, 0.9, n) * strength
-            for u, v, rr, al in zip(cu, cv, rad, alpha):
-                a0, a1 = int(max(u - 2 * rr - 1, 0)), int(min(u + 2 * rr + 2, W))
-                b0, b1 = int(max(v - 2 * rr - 1, 0)), int(min(v + 2 * rr + 2, H))
-                if a1 <= a0 or b1 <= b0:
-                    continue
-                yy, xx = np.mgrid[b0:b1, a0:a1].astype(np.float32)
-                m = al * np.exp(-((xx + 0.5 - u) ** 2 + (yy + 0.5 - v) ** 2) / (2 * rr * rr))
-                arr[b0:b1, a0:a1] += (250.0 - arr[b0:b1, a0:a1]) * m[..., None]
+            draw_specks(arr, cu, cv, rad, alpha, 250.0)
         hull = scene.boats[r.index].mesh.hull_type
         if hull in LOW_HULLS and rng.random() < WASH_CHANCE:
             a0, a1, b0, b1 = max(x0 - 2, 0), min(x1 + 2, W), max(y0 - 2, 0), min(y1 + 2, H)
