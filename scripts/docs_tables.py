@@ -183,6 +183,36 @@ def world_rows(recs: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: The paper's single-image HyperPosePDF (its Table 1) and issue targets for the synthetic world:
+#: dataset -> (acc30 %, allowed acc30 distance, median error deg, allowed median distance).
+WORLD_TARGETS = {"synth-uav": (65.6, 5.0, 20.1, 5.0), "synth-usv": (42.5, 5.0, 41.8, 8.0)}
+PERSISTENCE_TARGET = 70.0
+DRM_GAIN_TARGET = 4.0
+
+
+def world_targets_table(store) -> str:
+    recs = _records(store, "world")
+    if not recs:
+        return _missing("world", "python scripts/world_report.py --data-root DIR --runs RUNS --splits val test")
+    mark = {True: "met", False: "**not met**"}
+    lines = ["| dataset / split | single-image acc30 (paper ± allowed) | median error (paper ± allowed) | "
+             f"persistence (≤ {PERSISTENCE_TARGET:g} %) | DRM − single acc30 (≥ +{DRM_GAIN_TARGET:g}, interval above 0) | "
+             "DRM − single median error (below 0) |", "|---|--:|--:|--:|--:|--:|"]
+    for _, r in _by_split(recs):
+        acc, da, med, dm = WORLD_TARGETS[r["dataset"]]
+        m = r["methods"]["hyperposepdf"]
+        cs = {c["metric"]: c for c in r["comparisons"]
+              if c["a"] == "hyperposepdf" and c["b"] == "distribution-running-mean"}
+        ga, gm = cs.get("acc30"), cs.get("median_error")
+        gain = (f"{_pm(ga['difference'])} {_ci(ga['interval'])}: "
+                f"{mark[ga['difference'] >= DRM_GAIN_TARGET and ga['interval'][0] > 0]}") if ga else ""
+        med_gain = f"{_pm(gm['difference'])}° {_ci(gm['interval'])}: {mark[gm['difference'] < 0]}" if gm else ""
+        lines.append(f"| {r['dataset']} {r['split']} | {m['acc30']:.1f} ({acc:g} ± {da:g}): {mark[abs(m['acc30'] - acc) <= da]} | "
+                     f"{m['median_error']:.1f}° ({med:g} ± {dm:g}): {mark[abs(m['median_error'] - med) <= dm]} | "
+                     f"{m['persistence']:.1f} %: {mark[m['persistence'] <= PERSISTENCE_TARGET]} | {gain} | {med_gain} |")
+    return "\n".join(lines) + "\n"
+
+
 def world_ablation_table(store) -> str:
     recs = _records(store, "world-ablation")
     if not recs:
@@ -194,7 +224,7 @@ def world_ablation_table(store) -> str:
         out.append("| sample | labelled boxes | acc30 % | median error | persistence | consensus ceiling | "
                    "DRM − single acc30 |")
         out.append("|---|--:|--:|--:|--:|--:|--:|")
-        for sample, s in r["samples"].items():
+        for sample, s in sorted(r["samples"].items(), key=lambda kv: kv[0] != "world"):
             m = s["single"]
             label = "the whole world" if sample == "world" else f"without {sample}"
             out.append(f"| {label} | {s['world']['labelled_boxes']:,} | {m['acc30']:.1f} | {m['median_error']:.1f}° | "
@@ -206,6 +236,7 @@ def world_ablation_table(store) -> str:
 #: name -> (docs page, renderer)
 TABLES = {
     "world": ("docs/synthetic.md", world_table),
+    "world-targets": ("docs/synthetic.md", world_targets_table),
     "world-ablation": ("docs/synthetic.md", world_ablation_table),
     "counts": ("docs/synthetic.md", counts_table),
     "frame-to-frame": ("docs/synthetic.md", frame_to_frame_table),
