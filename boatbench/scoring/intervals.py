@@ -485,14 +485,6 @@ class BoxValues:
     def __len__(self) -> int:
         return int(self.pred.shape[0])
 
-    @property
-    def has_so3(self) -> bool:
-        return not np.isnan(self.so3_err).all()
-
-    @property
-    def has_heading(self) -> bool:
-        return not np.isnan(self.heading_err).all()
-
 
 def _pack(values: np.ndarray, dtype: str) -> str:
     import base64

@@ -153,11 +153,11 @@ class YawStats:
 
     @property
     def has_so3(self) -> bool:
-        return not np.isnan(self.so3_err).all()
+        return any_known(self.so3_err)
 
     @property
     def has_heading(self) -> bool:
-        return not np.isnan(self.heading_err).all()
+        return any_known(self.heading_err)
 
     def subset(self, mask) -> "YawStats":
         """The boxes under ``mask``; pairs whose both boxes are kept."""
@@ -173,6 +173,11 @@ class YawStats:
 _BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving", "frame", "track", "err",
                "heading_err", "step", "pitch", "altitude", "symmetric")
 _PAIR_FIELDS = ("pair_steady", "pair_flip", "pair_jit")
+
+
+def any_known(values) -> bool:
+    """Whether a per-box column (NaN = unknown; None = not kept) has a known value."""
+    return values is not None and not np.isnan(values).all()
 
 
 def _col(p: YawStats, k: str) -> np.ndarray:
@@ -213,9 +218,9 @@ def scored_boxes(stats, *, count_missing: bool = True) -> ScoredBoxes:
     n_all = len(stats)
     err_all = stats.err
     so3 = heading = None
-    if stats.has_so3:
+    if any_known(getattr(stats, "so3_err", None)):
         so3 = stats.so3_err[~np.isnan(stats.so3_err) & (True if count_missing else present)]
-    if stats.has_heading:
+    if any_known(getattr(stats, "heading_err", None)):
         heading = stats.heading_err[~np.isnan(stats.heading_err) & (True if count_missing else present)]
     # (1 + cos err) / 2 where predicted, else 0: the same operations in place (no temporaries)
     similarity = np.deg2rad(err_all)
@@ -373,13 +378,8 @@ class _Subset:
         self.pair_i = stats.pair_i[keep]
         self.video, self.track, self.step = stats.video[mask], stats.track[mask], stats.step[mask]
         self.has_probs = stats.has_probs
-        self.has_so3 = self.has_heading = False
-        if has_so3:
-            self.so3_err = stats.so3_err[mask]
-            self.has_so3 = not np.isnan(self.so3_err).all()
-        if has_heading:
-            self.heading_err = stats.heading_err[mask]
-            self.has_heading = not np.isnan(self.heading_err).all()
+        self.so3_err = stats.so3_err[mask] if has_so3 else None
+        self.heading_err = stats.heading_err[mask] if has_heading else None
 
     def __len__(self) -> int:
         return int(self.pred.shape[0])
