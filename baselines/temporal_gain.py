@@ -21,20 +21,20 @@ from __future__ import annotations
 import numpy as np
 
 from boatbench.angles import yaw_error_deg
-
-RIGHT_DEG = 30.0
+from boatbench.scoring.registry import RIGHT_DEG, temporal_counts
 
 
 def consensus_ceiling(right: np.ndarray, track_key: np.ndarray) -> float:
-    """acc30 (%) if every box of a mostly-right track were right; ``track_key`` (N,) identifies the track."""
+    """acc30 (%) if every box of a mostly-right track were right; ``track_key`` (N,) identifies the
+    track (the registry's ``consensus_ceiling``: :func:`boatbench.scoring.registry.temporal_counts`)."""
     right = np.asarray(right, dtype=bool)
     if right.size == 0:
         return float("nan")
-    _, inverse = np.unique(np.asarray(track_key), return_inverse=True)
-    n = np.bincount(inverse)
-    k = np.bincount(inverse, weights=right.astype(np.float64))
-    mostly = k > n / 2.0
-    return float(100.0 * (n[mostly].sum() + k[~mostly].sum()) / right.size)
+    _, track = np.unique(np.asarray(track_key), return_inverse=True)
+    track = track.reshape(-1)
+    counts = temporal_counts(np.where(right, 0.0, 180.0), np.ones(right.size, bool), np.zeros(right.size, np.int64),
+                             track, np.arange(right.size))
+    return float(100.0 * counts["ceiling_right"] / right.size)
 
 
 def gain_against_single_image(truth_deg, single_deg, method_deg, track_key) -> dict:
