@@ -80,7 +80,7 @@ class ScoredBoxes(NamedTuple):
 WRONG_RUN_BINS = (("1_2", 1, 2), ("3_4", 3, 4), ("5_9", 5, 9), ("10_19", 10, 19), ("20_plus", 20, None))
 
 
-def temporal_counts(err, scored, video, track, step) -> dict:
+def temporal_counts(err, scored, video, track, step, order=None) -> dict:
     """The temporal counts of labelled boxes (all arrays (N,), any order, several videos allowed).
 
     ``err``: yaw error (deg); ``scored``: whether the box is scored; ``video`` / ``track``: its
@@ -96,10 +96,12 @@ def temporal_counts(err, scored, video, track, step) -> dict:
     runs of that length, :data:`WRONG_RUN_BINS`), ``in_always_wrong_tracks`` /
     ``in_mostly_wrong_tracks`` (scored boxes of tracks wrong on every / on more than half of their
     scored boxes) and ``ceiling_right`` (right boxes if every box of a mostly right track were right).
+    ``order``: the boxes sorted by (video, track, step), where the caller knows it already.
     """
     err = np.asarray(err, dtype=np.float64)
     scored = np.asarray(scored, dtype=bool)
-    order = np.lexsort((np.asarray(step), np.asarray(track), np.asarray(video)))
+    if order is None:
+        order = np.lexsort((np.asarray(step), np.asarray(track), np.asarray(video)))
     v, t, k = np.asarray(video)[order], np.asarray(track)[order], np.asarray(step)[order]
     sc = scored[order]
     wrong = sc & (err[order] > RIGHT_DEG)

@@ -115,9 +115,10 @@ class YawStats:
     pitch: np.ndarray | None = None         # camera pitch of the box's frame (deg down from the horizon; NaN unknown)
     altitude: np.ndarray | None = None      # camera height above the water of the box's frame (m; NaN unknown)
     symmetric: np.ndarray | None = None     # the boat's hull is near-symmetric: 1 yes, 0 no, -1 unknown
+    track_length: np.ndarray | None = None  # labelled boxes of the box's track (-1 unknown)
 
     def __post_init__(self):
-        for k in ("frame", "track", "step", "symmetric"):
+        for k in ("frame", "track", "step", "symmetric", "track_length"):
             if getattr(self, k) is None:
                 setattr(self, k, np.full(self.gt.shape[0], -1, np.int8 if k == "symmetric" else np.int64))
         for k in ("pitch", "altitude"):
@@ -171,8 +172,18 @@ class YawStats:
 
 
 _BOX_FIELDS = ("gt", "pred", "loglik", "hpd_above", "so3_err", "size", "distance", "moving", "frame", "track", "err",
-               "heading_err", "step", "pitch", "altitude", "symmetric")
+               "heading_err", "step", "pitch", "altitude", "symmetric", "track_length")
 _PAIR_FIELDS = ("pair_steady", "pair_flip", "pair_jit")
+
+
+def temporal_order(stats):
+    """The boxes of ``stats`` sorted by (video, track, step), computed once per statistics object
+    (a breakdown subset takes its parent's order, cut to its boxes); None where not known."""
+    order = getattr(stats, "_order", None)
+    if order is None and isinstance(stats, YawStats) and len(stats):
+        order = np.lexsort((stats.step, stats.track, stats.video))
+        stats._order = order
+    return order
 
 
 def any_known(values) -> bool:
@@ -233,7 +244,8 @@ def scored_boxes(stats, *, count_missing: bool = True) -> ScoredBoxes:
     if step is not None and not np.any(step < 0):          # tracks known (a stored record may lack them)
         video = getattr(stats, "video", None)
         temporal = temporal_counts(err_all, np.ones(n_all, bool) if count_missing else present,
-                                   np.zeros(n_all, np.int64) if video is None else video, stats.track, step)
+                                   np.zeros(n_all, np.int64) if video is None else video, stats.track, step,
+                                   order=temporal_order(stats))
     return ScoredBoxes(
         err=err_all if count_missing else err_all[present], n_labelled=n_all,
         n_missing=int(n_all - np.count_nonzero(present)), similarity=similarity,
@@ -290,12 +302,12 @@ def bearing_band(gt_yaw) -> np.ndarray:
     return np.where(off < 45.0, 0, np.where(off > 135.0, 2, 1)).astype(np.int8)
 
 
-def track_lengths(video, track) -> np.ndarray:
-    """Per box: the number of labelled boxes of its ground-truth track (in its video)."""
-    video, track = np.asarray(video, dtype=np.int64), np.asarray(track, dtype=np.int64)
-    if not video.size:
+def track_lengths(track) -> np.ndarray:
+    """Per box of one video: the number of labelled boxes of its ground-truth track."""
+    track = np.asarray(track, dtype=np.int64).reshape(-1)
+    if not track.size:
         return np.zeros(0, np.int64)
-    _, inv, counts = np.unique(np.stack([video, track], axis=1), axis=0, return_inverse=True, return_counts=True)
+    _, inv, counts = np.unique(track, return_inverse=True, return_counts=True)
     return counts[inv.reshape(-1)]
 
 
@@ -348,7 +360,7 @@ def video_stats(*, gt_yaw, pred_yaw, track_id, frame, bbox, yaw_probs=None, has_
         # boxes without a distribution (missing prediction or none given) score the floor
         ll[np.isnan(ll)] = np.log(PROB_FLOOR * (yaw_bins or 72) / (2.0 * np.pi))
     i, j = consecutive_pairs(np.zeros(n, np.int64), track_id, frame)
-    st = YawStats(step=track_steps(track_id, frame),
+    st = YawStats(step=track_steps(track_id, frame), track_length=track_lengths(track_id),
         gt=gt_yaw, pred=pred_yaw, loglik=ll, hpd_above=above,
         so3_err=np.full(n, np.nan) if so3_err is None else np.asarray(so3_err, dtype=np.float64).reshape(n),
         size=size_class(bbox) if n else np.zeros(0, np.int8),
@@ -377,6 +389,8 @@ class _Subset:
             setattr(self, k, getattr(stats, k)[keep])
         self.pair_i = stats.pair_i[keep]
         self.video, self.track, self.step = stats.video[mask], stats.track[mask], stats.step[mask]
+        parent = temporal_order(stats)
+        self._order = None if parent is None else (np.cumsum(mask) - 1)[parent[mask[parent]]]
         self.has_probs = stats.has_probs
         self.so3_err = stats.so3_err[mask] if has_so3 else None
         self.heading_err = stats.heading_err[mask] if has_heading else None
@@ -411,9 +425,9 @@ def breakdowns(stats: YawStats, *, count_missing: bool = True) -> dict:
             out[key] = parts(cls, enumerate(names))
     if len(stats):
         out["bearing"] = parts(bearing_band(stats.gt), enumerate(BEARING_NAMES))
-        if np.all(stats.step >= 0):
-            out["track_length"] = parts(band(track_lengths(stats.video, stats.track), TRACK_LENGTH_THRESHOLDS),
-                                        enumerate(TRACK_LENGTH_NAMES))
+        if np.all(stats.track_length >= 0):
+            lengths = np.where(stats.track_length >= 0, stats.track_length, np.nan)
+            out["track_length"] = parts(band(lengths, TRACK_LENGTH_THRESHOLDS), enumerate(TRACK_LENGTH_NAMES))
     if np.any(stats.symmetric >= 0):
         out["hull"] = parts(stats.symmetric, ((1, "symmetric"), (0, "asymmetric")))
     return out
