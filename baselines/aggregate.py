@@ -13,7 +13,8 @@ within one track. A track's history restarts when the track starts and after a g
   than ``reject_deg`` (90) degrees from the prediction's mode (the 180-degree flips of nearly
   symmetric hulls); otherwise prediction and observation are fused (``fuse="product"``: their
   normalised product, the default; ``"mean"``: their average). Optionally (``max_rejections``)
-  the track re-initialises from the observation after so many rejections in a row.
+  the track re-initialises from the observation after so many rejections in a row, and returns
+  to the hypothesis it left as soon as the observations agree with that one again (``return_after``).
   Choices where the paper leaves them open are listed in docs/baselines.md.
 * ``distribution-running-mean-paper``: the paper's equations only, no extension: the same
   prediction from the last ``k`` transitions of the *observed* distributions (the network's
@@ -52,7 +53,7 @@ class DRMParams:
     obs_weight: float = 0.5      # weight of the observation in fuse="mean"
     delta_scale: float = 1.0 / 3.0   # multiplies the weighted mean transition: the paper's 1/k in front of the sum
     max_rejections: int = 3      # after so many rejections in a row the next far observation restarts (0: never)
-    adaptive_restart: bool = False   # restart after min(max_rejections, accepted frames since the last start)
+    return_after: int = 0        # back to the hypothesis a re-init left after this many rejections (-1: never)
     memory: float = 0.7          # fuse="product": prediction ** memory (< 1 forgets old evidence, follows turns)
     floor: float = 1e-6          # added before normalising in fuse="product" (keeps mass everywhere)
     pool: bool = True            # fuse="product": report the normalised log-linear pool (see below)
@@ -121,10 +122,12 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
     observation alone (the first frame and every re-initialisation).
 
     Re-initialisation: after ``max_rejections`` far observations in a row the next far one
-    restarts the filter. With ``adaptive_restart`` the count is ``min(max_rejections, n)``, ``n``
-    the observations accepted since the last (re)start: a hypothesis that one image set up (a
-    track's first frame, or a re-initialisation onto a wrong image) is given up at the second
-    image in a row that contradicts it, instead of lagging ``max_rejections`` frames behind.
+    restarts the filter from it. With ``return_after`` = r >= 0 the filter keeps the posterior a
+    re-initialisation left; a far observation that agrees with it (mode within ``reject_deg``)
+    counts towards going back, and the (r + 1)-th in a row fuses the observation with that old
+    posterior and goes on from there (the hypothesis the re-initialisation left swaps places with
+    the current one). A wrong run of images that outlasted the rejections is left again after
+    r + 1 images instead of ``max_rejections + 1``: the lag behind the images' return.
 
     The filter's posterior after n fused frames is about ``prod_i obs_i ** w_i`` with weights
     ``w_i = memory ** age`` summing to ``S = 1 + memory + ... `` (up to ``1 / (1 - memory)``):
@@ -142,15 +145,14 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
     rejected = np.zeros(T, bool)
     restarted = np.zeros(T, bool)
     hist: list[np.ndarray] = []          # posteriors of this segment
-    run = 0
-    support = 0                          # observations accepted since the last (re)start
+    run = back = 0
+    left, left_S = None, 1.0             # the posterior (and its weight) the last re-initialisation left
     for t in range(T):
         obs = _normalise(np.clip(P[t], 0.0, None))
         if not hist:
             post[t] = obs
             hist.append(obs)
             restarted[t] = True
-            support = 1
             continue
         S = weight[t - 1]
         pred = hist[-1]
@@ -162,21 +164,29 @@ def distribution_running_mean(probs: np.ndarray, params: DRMParams = DRMParams()
         far = yaw_error_deg(distribution_mode_deg(obs), distribution_mode_deg(pred)) > params.reject_deg
         if far:
             run += 1
-        limit = min(params.max_rejections, support) if params.adaptive_restart else params.max_rejections
-        if far and (params.max_rejections <= 0 or run <= limit):
+        agrees_left = (far and left is not None and params.return_after >= 0 and
+                       yaw_error_deg(distribution_mode_deg(obs), distribution_mode_deg(left)) <= params.reject_deg)
+        back = back + 1 if agrees_left else 0
+        if agrees_left and back > params.return_after:
+            # The images came back to the hypothesis the last re-initialisation left: return to it.
+            (left, left_S), (old, old_S) = (hist[-1], S), (left, left_S)
+            new = _normalise(old ** params.memory * obs + params.floor)
+            S = params.memory * old_S + 1.0
+            run = back = 0
+            hist = []
+        elif far and (params.max_rejections <= 0 or run <= params.max_rejections):
             rejected[t] = True
             new = pred
         elif far:
             # Too many rejections in a row: trust the images and start over from this observation.
-            run = 0
+            left, left_S = hist[-1], S
+            run = back = 0
             hist = []
             new = obs
             S = 1.0
             restarted[t] = True
-            support = 1
         else:
             run = 0
-            support += 1
             if params.fuse == "mean":
                 new = (1.0 - params.obs_weight) * pred + params.obs_weight * obs
             elif params.fuse == "product":
@@ -267,7 +277,8 @@ def aggregate_track(frames, probs=None, modes=None, method: str = "distribution-
                     k: int = 3, max_gap: int | None = 5, params=None):
     """Aggregate one track (rows sorted by frame) -> (probs or None, yaw degrees (T,)).
 
-    ``mode-running-mean`` and the flip votes need ``modes``; the others need ``probs``.
+    ``mode-running-mean`` and the flip votes need ``modes``; the others need ``probs`` (the HMMs
+    both: ``modes`` is the single-image yaw that ``hmm.decide`` may keep).
     ``params``: the method's parameters (``DRMParams``, ``FlipVoteParams`` or
     ``hmm.HMMParams``; default: their defaults).
     """
@@ -302,9 +313,10 @@ def aggregate_track(frames, probs=None, modes=None, method: str = "distribution-
             from boatbench.baselines import hmm
 
             run = hmm.hmm_smoother if method == "hmm-smoother" else hmm.hmm_filter
-            p, m = run(np.asarray(probs)[seg], params or hmm.HMMParams(), frames=frames[seg])
+            hp = params or hmm.HMMParams()
+            p, _ = run(np.asarray(probs)[seg], hp, frames=frames[seg])
             out_p[seg] = p
-            yaw[seg] = m
+            yaw[seg] = hmm.decide(p, np.asarray(modes, dtype=np.float64)[seg], hp)
         else:
             raise ValueError(f"unknown aggregation {method!r}; expected one of {METHODS}")
     return out_p, wrap_deg(yaw)

@@ -15,8 +15,12 @@ degrees). Per frame ``t`` of one track segment:
   convolution of that kernel.
 
 ``hmm_filter`` returns the causal posteriors ``P(yaw_t | images_0..t)``; ``hmm_smoother`` the
-offline ``P(yaw_t | all images of the segment)``. Both start from a uniform prior. Reported yaw:
-the posterior's mode refined below the bin width (``aggregate.distribution_mode_deg``).
+offline ``P(yaw_t | all images of the segment)``. Both start from a uniform prior. Reported yaw
+(:func:`decide`): the single image's own yaw where the posterior gives the 60 degrees around it
+(within acc30's 30 degrees) at least ``switch_mass`` of its mass, else the posterior's mode refined
+below the bin width (``aggregate.distribution_mode_deg``): with ``switch_mass`` < 1 the model
+overrules an image only when it all but rules it out, so that it breaks few boxes the image had
+right, and keeps the refined single-image estimate where it agrees.
 
 ``fit_motion`` fits ``drift_deg``, ``turn_prob`` and ``turn_deg`` by maximum likelihood to the
 ground-truth yaw changes of consecutive labelled frames; the emission parameters and
@@ -43,6 +47,7 @@ class HMMParams:
     flip_prob: float = 0.001      # probability of a 180-degree change per frame step
     temperature: float = 0.5      # emission = single-image distribution ** temperature (normalised)
     floor: float = 0.01           # weight of the uniform distribution mixed into each emission
+    switch_mass: float = 1.0      # report the posterior's mode only where it gives the single-image yaw less mass
 
     def as_dict(self) -> dict:
         return {k: float(v) for k, v in asdict(self).items()}
@@ -144,6 +149,24 @@ def hmm_smoother(probs: np.ndarray, params: HMMParams = HMMParams(), frames=None
     return post, distribution_mode_deg(post)
 
 
+def mass_near(post: np.ndarray, yaw_deg: np.ndarray, within_deg: float = 30.0) -> np.ndarray:
+    """Posterior mass (T,) of the bins whose centres lie within ``within_deg`` of ``yaw_deg`` (T,)."""
+    B = post.shape[1]
+    centres = np.arange(B) * (360.0 / B)
+    d = np.abs((centres[None, :] - np.asarray(yaw_deg, dtype=np.float64)[:, None] + 180.0) % 360.0 - 180.0)
+    return (post * (d <= within_deg)).sum(axis=1)
+
+
+def decide(post: np.ndarray, single_yaw_deg: np.ndarray, params: HMMParams) -> np.ndarray:
+    """Reported yaw (T,) degrees: the single image's where the posterior leaves it at least
+    ``switch_mass`` of its mass within 30 degrees, else the posterior's refined mode."""
+    from boatbench.baselines.aggregate import distribution_mode_deg
+
+    single = np.asarray(single_yaw_deg, dtype=np.float64)
+    keep = mass_near(post, single) >= params.switch_mass
+    return np.where(keep, single, distribution_mode_deg(post))
+
+
 # --- fitting ------------------------------------------------------------------------------------
 
 def motion_log_likelihood(steps_deg: np.ndarray, drift_deg: float, turn_prob: float, turn_deg: float) -> float:
@@ -216,5 +239,6 @@ def load_fitted(model: str, dataset: str, method: str) -> tuple[HMMParams, str]:
         if p.exists():
             rec = json.loads(p.read_text())
             if rec.get("format") == FITTED_FORMAT and method in rec.get("methods", {}):
-                return HMMParams(**rec["methods"][method]["params"]), f"fitted on {ds} train ({p.name})"
+                split = rec.get("fitted_on", {}).get("split", "train")
+                return HMMParams(**rec["methods"][method]["params"]), f"fitted on {ds} {split} ({p.name})"
     return HMMParams(), "default parameters (no fitted file)"

@@ -15,7 +15,7 @@ Steps (each adds one thing to the row above):
 2. ``marginal mode``: the same image's yaw-marginal mode (what every running mean reports);
 3. ``paper``: the paper's equations, prediction + rejection (``distribution-running-mean-paper``);
 4. ``+ fusion``: the product fusion with memory 0.7 on a history of posteriors, no re-init, no pool;
-5. ``+ re-initialisation``: after 3 rejections in a row;
+5. ``+ re-initialisation and return``: after 3 rejections in a row, and back to the left hypothesis;
 6. ``+ pooling``: the reported log-linear pool = the shipped ``distribution-running-mean``.
 
 Stores one record per run and task, ``results/ablation/<split>-<dataset>-<task>.json`` (``--store``;
@@ -35,8 +35,8 @@ import orjson
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-STEPS = ("hyperposepdf", "marginal mode", "paper (prediction + rejection)", "+ fusion", "+ re-initialisation",
-         "+ pooling (shipped)")
+STEPS = ("hyperposepdf", "marginal mode", "paper (prediction + rejection)", "+ fusion",
+         "+ re-initialisation and return", "+ pooling (shipped)")
 
 
 def variants(sub: dict, keys) -> list[dict]:

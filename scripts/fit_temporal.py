@@ -5,8 +5,9 @@ ground-truth boxes, from ``boatbench.baselines.run.run_methods``):
 
 1. **fit** (train split): the HMM's motion (``drift_deg``, ``turn_prob``, ``turn_deg``) by maximum
    likelihood on the ground-truth yaw changes of consecutive labelled frames
-   (:func:`boatbench.baselines.hmm.fit_motion`); its emission ``temperature``, ``floor`` and
-   ``flip_prob`` by a grid (:data:`GRID`), separately for ``hmm-smoother`` and ``hmm-filter``: the
+   (:func:`boatbench.baselines.hmm.fit_motion`); its emission ``temperature``, ``floor``,
+   ``flip_prob`` and the decision's ``switch_mass`` by a grid (:data:`GRID`), separately for
+   ``hmm-smoother`` and ``hmm-filter``: the
    highest train acc30 among the points that break at most :data:`MAX_BROKEN` % of the boxes the
    single image has right (the lowest broken share if none does). Written to
    ``baselines/checkpoints/temporal-hyperposepdf-<dataset>.json`` with the whole grid, the data
@@ -31,6 +32,7 @@ Test is never used for fitting.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -48,8 +50,8 @@ MODEL = "hyperposepdf"
 METHODS = ("mode-running-mean", "distribution-running-mean-paper", "distribution-running-mean", "flip-vote",
            "hmm-filter", "flip-vote-offline", "hmm-smoother")
 #: Emission and flip grid of the fit.
-GRID = {"temperature": (0.25, 0.4, 0.6, 0.8, 1.0), "floor": (0.01, 0.05, 0.15, 0.3),
-        "flip_prob": (1e-4, 1e-3, 1e-2, 0.05)}
+GRID = {"temperature": (0.25, 0.4, 0.6, 1.0), "floor": (0.01, 0.05, 0.15, 0.3),
+        "flip_prob": (1e-4, 1e-3, 1e-2), "switch_mass": (0.02, 0.05, 0.1, 0.2, 0.4, 1.0)}
 MAX_BROKEN = 2.0
 LAG_FRAMES = 4
 
@@ -94,6 +96,18 @@ def aggregated(d: dict, method: str, params=None) -> np.ndarray:
     return yaw
 
 
+def posteriors(d: dict, method: str, params) -> np.ndarray:
+    """The HMM's posteriors (N, B) on every box of ``d`` (per video, as ``baseline run`` does)."""
+    from boatbench.baselines.aggregate import aggregate_boxes
+
+    out = d["probs"].copy()
+    for name in np.unique(d["video"]):
+        rows = np.flatnonzero(d["video"] == name)
+        out[rows], _ = aggregate_boxes(d["frame"][rows], d["track"][rows], d["probs"][rows], d["yaw"][rows],
+                                       method, params=params)
+    return out
+
+
 def gain(d: dict, yaw: np.ndarray) -> dict:
     from boatbench.baselines.temporal_gain import gain_against_single_image
 
@@ -106,68 +120,74 @@ def motion_steps(d: dict) -> np.ndarray:
     return ((d["truth"][1:] - d["truth"][:-1] + 180.0) % 360.0 - 180.0)[same]
 
 
-def fit(dataset: str, d: dict, data_root) -> dict:
-    """The record of the fit on train (motion by maximum likelihood, the emission grid per method)."""
+def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None) -> dict:
+    """The record of the fit: the motion by maximum likelihood on train ``d``, the emission grid
+    per method on ``g`` (the ``grid_split``'s boxes; default ``d``)."""
     from boatbench.baselines import hmm
     from boatbench.baselines.checkpoint import default_checkpoint
     from boatbench.baselines.results_store import stamp
 
     motion = hmm.fit_motion(motion_steps(d))
+    train, d = d, (d if g is None else g)
     base = {k: motion[k] for k in ("drift_deg", "turn_prob", "turn_deg")}
     methods = {}
     for method in ("hmm-smoother", "hmm-filter"):
         grid = []
         for t, f, p in itertools.product(GRID["temperature"], GRID["floor"], GRID["flip_prob"]):
             params = hmm.HMMParams(**base, temperature=t, floor=f, flip_prob=p)
-            g = gain(d, aggregated(d, method, params))
-            grid.append({"temperature": t, "floor": f, "flip_prob": p, "acc30": g["acc30"],
-                         "broken_share": g["broken_share"], "fixed": g["fixed"], "broken": g["broken"]})
+            post = posteriors(d, method, params)          # the decision rule reuses one run's posteriors
+            for sm in GRID["switch_mass"]:
+                g = gain(d, hmm.decide(post, d["yaw"], dataclasses.replace(params, switch_mass=sm)))
+                grid.append({"temperature": t, "floor": f, "flip_prob": p, "switch_mass": sm, "acc30": g["acc30"],
+                             "broken_share": g["broken_share"], "fixed": g["fixed"], "broken": g["broken"]})
         ok = [r for r in grid if r["broken_share"] <= MAX_BROKEN]
         best = (max(ok, key=lambda r: (r["acc30"], -r["broken_share"])) if ok
                 else min(grid, key=lambda r: (r["broken_share"], -r["acc30"])))
         params = hmm.HMMParams(**base, **{k: best[k] for k in GRID})
-        methods[method] = {"params": params.as_dict(), "train": best, "grid": grid}
+        methods[method] = {"params": params.as_dict(), "chosen": best, "grid": grid}
     ckpt = default_checkpoint(MODEL, dataset)
     return {"format": hmm.FITTED_FORMAT, "model": MODEL, "dataset": dataset, **stamp(),
             "checkpoint": ckpt.name, "checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(),
-            "fitted_on": {"split": "train", "videos": int(len(np.unique(d["video"]))), "boxes": int(d["truth"].size),
-                          "predictions_sha256": d["submission_sha256"]},
+            "fitted_on": {"split": grid_split, "videos": int(len(np.unique(d["video"]))), "boxes": int(d["truth"].size),
+                          "predictions_sha256": d["submission_sha256"],
+                          "motion": {"split": "train", "videos": int(len(np.unique(train["video"]))),
+                                     "boxes": int(train["truth"].size)}},
             "how": (f"motion: maximum likelihood on {motion['steps']} ground-truth yaw changes of consecutive "
-                    "labelled frames (hmm.fit_motion); temperature, floor, flip_prob: the grid point of highest "
-                    f"train acc30 that breaks at most {MAX_BROKEN:g} % of the boxes the single image has right "
+                    "labelled train frames (hmm.fit_motion); temperature, floor, flip_prob, switch_mass: the grid "
+                    f"point of highest {grid_split} acc30 that breaks at most {MAX_BROKEN:g} % of the boxes the single image has right "
                     "(scripts/fit_temporal.py)"),
             "motion": motion, "methods": methods}
 
 
 def drm_lag(d: dict) -> dict:
-    """Where the distribution running mean breaks boxes: within :data:`LAG_FRAMES` frames after a
-    (re)start from a wrong single image (the lag behind its own wrong start), elsewhere; with
-    the shipped parameters and with ``adaptive_restart``."""
+    """Where the distribution running mean breaks boxes: how many of its broken boxes lie within
+    :data:`LAG_FRAMES` frames after a single-image error of the track (the lag of a filter that
+    followed a run of wrong images and then rejects the right ones), for the shipped parameters
+    (``return_after`` 0) and without the return (-1) or with it after one rejection (1)."""
     from boatbench.angles import yaw_error_deg
-    from boatbench.baselines.aggregate import DRMParams, distribution_running_mean, segments
+    from boatbench.baselines.aggregate import DRMParams
 
+    ok1 = yaw_error_deg(d["yaw"], d["truth"]) <= 30.0
+    key = _track_key(d)
+    after_error = np.zeros(ok1.size, bool)
+    for lag in range(1, LAG_FRAMES + 1):        # rows are sorted by (video, track, frame)
+        same = (key[lag:] == key[:-lag]) & (d["frame"][lag:] - d["frame"][:-lag] <= LAG_FRAMES)
+        after_error[lag:] |= same & ~ok1[:-lag]
     out = {}
-    for name, params in (("shipped", DRMParams()), ("adaptive restart", DRMParams(adaptive_restart=True))):
-        key = _track_key(d)
-        broken = lag = fixed = 0
-        for k in np.unique(key):
-            rows = np.flatnonzero(key == k)
-            for seg in segments(d["frame"][rows], 5):
-                r = rows[seg]
-                _, modes, restarts = distribution_running_mean(d["probs"][r], params, return_restarts=True)
-                ok1 = yaw_error_deg(d["yaw"][r], d["truth"][r]) <= 30.0
-                ok2 = yaw_error_deg(modes, d["truth"][r]) <= 30.0
-                wrong_start = np.flatnonzero(restarts & ~ok1)
-                near = np.zeros(r.size, bool)
-                for s in wrong_start:
-                    near[s + 1:s + 1 + LAG_FRAMES] = True
-                b = ok1 & ~ok2
-                broken += int(b.sum())
-                lag += int((b & near).sum())
-                fixed += int((ok2 & ~ok1).sum())
-        out[name] = {"fixed": fixed, "broken": broken, "broken_after_wrong_start": lag,
-                     "share_after_wrong_start": round(100.0 * lag / max(broken, 1), 1)}
+    for name, params in (("shipped (return after 0)", DRMParams()), ("no return", DRMParams(return_after=-1)),
+                         ("return after 1", DRMParams(return_after=1))):
+        g = gain(d, aggregated(d, "distribution-running-mean", params))
+        broken = ok1 & ~(yaw_error_deg(aggregated(d, "distribution-running-mean", params), d["truth"]) <= 30.0)
+        out[name] = {"acc30": g["acc30"], "fixed": g["fixed"], "broken": g["broken"],
+                     "broken_after_image_error": int((broken & after_error).sum()),
+                     "share_after_image_error": round(100.0 * int((broken & after_error).sum()) / max(g["broken"], 1), 1)}
     return out
+
+
+def hmm_path(dataset: str) -> Path:
+    from boatbench.baselines.hmm import fitted_path
+
+    return fitted_path(MODEL, dataset)
 
 
 def measure(dataset: str, split: str, d: dict) -> dict:
@@ -179,6 +199,8 @@ def measure(dataset: str, split: str, d: dict) -> dict:
     for m in METHODS:
         params, source = load_fitted(MODEL, dataset, m) if m.startswith("hmm-") else (None, "")
         rows[m] = {**gain(d, aggregated(d, m, params)), **({"parameters": source} if source else {})}
+        if source.startswith("fitted on"):
+            rows[m]["fitted_on"] = json.loads(hmm_path(dataset).read_text())["fitted_on"]["split"]
     return {**stamp(), "dataset": dataset, "split": split, "reference": MODEL,
             "videos": int(len(np.unique(d["video"]))), "predictions_sha256": d["submission_sha256"],
             "methods": rows, "drm_lag": drm_lag(d)}
@@ -212,27 +234,31 @@ def docs_block(store) -> str:
         parts.append("| method | acc30 % | fixed | broken (% of the single image's right boxes) | "
                      "share of the ceiling's gain |")
         parts.append("|---|--:|--:|--:|--:|")
-        for m, g in r["methods"].items():
+        for m, g in sorted(r["methods"].items(), key=lambda kv: METHODS.index(kv[0]) if kv[0] in METHODS else 99):
             share = "–" if g["share_of_ceiling"] is None else f"{g['share_of_ceiling']:.0f} %"
-            parts.append(f"| {LABELS.get(m, m)} | {g['acc30']:.1f} | {g['fixed']} | {g['broken']} "
+            inside = f" (fitted on {r['split']}: in-sample)" if g.get("fitted_on") == r["split"] else ""
+            parts.append(f"| {LABELS.get(m, m)}{inside} | {g['acc30']:.1f} | {g['fixed']} | {g['broken']} "
                          f"({g['broken_share']:.1f} %) | {share} |")
         lag = r["drm_lag"]
         parts.append("")
-        parts.append("Distribution running mean, broken boxes within " f"{LAG_FRAMES} frames after a (re)start "
-                     "from a wrong single image: " + "; ".join(
-                         f"{k} {v['broken_after_wrong_start']} of {v['broken']} ({v['share_after_wrong_start']:.0f} %), "
-                         f"fixed {v['fixed']}" for k, v in lag.items()) + ".\n")
+        parts.append("Distribution running mean, its broken boxes within " f"{LAG_FRAMES} frames after a "
+                     "single-image error of the track: " + "; ".join(
+                         f"{k}: {v['broken_after_image_error']} of {v['broken']} "
+                         f"({v['share_after_image_error']:.0f} %; fixed {v['fixed']}, acc30 {v['acc30']:.1f})"
+                         for k, v in lag.items()) + ".\n")
     from boatbench.baselines.checkpoint import CHECKPOINT_DIR
 
     for f in sorted(CHECKPOINT_DIR.glob(f"temporal-{MODEL}-*.json")):
         rec = json.loads(f.read_text())
         mo = rec["motion"]
-        parts.append(f"`{f.name}` (generator {rec['generator']}, fitted on {rec['fitted_on']['videos']} "
-                     f"{rec['fitted_on']['split']} videos, {rec['fitted_on']['boxes']} boxes): motion drift "
+        parts.append(f"`{f.name}` (generator {rec['generator']}; motion fitted on {rec['fitted_on']['motion']['videos']} "
+                     f"train videos, the grid chosen on {rec['fitted_on']['videos']} {rec['fitted_on']['split']} "
+                     f"videos, {rec['fitted_on']['boxes']} boxes): motion drift "
                      f"{mo['drift_deg']:.2f}°, turns {100 * mo['turn_prob']:.1f} % of steps at {mo['turn_deg']:.1f}°; "
                      + "; ".join(f"`{m}` temperature {v['params']['temperature']:g}, floor {v['params']['floor']:g}, "
-                                 f"flip {v['params']['flip_prob']:g} (train acc30 {v['train']['acc30']:.1f}, broken "
-                                 f"{v['train']['broken_share']:.1f} %)" for m, v in rec["methods"].items()) + ".\n")
+                                 f"flip {v['params']['flip_prob']:g}, switch mass {v['params']['switch_mass']:g} "
+                                 f"({rec['fitted_on']['split']} acc30 {v['chosen']['acc30']:.1f}, broken "
+                                 f"{v['chosen']['broken_share']:.1f} %)" for m, v in rec["methods"].items()) + ".\n")
     return "\n".join(parts).rstrip() + "\n"
 
 
@@ -247,6 +273,9 @@ def main(argv=None) -> int:
                     help="single-image submissions (written here once, reused)")
     ap.add_argument("--store", default=str(REPO / "results"))
     ap.add_argument("--no-fit", action="store_true", help="keep the fitted files as they are")
+    ap.add_argument("--grid-split", choices=("train", "val"), default="train",
+                    help="the split the emission grid is chosen on (default train; val when the checkpoint has "
+                         "learnt its train split by heart: its measurement on val is then in-sample)")
     ap.add_argument("--no-measure", action="store_true")
     ap.add_argument("--docs", action="store_true", help="regenerate the docs tables from the store (docs_tables.py)")
     args = ap.parse_args(argv)
@@ -255,7 +284,9 @@ def main(argv=None) -> int:
         return 2
     for ds in args.datasets:
         if not args.no_fit:
-            rec = fit(ds, single_image_split(ds, "train", args.data_root, args.runs), args.data_root)
+            train = single_image_split(ds, "train", args.data_root, args.runs)
+            rec = fit(ds, train, args.grid_split, None if args.grid_split == "train" else
+                      single_image_split(ds, args.grid_split, args.data_root, args.runs))
             hmm.fitted_path(MODEL, ds).write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
             print(f"{hmm.fitted_path(MODEL, ds)}: " + ", ".join(
                 f"{m} {v['params']}" for m, v in rec["methods"].items()), flush=True)

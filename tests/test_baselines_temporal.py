@@ -171,22 +171,35 @@ def test_gain_against_single_image_counts_boxes():
 
 # --- the distribution running mean's re-initialisation lag -----------------------------------------
 
-def test_adaptive_restart_ends_the_lag_after_a_wrong_first_frame():
-    truth = np.full(10, 30.0)
+def test_return_after_a_wrong_run_ends_the_lag():
+    # right for 5 frames, a run of 5 flipped images, right again
+    truth = np.full(15, 30.0)
     obs = np.array([peak(t) for t in truth])
-    obs[0] = peak(210.0)                                     # the track starts on a flipped image
-    _, shipped, rej, restarts = A.distribution_running_mean(obs, return_rejected=True, return_restarts=True)
-    # shipped: frames 1-3 (right images) rejected in favour of the wrong start, restart at frame 4
-    assert rej.tolist() == [False, True, True, True] + [False] * 6
-    assert np.flatnonzero(restarts).tolist() == [0, 4]
-    assert (yaw_error_deg(shipped[1:4], truth[1:4]) > 170).all()
-    # adaptive: the start had one image behind it; the second contradicting image restarts
-    _, adaptive, rej, restarts = A.distribution_running_mean(obs, A.DRMParams(adaptive_restart=True),
-                                                             return_rejected=True, return_restarts=True)
-    assert rej.tolist() == [False, True] + [False] * 8 and np.flatnonzero(restarts).tolist() == [0, 2]
-    assert yaw_error_deg(adaptive[2:], truth[2:]).max() < 1.0
-    # a single flip inside an established track is still rejected
-    obs = np.array([peak(t) for t in truth])
-    obs[6] = peak(210.0)
-    _, modes, rej = A.distribution_running_mean(obs, A.DRMParams(adaptive_restart=True), return_rejected=True)
-    assert rej.tolist() == [i == 6 for i in range(10)] and yaw_error_deg(modes, truth).max() < 1.0
+    obs[5:10] = [peak(210.0)] * 5
+    # without the return: frames 5-7 rejected (fixed), the 4th flip restarts onto the flip (frame 8);
+    # when the images come back, frames 10-12 are rejected (broken: the lag) and frame 13 restarts
+    _, old, rej, restarts = A.distribution_running_mean(obs, A.DRMParams(return_after=-1), return_rejected=True,
+                                                        return_restarts=True)
+    assert np.flatnonzero(rej).tolist() == [5, 6, 7, 10, 11, 12]
+    assert np.flatnonzero(restarts).tolist() == [0, 8, 13]
+    assert (yaw_error_deg(old[10:13], truth[10:13]) > 170).all()
+    # the shipped filter (return_after 0) goes back to the hypothesis it left at the first image that agrees
+    _, new, rej, restarts = A.distribution_running_mean(obs, return_rejected=True, return_restarts=True)
+    assert np.flatnonzero(rej).tolist() == [5, 6, 7] and np.flatnonzero(restarts).tolist() == [0, 8]
+    assert yaw_error_deg(new[10:], truth[10:]).max() < 1.0
+    assert yaw_error_deg(new[:8], truth[:8]).max() < 1.0 and (yaw_error_deg(new[8:10], truth[8:10]) > 170).all()
+    # return_after 1: the second agreeing image returns
+    _, one, rej = A.distribution_running_mean(obs, A.DRMParams(return_after=1), return_rejected=True)
+    assert np.flatnonzero(rej).tolist() == [5, 6, 7, 10] and yaw_error_deg(one[11:], truth[11:]).max() < 1.0
+
+
+def test_decide_keeps_the_single_image_unless_the_posterior_rules_it_out():
+    post = np.array([peak(200.0, 4.0), peak(200.0, 40.0)])
+    single = np.array([20.0, 20.0])
+    near = hmm.mass_near(post, single)
+    assert 0.0 < near[0] < 0.2 and near[1] < 1e-6         # a broad posterior leaves the image some mass
+    assert abs(hmm.mass_near(peak(20.0)[None], [20.0])[0] - peak(20.0)[np.r_[70:72, 0:11]].sum()) < 1e-12   # centres 350 ... 50
+    always = hmm.decide(post, single, hmm.HMMParams(switch_mass=1.0))
+    assert np.allclose(always, 200.0, atol=0.5)              # 1.0: always the posterior's mode
+    cautious = hmm.decide(post, single, hmm.HMMParams(switch_mass=near[0] / 2))
+    assert cautious[0] == 20.0 and abs(cautious[1] - 200.0) < 0.5
