@@ -5,8 +5,10 @@ ground-truth boxes, from ``boatbench.baselines.run.run_methods``):
 
 1. **fit** (train split): the HMM's motion (``drift_deg``, ``turn_prob``, ``turn_deg``) by maximum
    likelihood on the ground-truth yaw changes of consecutive labelled frames
-   (:func:`boatbench.baselines.hmm.fit_motion`); its emission ``temperature``, ``floor``,
-   ``flip_prob`` and the decision's ``switch_mass`` by a grid (:data:`GRID`), separately for
+   (:func:`boatbench.baselines.hmm.fit_motion`); a ``motion_scale`` of both standard deviations
+   (the maximum-likelihood motion of near-steady ground truth can be too tight for a model's
+   errors), the emission ``temperature``, ``floor``, ``flip_prob`` and the decision's
+   ``switch_mass`` by a grid (:data:`GRID`), separately for
    ``hmm-smoother`` and ``hmm-filter``: the
    highest train acc30 among the points that break at most :data:`MAX_BROKEN` % of the boxes the
    single image has right (the lowest broken share if none does). Written to
@@ -50,7 +52,7 @@ MODEL = "hyperposepdf"
 METHODS = ("mode-running-mean", "distribution-running-mean-paper", "distribution-running-mean", "flip-vote",
            "hmm-filter", "flip-vote-offline", "hmm-smoother")
 #: Emission and flip grid of the fit.
-GRID = {"temperature": (0.25, 0.4, 0.6, 1.0), "floor": (0.01, 0.05, 0.15, 0.3),
+GRID = {"motion_scale": (1.0, 4.0), "temperature": (0.25, 0.5, 1.0), "floor": (0.01, 0.1, 0.3),
         "flip_prob": (1e-4, 1e-3, 1e-2), "switch_mass": (0.02, 0.05, 0.1, 0.2, 0.4, 1.0)}
 MAX_BROKEN = 2.0
 LAG_FRAMES = 4
@@ -133,17 +135,22 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None)
     methods = {}
     for method in ("hmm-smoother", "hmm-filter"):
         grid = []
-        for t, f, p in itertools.product(GRID["temperature"], GRID["floor"], GRID["flip_prob"]):
-            params = hmm.HMMParams(**base, temperature=t, floor=f, flip_prob=p)
+        for ms, t, f, p in itertools.product(GRID["motion_scale"], GRID["temperature"], GRID["floor"],
+                                             GRID["flip_prob"]):
+            params = hmm.HMMParams(drift_deg=ms * base["drift_deg"], turn_prob=base["turn_prob"],
+                                   turn_deg=ms * base["turn_deg"], temperature=t, floor=f, flip_prob=p)
             post = posteriors(d, method, params)          # the decision rule reuses one run's posteriors
             for sm in GRID["switch_mass"]:
                 g = gain(d, hmm.decide(post, d["yaw"], dataclasses.replace(params, switch_mass=sm)))
-                grid.append({"temperature": t, "floor": f, "flip_prob": p, "switch_mass": sm, "acc30": g["acc30"],
-                             "broken_share": g["broken_share"], "fixed": g["fixed"], "broken": g["broken"]})
+                grid.append({"motion_scale": ms, "temperature": t, "floor": f, "flip_prob": p, "switch_mass": sm,
+                             "acc30": g["acc30"], "broken_share": g["broken_share"], "fixed": g["fixed"],
+                             "broken": g["broken"]})
         ok = [r for r in grid if r["broken_share"] <= MAX_BROKEN]
         best = (max(ok, key=lambda r: (r["acc30"], -r["broken_share"])) if ok
                 else min(grid, key=lambda r: (r["broken_share"], -r["acc30"])))
-        params = hmm.HMMParams(**base, **{k: best[k] for k in GRID})
+        params = hmm.HMMParams(drift_deg=best["motion_scale"] * base["drift_deg"], turn_prob=base["turn_prob"],
+                               turn_deg=best["motion_scale"] * base["turn_deg"],
+                               **{k: best[k] for k in GRID if k != "motion_scale"})
         methods[method] = {"params": params.as_dict(), "chosen": best, "grid": grid}
     ckpt = default_checkpoint(MODEL, dataset)
     return {"format": hmm.FITTED_FORMAT, "model": MODEL, "dataset": dataset, **stamp(),
@@ -153,7 +160,8 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None)
                           "motion": {"split": "train", "videos": int(len(np.unique(train["video"]))),
                                      "boxes": int(train["truth"].size)}},
             "how": (f"motion: maximum likelihood on {motion['steps']} ground-truth yaw changes of consecutive "
-                    "labelled train frames (hmm.fit_motion); temperature, floor, flip_prob, switch_mass: the grid "
+                    "labelled train frames (hmm.fit_motion), both standard deviations then scaled by motion_scale; "
+                    "motion_scale, temperature, floor, flip_prob, switch_mass: the grid "
                     f"point of highest {grid_split} acc30 that breaks at most {MAX_BROKEN:g} % of the boxes the single image has right "
                     "(scripts/fit_temporal.py)"),
             "motion": motion, "methods": methods}
@@ -239,26 +247,37 @@ def docs_block(store) -> str:
             inside = f" (fitted on {r['split']}: in-sample)" if g.get("fitted_on") == r["split"] else ""
             parts.append(f"| {LABELS.get(m, m)}{inside} | {g['acc30']:.1f} | {g['fixed']} | {g['broken']} "
                          f"({g['broken_share']:.1f} %) | {share} |")
-        lag = r["drm_lag"]
+        lag = {k: v for k, v in r.get("drm_lag", {}).items() if "broken_after_image_error" in v}
         parts.append("")
-        parts.append("Distribution running mean, its broken boxes within " f"{LAG_FRAMES} frames after a "
-                     "single-image error of the track: " + "; ".join(
-                         f"{k}: {v['broken_after_image_error']} of {v['broken']} "
-                         f"({v['share_after_image_error']:.0f} %; fixed {v['fixed']}, acc30 {v['acc30']:.1f})"
-                         for k, v in lag.items()) + ".\n")
+        if lag:                     # records of an earlier version of this script measured another lag
+            parts.append("Distribution running mean, its broken boxes within " f"{LAG_FRAMES} frames after a "
+                         "single-image error of the track: " + "; ".join(
+                             f"{k}: {v['broken_after_image_error']} of {v['broken']} "
+                             f"({v['share_after_image_error']:.0f} %; fixed {v['fixed']}, acc30 {v['acc30']:.1f})"
+                             for k, v in lag.items()) + ".\n")
+        else:
+            parts.append("(Measured before the distribution running mean's return to the left hypothesis: its "
+                         "row is the filter without it; rerun the script for the shipped one and its lag.)\n")
     from boatbench.baselines.checkpoint import CHECKPOINT_DIR
+
+    from boatbench.baselines.hmm import FITTED_FORMAT
+    from boatbench.dataset.root import generator_version
 
     for f in sorted(CHECKPOINT_DIR.glob(f"temporal-{MODEL}-*.json")):
         rec = json.loads(f.read_text())
-        mo = rec["motion"]
-        parts.append(f"`{f.name}` (generator {rec['generator']}; motion fitted on {rec['fitted_on']['motion']['videos']} "
-                     f"train videos, the grid chosen on {rec['fitted_on']['videos']} {rec['fitted_on']['split']} "
-                     f"videos, {rec['fitted_on']['boxes']} boxes): motion drift "
+        if rec.get("format") != FITTED_FORMAT or rec.get("generator") != generator_version():
+            continue
+        mo, on = rec["motion"], rec["fitted_on"]
+        parts.append(f"`{f.name}` (generator {rec['generator']}; motion fitted on "
+                     f"{on.get('motion', on)['videos']} train videos, the grid chosen on {on['videos']} "
+                     f"{on['split']} videos, {on['boxes']} boxes): motion drift "
                      f"{mo['drift_deg']:.2f}°, turns {100 * mo['turn_prob']:.1f} % of steps at {mo['turn_deg']:.1f}°; "
                      + "; ".join(f"`{m}` temperature {v['params']['temperature']:g}, floor {v['params']['floor']:g}, "
-                                 f"flip {v['params']['flip_prob']:g}, switch mass {v['params']['switch_mass']:g} "
-                                 f"({rec['fitted_on']['split']} acc30 {v['chosen']['acc30']:.1f}, broken "
-                                 f"{v['chosen']['broken_share']:.1f} %)" for m, v in rec["methods"].items()) + ".\n")
+                                 f"flip {v['params']['flip_prob']:g}, switch mass "
+                                 f"{v['params'].get('switch_mass', 1.0):g} ({on['split']} acc30 "
+                                 f"{v.get('chosen', v.get('train'))['acc30']:.1f}, broken "
+                                 f"{v.get('chosen', v.get('train'))['broken_share']:.1f} %)"
+                                 for m, v in rec["methods"].items()) + ".\n")
     return "\n".join(parts).rstrip() + "\n"
 
 
@@ -287,7 +306,14 @@ def main(argv=None) -> int:
             train = single_image_split(ds, "train", args.data_root, args.runs)
             rec = fit(ds, train, args.grid_split, None if args.grid_split == "train" else
                       single_image_split(ds, args.grid_split, args.data_root, args.runs))
-            hmm.fitted_path(MODEL, ds).write_text(json.dumps(rec, indent=1, sort_keys=True) + "\n")
+            # the grid, one row a line
+            text = json.dumps({k: v for k, v in rec.items() if k != "methods"}, indent=1, sort_keys=True)
+            methods = ",\n".join(
+                f' "{m}": {{"params": {json.dumps(v["params"], sort_keys=True)}, '
+                f'"chosen": {json.dumps(v["chosen"], sort_keys=True)}, "grid": [\n  '
+                + ",\n  ".join(json.dumps(r, sort_keys=True) for r in v["grid"]) + "]}"
+                for m, v in rec["methods"].items())
+            hmm.fitted_path(MODEL, ds).write_text(text[:-2] + ',\n "methods": {\n' + methods + "\n }\n}\n")
             print(f"{hmm.fitted_path(MODEL, ds)}: " + ", ".join(
                 f"{m} {v['params']}" for m, v in rec["methods"].items()), flush=True)
         if not args.no_measure:
