@@ -240,5 +240,6 @@ def load_fitted(model: str, dataset: str, method: str) -> tuple[HMMParams, str]:
             rec = json.loads(p.read_text())
             if rec.get("format") == FITTED_FORMAT and method in rec.get("methods", {}):
                 split = rec.get("fitted_on", {}).get("split", "train")
-                return HMMParams(**rec["methods"][method]["params"]), f"fitted on {ds} {split} ({p.name})"
+                return (HMMParams(**rec["methods"][method]["params"]),
+                        f"fitted on {ds} {split}, generator {rec.get('generator', '?')} ({p.name})")
     return HMMParams(), "default parameters (no fitted file)"
