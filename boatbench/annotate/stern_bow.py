@@ -63,23 +63,30 @@ def yaw_arrow(bbox, yaw: float, cam: FrameCamera) -> list[float]:
 
     The bow direction is laid on the water at the box's centre and projected back into the image;
     where the centre is at or above the horizon, the top-down reading ``(-sin yaw, cos yaw)`` is
-    drawn instead. The arrow spans 90 % of the box along that direction.
+    drawn instead. The arrow spans 90 % of the box along that direction, shortened by the
+    foreshortening of the bow direction against the beam direction (so at a low camera a boat
+    heading at or away from it gets a short arrow).
     """
     x, y, w, h = (float(t) for t in bbox)
     cu, cv = x + w / 2.0, y + h / 2.0
     e, n = pixel_to_ground(cu, cv, cam.K, 1.0, cam.pitch, 0.0, cam.roll)
-    d = None
+    d, shrink = None, 1.0
     if np.isfinite(e) and np.isfinite(n):
         rh = np.deg2rad(yaw_to_heading(yaw, 0.0))
         step = 1e-3 * max(1.0, float(np.hypot(e, n)))
-        u1, v1, depth = ground_to_pixel(e + step * np.sin(rh), n + step * np.cos(rh), cam.K, 1.0, cam.pitch, 0.0,
+        ends = [(np.sin(rh), np.cos(rh)), (np.cos(rh), -np.sin(rh))]       # bow direction, beam direction
+        u1, v1, depth = ground_to_pixel(e + step * np.array([p[0] for p in ends]),
+                                        n + step * np.array([p[1] for p in ends]), cam.K, 1.0, cam.pitch, 0.0,
                                         cam.roll)
-        vec = np.array([float(u1) - cu, float(v1) - cv])
-        if float(depth) > 0 and np.isfinite(vec).all() and np.hypot(*vec) > 1e-12:
-            d = vec / np.hypot(*vec)
+        vec = np.stack([u1 - cu, v1 - cv], -1)
+        lengths = np.hypot(vec[:, 0], vec[:, 1])
+        if (depth > 0).all() and np.isfinite(vec).all() and lengths[0] > 1e-12:
+            d = vec[0] / lengths[0]
+            # foreshortening: a bow pointing at or away from a low camera draws a short arrow
+            shrink = float(lengths[0] / max(lengths[0], lengths[1]))
     if d is None:
         r = np.deg2rad(yaw)
         d = np.array([-np.sin(r), np.cos(r)])
     reach = min(w / 2.0 / max(abs(d[0]), 1e-9), h / 2.0 / max(abs(d[1]), 1e-9)) * 0.9
-    reach = max(reach, 6.0)
+    reach = max(reach * shrink, 6.0)
     return [cu - reach * d[0], cv - reach * d[1], cu + reach * d[0], cv + reach * d[1]]
