@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import sys
 import tempfile
 from pathlib import Path
@@ -24,10 +23,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_annotate", ROOT / "benchmarks" / "bench_annotate.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """benchmarks/bench_annotate.py: its page driver and the true hull's stern and bow."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_annotate
+
+    return bench_annotate
 
 
 def main(argv=None) -> int:

@@ -8,7 +8,6 @@ benchmarks/bench_annotate.py, so the measured session and this test run the same
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import subprocess
@@ -23,10 +22,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _bench():
-    spec = importlib.util.spec_from_file_location("bench_annotate", ROOT / "benchmarks" / "bench_annotate.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    """benchmarks/bench_annotate.py: its page driver and the true hull's stern and bow."""
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_annotate
+
+    return bench_annotate
 
 
 @pytest.fixture(scope="module")
