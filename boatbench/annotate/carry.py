@@ -2,8 +2,8 @@
 
 The tracker is OpenCV's normalised cross-correlation (``cv2.matchTemplate``, ``TM_CCOEFF_NORMED``)
 of the boat's grey-level patch in a window around its last place, the patch renewed at each
-confident match. On the small synthetic benchmark it kept more boats after 10 frames than
-OpenCV's ``TrackerMIL`` at a small fraction of its CPU time (docs/annotate.md). Boxes are
+confident match. Compared once with OpenCV's ``TrackerMIL`` on a synthetic video, it kept more
+boats after 10 frames at a small fraction of the CPU time (docs/annotate.md). Boxes are
 ``[x, y, w, h]`` in pixels and keep their size; a box under ``MIN_SIDE_PX`` on a side stays put.
 """
 
