@@ -351,3 +351,31 @@ def test_other_sites_can_neither_read_nor_change_the_labels(tmp_path):
         assert r.status_code == 400 and "outside the image" in r.json()["error"]
         assert c.get("/frame/999").status_code == 400
         assert c.get("/frame/..%2f..%2fetc%2fpasswd").status_code in (404, 422)
+
+
+def test_a_video_file_is_decoded_into_frames_to_label(tmp_path):
+    import av
+
+    from boatbench.annotate.sources import frames_from_video, open_session
+
+    path = tmp_path / "clip.mp4"
+    rng = np.random.default_rng(6)
+    with av.open(str(path), "w") as out:
+        stream = out.add_stream("libx264", rate=10)
+        stream.width, stream.height, stream.pix_fmt = 320, 240, "yuv420p"
+        for i in range(12):
+            frame = av.VideoFrame.from_ndarray(_sea_with_boat(rng, (40 + 6 * i, 100, 36, 16)), format="rgb24")
+            for packet in stream.encode(frame):
+                out.mux(packet)
+        for packet in stream.encode():
+            out.mux(packet)
+    frames = frames_from_video(path, tmp_path / "decoded")
+    assert frames.name == "clip" and len(frames.frame_index) == 12 and (frames.width, frames.height) == (320, 240)
+    assert frames.frame_index[0] == 0 and frames.file_names[3] == "clip/000003.png"
+    s, origin = open_session(frames, tmp_path / "clip.json", pitch=45.0)
+    from boatbench.annotate.app import Tool
+
+    tool = Tool(s)
+    bbox = tool.click_box(0, 58.0, 108.0)
+    assert _iou(bbox, (40, 100, 36, 16)) > 0.7
+    assert s.cameras.at(0).pitch == 45.0 and s.cameras.pitch_source(0) == "user"
