@@ -69,13 +69,17 @@ def single_image_split(dataset: str, split: str, data_root, runs: Path) -> dict:
     if not path.exists():
         run_methods([MODEL], dataset, split, "yaw", path.parent.parent, data_root=data_root)
     sub = json.loads(path.read_text())
-    by_ann = {int(p["annotation_id"]): p for p in sub["predictions"]}
+    # COCO-video splits key predictions by annotation id, BOArienT / MOT ones by (video, frame, track)
+    by_key = {(int(p["annotation_id"]),) if "annotation_id" in p else (str(p["video"]), int(p["frame"]),
+                                                                        int(p["track_id"])): p
+              for p in sub["predictions"]}
     rows = []
     for v in load_split(dataset, split, data_root=data_root):
         b = v.boxes
         for a, f, t, y, ign in zip(b.ann_id, b.frame, b.track_id, b.yaw, b.ignore):
-            if np.isfinite(y) and not ign and int(a) in by_ann:
-                rows.append((v.name, int(t), int(f), float(y), by_ann[int(a)]))
+            key = (int(a),) if a >= 0 else (v.name, int(f), int(t))
+            if np.isfinite(y) and not ign and key in by_key:
+                rows.append((v.name, int(t), int(f), float(y), by_key[key]))
     rows.sort(key=lambda r: r[:3])
     return {"video": np.array([r[0] for r in rows]), "track": np.array([r[1] for r in rows]),
             "frame": np.array([r[2] for r in rows], dtype=np.int64), "truth": np.array([r[3] for r in rows]),
