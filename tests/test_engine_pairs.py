@@ -52,7 +52,7 @@ def test_pairs_hold_every_positive_iou():
     g_t, g_box, p_t, p_box = random_frames(rng, 4, False)
     fp = FramePairs(g_t, g_box, p_t, p_box, 4, normalised=True)
     dense = box_iou(g_box, p_box) * (g_t[:, None] == p_t[None, :])
-    gi, pi = fp.g_order[fp.gr], fp.p_order[fp.pr]
+    gi, pi = fp.g_order[fp.pair_gt_row], fp.p_order[fp.pair_pred_row]
     assert len(gi) == np.count_nonzero(dense)
     assert np.array_equal(dense[gi, pi], fp.sim)
     assert np.all(np.diff(fp.f) >= 0)
@@ -100,7 +100,7 @@ def test_pairs_bit_identical_across_frame_shapes():
         g_box[rng.random(n_g) < 0.05, 2] = 0.0   # degenerate boxes never overlap
         fp = FramePairs(g_t, g_box, p_t, p_box, num_frames, normalised=True)
         dense = box_iou(g_box, p_box) * (g_t[:, None] == p_t[None, :])
-        gi, pi = fp.g_order[fp.gr], fp.p_order[fp.pr]
+        gi, pi = fp.g_order[fp.pair_gt_row], fp.p_order[fp.pair_pred_row]
         assert len(gi) == np.count_nonzero(dense) and np.array_equal(dense[gi, pi], fp.sim)
         for t in range(num_frames):
             rows, cols = np.flatnonzero(g_t == t), np.flatnonzero(p_t == t)
@@ -142,7 +142,7 @@ def test_pairs_equal_the_dense_iou_on_hard_boxes():
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
             dense = box_iou(g_box, p_box) * (g_t[:, None] == p_t[None, :])
         dense[~(dense > 0)] = 0
-        gi, pi = fp.g_order[fp.gr], fp.p_order[fp.pr]
+        gi, pi = fp.g_order[fp.pair_gt_row], fp.p_order[fp.pair_pred_row]
         assert len(gi) == np.count_nonzero(dense), trial
         assert dense[gi, pi].tobytes() == fp.sim.tobytes(), trial
         assert np.all(np.diff(fp.f) >= 0)

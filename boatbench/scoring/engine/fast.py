@@ -97,8 +97,8 @@ class _Prepared:
                 raise ValueError(f"sequence {seq.name!r}: an id occurs twice in one time step")
         self.gt_id_boxes = np.bincount(self.gt_label, minlength=self.n_gt_ids).astype(np.float64)
         self.tr_id_boxes = np.bincount(self.tr_label, minlength=self.n_tr_ids).astype(np.float64)
-        self.pair_gt = self.gt_label[pairs.gr]
-        self.pair_tr = self.tr_label[pairs.pr]
+        self.pair_gt = self.gt_label[pairs.pair_gt_row]
+        self.pair_tr = self.tr_label[pairs.pair_pred_row]
 
     def id_pair_code(self, gt_label, tr_label):
         """One integer per (gt id, tracker id) label pair."""
@@ -134,11 +134,11 @@ def _hota(seq: _Prepared) -> dict:
         # FramePairs.dense builds them; the frames' pair ranges and offsets looked up at once
         los = np.searchsorted(pairs.f, conflict_frames, "left").tolist()
         his = np.searchsorted(pairs.f, conflict_frames, "right").tolist()
-        gt_start, pred_start = pairs.gs[conflict_frames].tolist(), pairs.ps[conflict_frames].tolist()
-        n_gt_in, n_pred_in = pairs.ng[conflict_frames].tolist(), pairs.np_[conflict_frames].tolist()
+        gt_start, pred_start = pairs.gt_start[conflict_frames].tolist(), pairs.pred_start[conflict_frames].tolist()
+        n_gt_in, n_pred_in = pairs.gt_count[conflict_frames].tolist(), pairs.pred_count[conflict_frames].tolist()
         gt_rows, pred_rows, sims = [], [], []
         for lo, hi, g0, p0, a, b in zip(los, his, gt_start, pred_start, n_gt_in, n_pred_in):
-            i, j = pairs.gr[lo:hi] - g0, pairs.pr[lo:hi] - p0
+            i, j = pairs.pair_gt_row[lo:hi] - g0, pairs.pair_pred_row[lo:hi] - p0
             sim = np.zeros((a, b))
             sim[i, j] = pairs.sim[lo:hi]
             weight = np.zeros((a, b))
@@ -211,8 +211,8 @@ def _clear_matches(seq: _Prepared):
             previous_match[prev_gt] = prev_tr
         lo, hi = pairs.frame_slice(f)
         sim = pairs.dense(f, pairs.sim, lo, hi)
-        gt_in = seq.gt_label[pairs.gs[f]:pairs.gs[f] + pairs.ng[f]]
-        tr_in = seq.tr_label[pairs.ps[f]:pairs.ps[f] + pairs.np_[f]]
+        gt_in = seq.gt_label[pairs.gt_start[f]:pairs.gt_start[f] + pairs.gt_count[f]]
+        tr_in = seq.tr_label[pairs.pred_start[f]:pairs.pred_start[f] + pairs.pred_count[f]]
         score = 1000 * (tr_in[None, :] == previous_match[gt_in][:, None]) + sim
         score[sim < _THRESHOLD - _EPS] = 0
         rows, cols = linear_sum_assignment(-score)

@@ -50,9 +50,10 @@ def _corners_and_area(box: np.ndarray):
 class FramePairs:
     """Boxes of one video sorted by time step (stable) and their overlapping pairs.
 
-    ``g_order`` / ``p_order``: input index of each sorted row. Per frame ``f``: ``ng[f]``,
-    ``np_[f]`` boxes starting at sorted rows ``gs[f]``, ``ps[f]``. Pairs: ``f`` (time step),
-    ``gr`` / ``pr`` (sorted rows), ``sim`` (IoU > 0) and, with ``normalised``, ``simiou``:
+    ``g_order`` / ``p_order``: input index of each sorted row. Per frame ``f``: ``gt_count[f]``,
+    ``pred_count[f]`` boxes starting at sorted rows ``gt_start[f]``, ``pred_start[f]``. Pairs: ``f``
+    (time step), ``pair_gt_row`` / ``pair_pred_row`` (sorted rows), ``sim`` (IoU > 0) and, with
+    ``normalised``, ``simiou``:
     HOTA's ``IoU / (column sum + row sum - IoU)`` of the frame's IoU matrix, computed with the
     same floating-point operations as TrackEval (bit-identical).
     """
@@ -70,11 +71,11 @@ class FramePairs:
         self.g_t, self.p_t = g_t[self.g_order], p_t[self.p_order]
         self.g_box = np.asarray(g_box, dtype=np.float64).reshape(-1, 4)[self.g_order]
         self.p_box = np.asarray(p_box, dtype=np.float64).reshape(-1, 4)[self.p_order]
-        self.ng = np.bincount(self.g_t, minlength=n)
-        self.np_ = np.bincount(self.p_t, minlength=n)
-        self.gs = np.concatenate([[0], np.cumsum(self.ng)])[:-1].astype(np.int64)
-        self.ps = np.concatenate([[0], np.cumsum(self.np_)])[:-1].astype(np.int64)
-        self.active_frames = np.flatnonzero((self.ng > 0) & (self.np_ > 0))
+        self.gt_count = np.bincount(self.g_t, minlength=n)
+        self.pred_count = np.bincount(self.p_t, minlength=n)
+        self.gt_start = np.concatenate([[0], np.cumsum(self.gt_count)])[:-1].astype(np.int64)
+        self.pred_start = np.concatenate([[0], np.cumsum(self.pred_count)])[:-1].astype(np.int64)
+        self.active_frames = np.flatnonzero((self.gt_count > 0) & (self.pred_count > 0))
         self._g_corners, self._g_area = _corners_and_area(self.g_box)
         self._p_corners, self._p_area = _corners_and_area(self.p_box)
         self._tiny_boxes = bool((self._g_area <= _EPS).any() or (self._p_area <= _EPS).any())
@@ -85,18 +86,18 @@ class FramePairs:
         frames = self.active_frames
         if not frames.size:
             z = np.zeros(0, np.int64)
-            self.f, self.gr, self.pr = z, z, z
+            self.f, self.pair_gt_row, self.pair_pred_row = z, z, z
             self.sim = np.zeros(0)
         else:
             # Frames are stacked by box counts rounded up (about 20 % apart), padded with masked
             # rows and columns: the IoU is elementwise, so padding cannot change it.
-            na, nb = self.ng[frames], self.np_[frames]
+            na, nb = self.gt_count[frames], self.pred_count[frames]
             ladder = _ladder(int(max(na.max(), nb.max())))
             ba, bb = ladder[np.searchsorted(ladder, na)], ladder[np.searchsorted(ladder, nb)]
             parts = [self._pairs_of(chunk, a, b) for chunk, a, b in _stacks(frames, na, nb, ba, bb)]
             cols = [np.concatenate(c) for c in zip(*parts)]
             order = np.argsort(cols[0], kind="stable")
-            self.f, self.gr, self.pr, self.sim = (c[order] for c in cols)
+            self.f, self.pair_gt_row, self.pair_pred_row, self.sim = (c[order] for c in cols)
         self.simiou = self._normalised() if normalised else np.zeros(len(self.sim))
 
     def _pairs_of(self, frames, a, b):
@@ -106,8 +107,8 @@ class FramePairs:
         past the overlap test only for the pairs whose boxes intersect. Within a frame, pairs come
         in row-major order (gt row, then prediction row).
         """
-        gs, ps = self.gs[frames], self.ps[frames]
-        na, nb = self.ng[frames], self.np_[frames]
+        gs, ps = self.gt_start[frames], self.pred_start[frames]
+        na, nb = self.gt_count[frames], self.pred_count[frames]
         gi = gs[:, None] + np.arange(a)                       # (k, a) sorted gt rows
         pi = ps[:, None] + np.arange(b)                       # (k, b) sorted prediction rows
         pad_g, pad_p = bool((na < a).any()), bool((nb < b).any())
@@ -157,7 +158,7 @@ class FramePairs:
         (adding zeros is exact), so those come from sparse sums; frames with a box in three or
         more pairs take the sums of their dense matrix, exactly as numpy sums it there.
         """
-        gr, pr, sim = self.gr, self.pr, self.sim
+        gr, pr, sim = self.pair_gt_row, self.pair_pred_row, self.sim
         if not sim.size:
             return np.zeros(0)
         row_sum = np.bincount(gr, weights=sim, minlength=len(self.g_t))
@@ -167,13 +168,13 @@ class FramePairs:
         if crowded.any():
             fr = self.f[crowded]                                         # sorted: unique by neighbours
             frames = fr[np.r_[True, fr[1:] != fr[:-1]]]
-            na, nb = self.ng[frames], self.np_[frames]
+            na, nb = self.gt_count[frames], self.pred_count[frames]
             for fr, a, b in _stacks(frames, na, nb, na, nb):          # exact sizes: no padding
                 lo = np.searchsorted(self.f, fr, "left")
                 hi = np.searchsorted(self.f, fr, "right")
                 idx = np.concatenate([np.arange(x, y) for x, y in zip(lo.tolist(), hi.tolist())])
                 k = np.repeat(np.arange(len(fr)), hi - lo)
-                i, j = gr[idx] - self.gs[fr][k], pr[idx] - self.ps[fr][k]
+                i, j = gr[idx] - self.gt_start[fr][k], pr[idx] - self.pred_start[fr][k]
                 dense = np.zeros((len(fr), a, b))
                 dense[k, i, j] = sim[idx]
                 denom[idx] = dense.sum(1)[k, j] + dense.sum(2)[k, i] - sim[idx]
@@ -186,8 +187,8 @@ class FramePairs:
 
     def dense(self, f: int, values: np.ndarray, lo: int, hi: int) -> np.ndarray:
         """Dense (gt, prediction) matrix of time step ``f`` with ``values[lo:hi]`` at its pairs."""
-        mat = np.zeros((self.ng[f], self.np_[f]))
-        mat[self.gr[lo:hi] - self.gs[f], self.pr[lo:hi] - self.ps[f]] = values[lo:hi]
+        mat = np.zeros((self.gt_count[f], self.pred_count[f]))
+        mat[self.pair_gt_row[lo:hi] - self.gt_start[f], self.pair_pred_row[lo:hi] - self.pred_start[f]] = values[lo:hi]
         return mat
 
     def conflict_frames(self, support: np.ndarray) -> np.ndarray:
@@ -196,9 +197,9 @@ class FramePairs:
         Where not, the supported pairs of a frame are disjoint and every maximum-weight
         assignment (non-negative weights, positive on exactly those pairs) takes them all.
         """
-        count_g = np.bincount(self.gr[support], minlength=len(self.g_t))
-        count_p = np.bincount(self.pr[support], minlength=len(self.p_t))
-        bad = support & ((count_g[self.gr] > 1) | (count_p[self.pr] > 1))
+        count_g = np.bincount(self.pair_gt_row[support], minlength=len(self.g_t))
+        count_p = np.bincount(self.pair_pred_row[support], minlength=len(self.p_t))
+        bad = support & ((count_g[self.pair_gt_row] > 1) | (count_p[self.pair_pred_row] > 1))
         out = np.zeros(self.num_frames, bool)
         out[self.f[bad]] = True
         return out
@@ -221,7 +222,7 @@ def matches_of(fp: FramePairs, threshold: float = 0.5):
     support = fp.sim >= threshold - _EPS
     bad = fp.conflict_frames(support)
     take = support & ~bad[fp.f]
-    gr, pr, sim, f = [fp.gr[take]], [fp.pr[take]], [fp.sim[take]], [fp.f[take]]
+    gr, pr, sim, f = [fp.pair_gt_row[take]], [fp.pair_pred_row[take]], [fp.sim[take]], [fp.f[take]]
     for t in np.flatnonzero(bad):
         lo, hi = fp.frame_slice(t)
         iou = fp.dense(t, fp.sim, lo, hi)
@@ -229,8 +230,8 @@ def matches_of(fp: FramePairs, threshold: float = 0.5):
         s[s < threshold - _EPS] = 0
         r, c = linear_sum_assignment(-s)
         ok = s[r, c] > 0 + _EPS
-        gr.append(fp.gs[t] + r[ok])
-        pr.append(fp.ps[t] + c[ok])
+        gr.append(fp.gt_start[t] + r[ok])
+        pr.append(fp.pred_start[t] + c[ok])
         sim.append(iou[r[ok], c[ok]])
         f.append(np.full(int(ok.sum()), t))
     gr, pr, sim, f = (np.concatenate(x) for x in (gr, pr, sim, f))
