@@ -171,14 +171,15 @@ def world_rows(recs: dict) -> str:
                          f"{m['persistence']:.1f} % | {runs[0]:.0f} / {runs[1]:.0f} / {runs[2]:.0f} % | "
                          f"{m['always_wrong_tracks']:.1f} / {m['mostly_wrong_tracks']:.1f} % | "
                          f"{m['consensus_ceiling']:.1f} |")
-    lines += ["", "| dataset / split | B − A | Δ acc30 [95 % CI], p | Δ median error [95 % CI], p |", "|---|---|--:|--:|"]
+    lines += ["", "| dataset / split | B − A | Δ acc30 [95 % CI], p (Holm-adjusted over the split's comparisons) | "
+              "Δ median error [95 % CI], p (Holm) |", "|---|---|--:|--:|"]
     for _, r in _by_split(recs):
         pairs: dict = {}
         for c in r["comparisons"]:
             pairs.setdefault(f"{c['b']} − {c['a']}", {})[c["metric"]] = c
         for pair, cs in pairs.items():
-            cells = [f"{_pm(c['difference'])} {_ci(c['interval'])}, p = {_p(c['p_value'])}" if c else ""
-                     for c in (cs.get("acc30"), cs.get("median_error"))]
+            cells = [f"{_pm(c['difference'])} {_ci(c['interval'])}, p = {_p(c.get('p_adjusted', c['p_value']))}"
+                     if c else "" for c in (cs.get("acc30"), cs.get("median_error"))]
             lines.append(f"| {r['dataset']} {r['split']} | {pair} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines) + "\n"
 

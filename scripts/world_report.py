@@ -11,7 +11,8 @@ For each dataset and split, from the ground truth and the submissions of ``boatb
   ``wrong_in_runs_*`` histogram, ``always_wrong_tracks``, ``mostly_wrong_tracks``,
   ``consensus_ceiling``; defined in docs/metrics.md);
 * the paired comparisons of every temporal method against the single image (``boatbench
-  compare``'s paired bootstrap interval over videos and permutation p-value).
+  compare``'s paired bootstrap interval over videos and permutation p-value, Holm-adjusted over
+  the record's comparisons as ``compare`` does by default).
 
 Usage::
 
@@ -112,8 +113,10 @@ def report(data_root: Path, runs: Path, dataset: str, split: str, resamples: int
     if others:
         cmp = compare_submissions([subs[SINGLE]] + [subs[m] for m in others], names=[SINGLE] + others,
                                   metrics=["acc30", "median_error"], resamples=resamples, data_root=data_root)
+        out["correction"] = cmp.get("correction", "none")
         for c in cmp["comparisons"]:
-            out["comparisons"].append({k: c[k] for k in ("a", "b", "metric", "difference", "interval", "p_value")})
+            out["comparisons"].append({k: c[k] for k in ("a", "b", "metric", "difference", "interval", "p_value",
+                                                         "p_adjusted") if k in c})
     return out
 
 
