@@ -25,7 +25,7 @@ import torch
 from torch import nn
 import torch.nn.functional as F
 
-from boatbench.baselines import so3_grid
+from boatbench.baselines import pruned_grid, so3_grid
 from boatbench.baselines.backbones import (PIXEL_MEAN, PIXEL_STD, SmallResNet,  # noqa: F401 (re-exported)
                                            build_backbone, load_backbone_weights)
 
@@ -181,13 +181,17 @@ class PoseDistributionModel(nn.Module):
         q = prepared.shape[0]
         for i in range(0, images.shape[0], chunk):
             f = self.features(images[i:i + chunk])
-            if q <= QUERY_CHUNK:
-                logits = self.score(f, prepared)
-            else:                     # large grids (L >= 4) in blocks of queries, to bound memory
-                logits = torch.cat([self.score(f, prepared[j:j + QUERY_CHUNK]) for j in range(0, q, QUERY_CHUNK)], 1)
-            probs.append(torch.softmax(logits, dim=-1))
+            probs.append(torch.softmax(self.grid_logits(f, prepared, level), dim=-1))
             feats.append(f)
         return torch.cat(probs), torch.cat(feats)
+
+    def grid_logits(self, feat: torch.Tensor, prepared: torch.Tensor, level: int) -> torch.Tensor:
+        """Logits (B, Q) of the level-``level`` grid whose prepared queries are ``prepared``."""
+        q = prepared.shape[0]
+        if q <= QUERY_CHUNK:
+            return self.score(feat, prepared)
+        # large grids (L >= 4) in blocks of queries, to bound memory
+        return torch.cat([self.score(feat, prepared[j:j + QUERY_CHUNK]) for j in range(0, q, QUERY_CHUNK)], 1)
 
     def refine(self, feat: torch.Tensor, R0: torch.Tensor, steps: int = 10, step_rad: float = 0.05):
         """Gradient ascent on ``f(x, R)`` from ``R0`` (B, 3, 3), projecting back to SO(3) by SVD.
@@ -274,6 +278,10 @@ class ImplicitPDF(PoseDistributionModel):
         layers.append(nn.Linear(mlp[-1], 1))
         self.head = nn.Sequential(*layers)
 
+    #: Grid logits this far (nats) below a box's best are -inf in :meth:`grid_logits` (pruned
+    #: evaluation, :mod:`boatbench.baselines.pruned_grid`); ``None``: every rotation evaluated.
+    prune_nats: float | None = pruned_grid.PRUNE_NATS
+
     def prepare(self, enc):
         return self.query(enc)                             # (Q, H) or (B, Q, H)
 
@@ -281,6 +289,27 @@ class ImplicitPDF(PoseDistributionModel):
         v = self.vis(feat)[:, None, :]
         h = F.relu(v + (q[None] if q.dim() == 2 else q))
         return self.head(h)[..., 0]
+
+    def grid_logits(self, feat, prepared, level):
+        """As the base class, but (CPU inference, grids up to ``QUERY_CHUNK``) only the rotations within
+        ``prune_nats`` of a box's best are evaluated, the others are -inf (same softmax up to
+        ``N e^-prune_nats`` of the mass, :mod:`boatbench.baselines.pruned_grid`)."""
+        if (self.prune_nats is None or torch.is_grad_enabled() or prepared.shape[0] > QUERY_CHUNK
+                or prepared.device.type != "cpu"):
+            return super().grid_logits(feat, prepared, level)
+        return pruned_grid.pruned_logits(self.head, self.vis(feat), prepared, self.grid_groups(level, prepared),
+                                         self.prune_nats)
+
+    def grid_groups(self, level: int, prepared: torch.Tensor) -> pruned_grid.GridGroups:
+        """The k-means groups of the level-``level`` grid's prepared queries, cached until the
+        query layer's weights change."""
+        key = (level, prepared.device, self.query.weight._version, self.query.bias._version,
+               self.query.weight.data_ptr())
+        cache = self.__dict__.setdefault("_groups_cache", {})
+        if key not in cache:
+            cache.clear()
+            cache[key] = pruned_grid.group_grid(prepared)
+        return cache[key]
 
 
 MODEL_CLASSES = {"hyperposepdf": HyperPosePDF, "implicitpdf": ImplicitPDF}

@@ -189,3 +189,54 @@ def test_large_grids_are_scored_in_query_blocks_with_the_same_result(monkeypatch
         blocks, _ = model.grid_probs(x, level=2)
         monkeypatch.undo()
         assert torch.allclose(whole, blocks, atol=1e-7)
+
+
+@pytest.mark.parametrize("dataset", ["synth-usv", "synth-uav"])
+def test_pruned_implicitpdf_grid_equals_the_full_evaluation(dataset, synth_root):
+    """The shipped Implicit-PDF on real crops: the pruned grid distribution (branch and bound,
+    boatbench.baselines.pruned_grid) equals the one of every rotation evaluated, to 1e-9 (what it
+    drops weighs under 4608 e^-30 of the mass; the rest is float32 rounding), with the same mode;
+    and the predictions (yaw marginal, refined yaw) agree."""
+    from boatbench.baselines.checkpoint import default_checkpoint
+    from boatbench.baselines.crops import crop_dataset
+    from boatbench.dataset.registry import load_split
+
+    model, cfg, _ = load_checkpoint(default_checkpoint("implicitpdf", dataset))
+    model.eval()
+    cs = crop_dataset(load_split(dataset, "val", data_root=synth_root), size=cfg["data"]["crop_size"],
+                      margin=cfg["data"]["margin"], default_pitch=cfg["data"]["default_pitch"])
+    crops = cs.crops[:: max(1, len(cs) // 48)][:48]
+    x = torch.from_numpy(crops)
+    with M.flushed_denormals():
+        pruned, _ = model.grid_probs(x)
+        model.prune_nats = None
+        full, _ = model.grid_probs(x)
+        want = M.predict(model, crops, views=cs.view[:: max(1, len(cs) // 48)][:48])
+        model.prune_nats = M.pruned_grid.PRUNE_NATS
+    got = M.predict(model, crops, views=cs.view[:: max(1, len(cs) // 48)][:48])
+    assert (pruned == 0).float().mean() > 0.5                 # most rotations were not evaluated
+    assert (pruned - full).abs().max() < 1e-9
+    assert torch.equal(pruned.argmax(1), full.argmax(1))
+    assert np.abs(got["yaw_probs"] - want["yaw_probs"]).max() < 1e-9
+    assert np.abs((got["yaw"] - want["yaw"] + 180) % 360 - 180).max() < 1e-3
+
+
+def test_pruned_logits_keep_every_rotation_near_the_best():
+    """Untrained heads (flat logits) and a head of three layers: the pruned logits are the full
+    ones wherever these are within the margin of the best, -inf elsewhere."""
+    from boatbench.baselines import pruned_grid
+
+    torch.manual_seed(0)
+    for mlp in ([16, 16], [32, 32, 32]):
+        model = M.build_model("implicitpdf", {**SMALL, "mlp": mlp}).eval()
+        with torch.no_grad():
+            for p in model.head.parameters():
+                p.mul_(40.0)                                   # spread the logits over > 30 nats
+            feat = model.features(_images(4))
+            q = model.prepare(M.encode_rotations(model.grid(2), model.n_freq))
+            full = model.score(feat, q)
+            got = pruned_grid.pruned_logits(model.head, model.vis(feat), q, pruned_grid.group_grid(q), 30.0)
+        near = full >= full.max(1, keepdim=True).values - 30.0
+        assert torch.allclose(got[near], full[near], rtol=1e-5, atol=1e-4)
+        assert torch.isneginf(got[~near & (full < full.max(1, keepdim=True).values - 30.001)]).all()
+        assert (~near).any()
