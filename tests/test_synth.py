@@ -557,3 +557,33 @@ def test_whole_render_marker_is_honoured_and_a_stale_one_rerenders_per_split(syn
     assert split_is_current(root, "synth-usv", "val") and not split_is_current(root, "synth-usv", "train")
     assert (root / "synth-usv" / "train").stat().st_ino == train
     assert _split_digest(root, "synth-usv", "val") == _split_digest(synth_root, "synth-usv", "val")
+
+
+def test_sharded_render_merges_to_the_same_bytes(tmp_path):
+    """`data synth --shard I/N` then `--merge` (small preset, val of both datasets, 2 shards of
+    whole videos) writes the files of an unsharded render, byte for byte."""
+    from boatbench.cli import main
+    from boatbench.synth.shards import ShardError, merge_shards, write_shard
+
+    kw = {"preset": "small", "seed": 0, "splits": ("val",)}
+    write_benchmark(tmp_path / "whole", workers=1, **kw)
+    assert main(["data", "synth", "--out", str(tmp_path / "sharded"), "--preset", "small", "--split", "val",
+                 "--shard", "2/2"]) == 0
+    with pytest.raises(ShardError, match="2 of 4 videos not rendered yet"):
+        merge_shards(tmp_path / "sharded", **kw)
+    assert write_shard(tmp_path / "sharded", 0, 2, workers=1, **kw) == 2
+    with pytest.raises(ShardError, match="rendered with"):
+        merge_shards(tmp_path / "sharded", **{**kw, "seed": 1})
+    assert main(["data", "synth", "--out", str(tmp_path / "sharded"), "--preset", "small", "--split", "val",
+                 "--merge"]) == 0
+    a, b = _digest(tmp_path / "whole"), _digest(tmp_path / "sharded")
+    assert a == b and len(a) > 100
+
+
+@pytest.mark.parametrize("flag", ["--shard=0/2", "--shard=3/2", "--shard=x", "--shard=1/0"])
+def test_bad_shard_is_an_input_error(flag, tmp_path, capsys):
+    from boatbench.cli import main
+
+    assert main(["data", "synth", "--out", str(tmp_path), "--preset", "small", flag]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: --shard:") and err.count("\n") == 1

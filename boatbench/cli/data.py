@@ -40,6 +40,11 @@ def register(subparsers) -> None:
                         "waves and spray, flicker; longer synth-usv videos with manoeuvres (default: the "
                         "preset's setting, on for default, off for small; the shipped checkpoints were "
                         "trained with it)")
+    s.add_argument("--shard", metavar="I/N",
+                   help="render only shard I of N (whole videos; e.g. one job of a cluster's job array); "
+                        "then --merge once every shard is done")
+    s.add_argument("--merge", action="store_true",
+                   help="write the split files from the finished shards in --out (same settings as the shards)")
     s.set_defaults(func=cmd_synth)
 
     i = sub.add_parser("info", help="summarise a dataset split (videos, frames, boxes, labelled, tracks)")
@@ -101,6 +106,18 @@ def print_warnings(datasets) -> None:
             sys.stderr.write(f"warning: {w}\n")
 
 
+def _shard_of(text: str | None):
+    """``"I/N"`` -> ``(I - 1, N)`` (0-based shard), or None; an InputError unless 1 <= I <= N."""
+    if text is None:
+        return None
+    from boatbench.errors import InputError
+
+    i, _, n = str(text).partition("/")
+    if not (i.isdigit() and n.isdigit()) or not 1 <= int(i) <= int(n):
+        raise InputError(f"expected I/N with 1 <= I <= N (e.g. 3/8), got {text[:40]!r}", pointer="--shard")
+    return int(i) - 1, int(n)
+
+
 def cmd_synth(args) -> int:
     from boatbench.dataset.root import (SYNTH_DATASETS, SYNTH_SPLITS, in_default_cache, resolve_data_root,
                                         write_marker, write_split_marker)
@@ -121,8 +138,31 @@ def cmd_synth(args) -> int:
 
             raise InputError("the video effects need PyAV (pip install 'boatbench[video]')",
                              pointer="--video-effects") from None
-    summary = write_benchmark(out, preset=args.preset, seed=args.seed, progress=sys.stderr.isatty(),
-                              video_effects=chosen, datasets=datasets, splits=splits)
+    shard = _shard_of(getattr(args, "shard", None))
+    if shard is not None and getattr(args, "merge", False):
+        from boatbench.errors import InputError
+
+        raise InputError("--shard and --merge are separate steps", pointer="--merge")
+    if shard is not None:
+        from boatbench.synth.shards import write_shard
+
+        n = write_shard(out, shard[0], shard[1], preset=args.preset, seed=args.seed, datasets=datasets,
+                        splits=splits, video_effects=chosen, progress=sys.stderr.isatty())
+        sys.stdout.write(f"wrote shard {shard[0] + 1}/{shard[1]} ({n} videos) to {out}; "
+                         "`boatbench data synth --merge` with the same settings once every shard is done\n")
+        return 0
+    if getattr(args, "merge", False):
+        from boatbench.errors import InputError
+        from boatbench.synth.shards import ShardError, merge_shards
+
+        try:
+            summary = merge_shards(out, preset=args.preset, seed=args.seed, datasets=datasets, splits=splits,
+                                   video_effects=chosen)
+        except ShardError as exc:
+            raise InputError(str(exc), pointer="--merge") from None
+    else:
+        summary = write_benchmark(out, preset=args.preset, seed=args.seed, progress=sys.stderr.isatty(),
+                                  video_effects=chosen, datasets=datasets, splits=splits)
     if in_default_cache(out):
         if datasets == SYNTH_DATASETS and splits == SYNTH_SPLITS and len(set(effects_of.values())) == 1:
             write_marker(out, args.preset, args.seed, video_effects=effects_of[datasets[0]])

@@ -399,14 +399,26 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
     files (:func:`split_paths`) are replaced. Returns ``{dataset: {split: {"videos", "frames",
     "boxes", "labelled", "ignored"}}}``.
     """
-    from boatbench.dataset.boarient import save_boarient
-    from boatbench.dataset.coco_video import save_coco_video
-    from boatbench.dataset.motchallenge import save_mot_boxes
-
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r} (expected one of {', '.join(PRESETS)})")
     out = Path(out_dir)
     splits = tuple(sp for sp in SPLITS if sp in splits)
+    jobs, where = _video_jobs(out, preset, seed, datasets, splits, video_effects)
+    for ds in datasets:
+        root = out / ds
+        if splits == SPLITS and root.exists():
+            shutil.rmtree(root)
+        for split in splits:
+            for old in split_paths(root, ds, split):
+                shutil.rmtree(old) if old.is_dir() else old.unlink()
+    desc = f"{datasets[0]} {splits[0]}" if len(datasets) == 1 and len(splits) == 1 else "synth videos"
+    results = _render_jobs(jobs, workers, progress, desc)
+    return _write_splits(out, preset, seed, datasets, splits, video_effects, results, where)
+
+
+def _video_jobs(out: Path, preset: str, seed: int, datasets, splits, video_effects):
+    """The render jobs of the videos of ``datasets`` x ``splits`` (in split order) and the
+    ``(dataset, split)`` of each."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r} (expected one of {', '.join(PRESETS)})")
     jobs, where = [], []
     for ds in datasets:
         if ds not in PRESETS[preset]:
@@ -414,17 +426,18 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
         p = PRESETS[preset][ds]
         effects = p.video_effects if video_effects is None else bool(video_effects)
         root = out / ds
-        if splits == SPLITS and root.exists():
-            shutil.rmtree(root)
         for split in splits:
-            for old in split_paths(root, ds, split):
-                shutil.rmtree(old) if old.is_dir() else old.unlink()
             for i in range(p.videos[split]):
                 name = video_name(ds, split, i)
                 img_dir = (join_inside(root / "images", name) if ds == "synth-uav"
                            else join_inside(root / split, name) / "img1")
                 jobs.append((int(seed), ds, split, i, p, str(img_dir), effects))
                 where.append((ds, split))
+    return jobs, where
+
+
+def _render_jobs(jobs, workers, progress: bool, desc: str) -> list:
+    """``render_video`` of every job, in a process pool of ``workers`` (default: the CPUs), in order."""
     if workers is None:
         workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     workers = max(1, min(int(workers), len(jobs)))
@@ -432,7 +445,6 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
     if progress:
         from tqdm import tqdm
 
-        desc = f"{datasets[0]} {splits[0]}" if len(datasets) == 1 and len(splits) == 1 else "synth videos"
         bar = tqdm(total=len(jobs), desc=desc, unit="video")
     results = []
     if workers == 1:
@@ -450,6 +462,15 @@ def write_benchmark(out_dir, preset: str = "default", seed: int = 0, datasets=DA
                     bar.update(1)
     if bar:
         bar.close()
+    return results
+
+
+def _write_splits(out: Path, preset, seed, datasets, splits, video_effects, results, where) -> dict:
+    """The annotation, detection and track files of each split from its rendered videos."""
+    from boatbench.dataset.boarient import save_boarient
+    from boatbench.dataset.coco_video import save_coco_video
+    from boatbench.dataset.motchallenge import save_mot_boxes
+
     summary: dict = {}
     for ds in datasets:
         root = out / ds
