@@ -44,6 +44,17 @@ def set_threads(n: int | None = None) -> int:
     return n
 
 
+def predict_workers(n: int | None = None) -> int:
+    """Threads for :func:`predict`: ``n``, else ``$BOATBENCH_PREDICT_WORKERS``, else the CPUs this
+    process may use. Torch releases the GIL inside its kernels, so batches run side by side."""
+    import os
+
+    if n is None:
+        n = os.environ.get("BOATBENCH_PREDICT_WORKERS") or (
+            len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    return max(1, int(n))
+
+
 @contextlib.contextmanager
 def flushed_denormals():
     """Flush denormal floats to zero inside the block (training and inference), restore after.
@@ -402,13 +413,17 @@ def batch_bounds(n: int, parts: int, batch: int = PREDICT_BATCH) -> list[tuple[i
 
 def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarray | None = None,
             yaw_bins: int = 72, batch: int = PREDICT_BATCH, level: int | None = None, refine_steps: int = 10,
-            progress=None) -> dict:
+            progress=None, workers: int | None = None) -> dict:
     """Run a model on uint8 crops (N, H, W, 3), bit-reproducibly (:func:`deterministic_inference`,
     1 thread; every batch padded to ``batch`` crops, see :data:`PREDICT_BATCH`).
 
     ``views`` (N, 3, 3): each crop's view ``W`` (:func:`boatbench.baselines.viewpoint.view_rotations`);
     the yaws are then camera-relative (``viewpoint.yaw_of``). Without views a crop is taken as
     seen along the optical axis and the yaw is the PASCAL3D+ azimuth of the rotation.
+
+    ``workers``: threads that run batches side by side on the CPU (default :func:`predict_workers`);
+    each batch is computed as by one thread alone (one intra-op thread, the same batch of
+    ``batch`` crops), so the results do not depend on it, bit for bit.
 
     Returns numpy arrays: ``yaw_probs`` (N, yaw_bins) the yaw marginal of the grid distribution,
     ``yaw`` (N,) degrees, the yaw of the SO(3) mode (grid argmax refined by gradient ascent),
@@ -429,13 +444,14 @@ def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarra
         spacing = so3_grid.yaw_spacing_deg(so3_grid.grid_yaw_deg(level))
     probs_out = np.zeros((n, yaw_bins), np.float64)
     rot_out = np.zeros((n, 3, 3), np.float64)
-    for i in range(0, n, batch):
+
+    def one_batch(i: int) -> int:
         m = min(batch, n - i)
         block = np.ascontiguousarray(crops[i:i + batch])
         if m < batch:                         # pad with copies of the last crop, dropped below
             block = np.concatenate([block, np.repeat(block[-1:], batch - m, axis=0)])
         x = torch.from_numpy(block).to(device)
-        with deterministic_inference():
+        with flushed_denormals():             # the flag is per thread
             p, feat = model.grid_probs(x, level)
             R0 = G[p.argmax(dim=1)]
             R = model.refine(feat, R0, steps=refine_steps) if refine_steps > 0 else R0
@@ -447,8 +463,28 @@ def predict(model: PoseDistributionModel, crops: np.ndarray, *, views: np.ndarra
             probs_out[i:i + batch] = so3_grid.yaw_histogram(p.double().cpu().numpy(), viewpoint.grid_yaws(G64, W),
                                                              yaw_bins, spacing)
         rot_out[i:i + batch] = R.double().cpu().numpy()
-        if progress is not None:
-            progress.update(m)
+        return m
+
+    starts = range(0, n, batch)
+    workers = max(1, min(predict_workers(workers), len(starts))) if device.type == "cpu" else 1
+    with deterministic_inference():
+        if workers > 1 and isinstance(model, ImplicitPDF):     # its grid groups, once, before the threads
+            with torch.no_grad():
+                model.grid_groups(level, model.prepare(encode_rotations(G, model.n_freq)))
+        if workers == 1:
+            done = map(one_batch, starts)
+        else:
+            from concurrent.futures import ThreadPoolExecutor
+
+            pool = ThreadPoolExecutor(workers, thread_name_prefix="predict")
+            done = pool.map(one_batch, starts)
+        try:
+            for m in done:
+                if progress is not None:
+                    progress.update(m)
+        finally:
+            if workers > 1:
+                pool.shutdown()
     probs_out /= probs_out.sum(axis=1, keepdims=True)
     if views is None:
         yaw, _, _ = rotation_to_viewpoint(rot_out)

@@ -240,3 +240,18 @@ def test_pruned_logits_keep_every_rotation_near_the_best():
         assert torch.allclose(got[near], full[near], rtol=1e-5, atol=1e-4)
         assert torch.isneginf(got[~near & (full < full.max(1, keepdim=True).values - 30.001)]).all()
         assert (~near).any()
+
+
+@pytest.mark.parametrize("method", ["implicitpdf", "hyperposepdf"])
+def test_predict_gives_the_same_bits_with_any_number_of_threads(method):
+    """Batches run side by side in threads: every output bit is that of one thread alone."""
+    from boatbench.baselines.checkpoint import default_checkpoint
+
+    model, _, _ = load_checkpoint(default_checkpoint(method, "synth-usv"))
+    crops = _images(40, seed=3).numpy()
+    views = np.broadcast_to(np.eye(3), (40, 3, 3))
+    one = M.predict(model, crops, views=views, batch=16, refine_steps=3, workers=1)
+    for workers in (2, 3):
+        got = M.predict(model, crops, views=views, batch=16, refine_steps=3, workers=workers)
+        for key in one:
+            np.testing.assert_array_equal(got[key], one[key])
