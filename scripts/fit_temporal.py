@@ -92,26 +92,19 @@ def _track_key(d: dict) -> np.ndarray:
     return np.char.add(d["video"].astype(str), np.char.add("/", d["track"].astype(str)))
 
 
-def aggregated(d: dict, method: str, params=None) -> np.ndarray:
-    """The method's yaw (degrees) on every box of ``d`` (per video, as ``baseline run`` does)."""
-    from boatbench.baselines.aggregate import aggregate_boxes
-    from boatbench.scoring.per_video import by_video
-
-    (yaw,) = by_video(d["video"], lambda _name, f, t, p, y: aggregate_boxes(f, t, p, y, method, params=params)[1:],
-                      d["frame"], d["track"], d["probs"], d["yaw"], start=(d["yaw"],))
-    return yaw
-
-
-def posteriors(d: dict, method: str, params) -> np.ndarray:
-    """The HMM's posteriors (N, B) on every box of ``d`` (per video, as ``baseline run`` does)."""
+def aggregated(d: dict, method: str, params=None, probs: bool = False):
+    """The method's yaw (degrees) on every box of ``d`` (per video, as ``baseline run`` does); with
+    ``probs`` its distributions (N, B) instead."""
     from boatbench.baselines.aggregate import aggregate_boxes
 
-    out = d["probs"].copy()
+    yaw, out = d["yaw"].copy(), d["probs"].copy()
     for name in np.unique(d["video"]):
         rows = np.flatnonzero(d["video"] == name)
-        out[rows], _ = aggregate_boxes(d["frame"][rows], d["track"][rows], d["probs"][rows], d["yaw"][rows],
-                                       method, params=params)
-    return out
+        p, yaw[rows] = aggregate_boxes(d["frame"][rows], d["track"][rows], d["probs"][rows], d["yaw"][rows], method,
+                                       params=params)
+        if p is not None:
+            out[rows] = p
+    return out if probs else yaw
 
 
 def gain(d: dict, yaw: np.ndarray) -> dict:
@@ -143,7 +136,7 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None)
                                              GRID["flip_prob"]):
             params = hmm.HMMParams(drift_deg=ms * base["drift_deg"], turn_prob=base["turn_prob"],
                                    turn_deg=ms * base["turn_deg"], temperature=t, floor=f, flip_prob=p)
-            post = posteriors(d, method, params)          # the decision rule reuses one run's posteriors
+            post = aggregated(d, method, params, probs=True)     # the decision rule reuses one run's posteriors
             for sm in GRID["switch_mass"]:
                 g = gain(d, hmm.decide(post, d["yaw"], dataclasses.replace(params, switch_mass=sm)))
                 grid.append({"motion_scale": ms, "temperature": t, "floor": f, "flip_prob": p, "switch_mass": sm,
@@ -188,8 +181,9 @@ def drm_lag(d: dict) -> dict:
     out = {}
     for name, params in (("shipped (return after 0)", DRMParams()), ("no return", DRMParams(return_after=-1)),
                          ("return after 1", DRMParams(return_after=1))):
-        g = gain(d, aggregated(d, "distribution-running-mean", params))
-        broken = ok1 & ~(yaw_error_deg(aggregated(d, "distribution-running-mean", params), d["truth"]) <= 30.0)
+        yaw = aggregated(d, "distribution-running-mean", params)
+        g = gain(d, yaw)
+        broken = ok1 & ~(yaw_error_deg(yaw, d["truth"]) <= 30.0)
         out[name] = {"acc30": g["acc30"], "fixed": g["fixed"], "broken": g["broken"],
                      "broken_after_image_error": int((broken & after_error).sum()),
                      "share_after_image_error": round(100.0 * int((broken & after_error).sum()) / max(g["broken"], 1), 1)}
