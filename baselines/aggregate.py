@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from boatbench.angles import circular_mean_deg, wrap_deg, yaw_error_deg
+from boatbench.angles import circular_mean_deg, distribution_mode_deg, wrap_deg, yaw_error_deg  # noqa: F401 (re-exported)
 
 METHODS = ("mode-running-mean", "distribution-running-mean", "distribution-running-mean-paper", "flip-vote",
            "flip-vote-offline", "hmm-filter", "hmm-smoother")
@@ -65,26 +65,6 @@ class FlipVoteParams:
 
     window: int = 5              # flip-vote: the previous single-image yaws that vote
     far_deg: float = 90.0        # a vote against the current yaw: farther than this from it
-
-
-def distribution_mode_deg(probs: np.ndarray) -> np.ndarray:
-    """Mode of binned distributions (..., B) in degrees, refined below the bin width.
-
-    The argmax bin, shifted by the vertex of the parabola through the log-probabilities of it and
-    its two neighbours (exact for a Gaussian-shaped peak), at most half a bin.
-    """
-    p = np.asarray(probs, dtype=np.float64)
-    B = p.shape[-1]
-    top = np.argmax(p, axis=-1)
-    lg = np.log(np.maximum(p, 1e-300))
-    l0 = np.take_along_axis(lg, top[..., None], -1)[..., 0]
-    lm = np.take_along_axis(lg, ((top - 1) % B)[..., None], -1)[..., 0]
-    lp = np.take_along_axis(lg, ((top + 1) % B)[..., None], -1)[..., 0]
-    den = lm - 2.0 * l0 + lp
-    with np.errstate(divide="ignore", invalid="ignore"):
-        off = np.where(den < -1e-12, 0.5 * (lm - lp) / den, 0.0)
-    off = np.clip(np.nan_to_num(off), -0.5, 0.5)
-    return wrap_deg((top + off) * (360.0 / B))
 
 
 def segments(frames: np.ndarray, max_gap: int | None) -> list[slice]:

@@ -18,7 +18,7 @@ degrees). Per frame ``t`` of one track segment:
 offline ``P(yaw_t | all images of the segment)``. Both start from a uniform prior. Reported yaw
 (:func:`decide`): the single image's own yaw where the posterior gives the 60 degrees around it
 (within acc30's 30 degrees) at least ``switch_mass`` of its mass, else the posterior's mode refined
-below the bin width (``aggregate.distribution_mode_deg``): with ``switch_mass`` < 1 the model
+below the bin width (``boatbench.angles.distribution_mode_deg``): with ``switch_mass`` < 1 the model
 overrules an image only when it all but rules it out, so that it breaks few boxes the image had
 right, and keeps the refined single-image estimate where it agrees.
 
@@ -34,7 +34,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from boatbench.angles import wrap_deg
+from boatbench.angles import distribution_mode_deg, wrap_deg
 
 
 @dataclass(frozen=True)
@@ -123,7 +123,6 @@ def hmm_filter(probs: np.ndarray, params: HMMParams = HMMParams(), frames=None):
 
     ``frames`` (T,): frame numbers (a step of g frames uses the g-step transition); default consecutive.
     """
-    from boatbench.baselines.aggregate import distribution_mode_deg
 
     e = emissions(probs, params)
     alpha = _forward(e, _gaps(frames, len(e)), params)
@@ -132,7 +131,6 @@ def hmm_filter(probs: np.ndarray, params: HMMParams = HMMParams(), frames=None):
 
 def hmm_smoother(probs: np.ndarray, params: HMMParams = HMMParams(), frames=None):
     """Offline posteriors (forward-backward) of one track segment: -> (posteriors (T, B), modes (T,) degrees)."""
-    from boatbench.baselines.aggregate import distribution_mode_deg
 
     e = emissions(probs, params)
     T, B = e.shape
@@ -160,7 +158,6 @@ def mass_near(post: np.ndarray, yaw_deg: np.ndarray, within_deg: float = 30.0) -
 def decide(post: np.ndarray, single_yaw_deg: np.ndarray, params: HMMParams) -> np.ndarray:
     """Reported yaw (T,) degrees: the single image's where the posterior leaves it at least
     ``switch_mass`` of its mass within 30 degrees, else the posterior's refined mode."""
-    from boatbench.baselines.aggregate import distribution_mode_deg
 
     single = np.asarray(single_yaw_deg, dtype=np.float64)
     keep = mass_near(post, single) >= params.switch_mass

@@ -87,3 +87,23 @@ def log_density_per_radian(prob_of_bin, yaw_bins: int):
     """Log density (nats per radian) of a piecewise-constant distribution: ``log(p * B / 2pi)``."""
     with np.errstate(divide="ignore"):
         return np.log(np.asarray(prob_of_bin, dtype=np.float64) * yaw_bins / (2.0 * np.pi))
+
+
+def distribution_mode_deg(probs: np.ndarray) -> np.ndarray:
+    """Mode of binned distributions (..., B) in degrees, refined below the bin width.
+
+    The argmax bin, shifted by the vertex of the parabola through the log-probabilities of it and
+    its two neighbours (exact for a Gaussian-shaped peak), at most half a bin.
+    """
+    p = np.asarray(probs, dtype=np.float64)
+    B = p.shape[-1]
+    top = np.argmax(p, axis=-1)
+    lg = np.log(np.maximum(p, 1e-300))
+    l0 = np.take_along_axis(lg, top[..., None], -1)[..., 0]
+    lm = np.take_along_axis(lg, ((top - 1) % B)[..., None], -1)[..., 0]
+    lp = np.take_along_axis(lg, ((top + 1) % B)[..., None], -1)[..., 0]
+    den = lm - 2.0 * l0 + lp
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(den < -1e-12, 0.5 * (lm - lp) / den, 0.0)
+    off = np.clip(np.nan_to_num(off), -0.5, 0.5)
+    return wrap_deg((top + off) * (360.0 / B))
