@@ -69,6 +69,7 @@ def phase_changes(ph, form) -> dict:
     if new["rule"] not in RULES:
         raise ServiceError(f"rule {new['rule']!r}: expected one of {', '.join(RULES)}")
     return {k: v for k, v in new.items() if getattr(ph, k) != v}
+AUDIT_PAGE = 50       # audit lines per page of /admin
 
 
 def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Request], Principal | None],
@@ -88,12 +89,23 @@ def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Re
             raise NotFound("no such page")
         return who
 
+    def audit_view(request: Request) -> dict:
+        """The audit log's page: ``?audit=hosts|teams|all`` (default hosts: no flood of team
+        actions pushes the hosts' own off the view), ``&action=NAME``, ``&page=N`` (1-based)."""
+        q = request.query_params
+        who = q.get("audit") if q.get("audit") in Board.AUDIT_WHO else "hosts"
+        action = (q.get("action") or "").strip()[:64] or None
+        page_no = int(q["page"]) if q.get("page", "").isdigit() and 0 < int(q["page"]) < 100_000 else 1
+        rows = board.audit_log(AUDIT_PAGE + 1, (page_no - 1) * AUDIT_PAGE, who=who, action=action)
+        return {"audit": rows[:AUDIT_PAGE], "audit_who": who, "audit_action": action or "", "audit_page": page_no,
+                "audit_more": len(rows) > AUDIT_PAGE}
+
     def page(request: Request, status: int = 200, **extra):
         phases = [(ch, ph) for ch in board.challenges() for ph in board.phases(ch.id)]
         failed = [s for s in board.submissions(limit=500) if s.status == "failed"][:20]
         teams = board.teams()
         return render(request, "admin.html", phases=phases, teams=teams, counts=board.counts(),
-                      audit=board.audit_log(100), failed=failed, actions=ACTIONS,
+                      **audit_view(request), failed=failed, actions=ACTIONS,
                       members={t.id: board.members(t.id) for t in teams},
                       storage={t.id: board.team_storage(t.id) for t in teams}, status=status, **extra)
 

@@ -13,11 +13,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from boatbench import __version__
 from boatbench.leaderboard.admin_pages import admin_router
+from boatbench.leaderboard.mail import MailSender
 from boatbench.leaderboard.middleware import BodyLimit, SecurityHeaders
 from boatbench.leaderboard.routes.api import api_router
 from boatbench.leaderboard.routes.auth import auth_router
@@ -36,9 +37,10 @@ STATIC = Path(__file__).resolve().parent / "static"
 def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
     """The application for ``settings`` (``board``: an open board, else one from the settings)."""
     board = board or Board(settings.url, settings.storage)
-    app = FastAPI(title="boatbench leaderboard", version=__version__, docs_url=None,
-                  redoc_url=None, openapi_url="/api/openapi.json")
     site = Site(settings, board)
+    app = FastAPI(title="boatbench leaderboard", version=__version__, docs_url=None,
+                  redoc_url=None, openapi_url="/api/openapi.json",
+                  dependencies=[Depends(site.limit_anonymous)])
     app.state.board = board
     app.state.site = site
     app.mount("/static", StaticFiles(directory=str(STATIC)), name="static")
@@ -51,4 +53,8 @@ def create_app(settings: Settings, board: Board | None = None) -> FastAPI:
                                     on_approved=site.tell_approved))
     for router in (pages_router, files_router, auth_router, team_router, api_router):
         app.include_router(router(site))
+    if settings.smtp is not None and settings.public_url:
+        sender = MailSender(board, settings.smtp, settings.public_url)
+        app.router.add_event_handler("startup", sender.start)
+        app.router.add_event_handler("shutdown", sender.close)
     return app

@@ -39,6 +39,7 @@ class Job:
     score_version: int = 1
     gt_public: bool = False
     private_videos: tuple = ()
+    min_coverage: float = 0.0       # the phase's coverage rule (share of the split's boxes)
 
 
 def _claimable(now: float):
@@ -71,11 +72,11 @@ def claim(engine, worker: str, lease_s: float = DEFAULT_LEASE_S, max_tries: int 
             return None
         r = c.execute(select(submissions, phases.c.dataset, phases.c.split, phases.c.task,
                              phases.c.data_root, phases.c.gt_file, phases.c.gt_public,
-                             phases.c.private_videos)
+                             phases.c.private_videos, phases.c.min_coverage)
                       .join(phases, phases.c.id == s.phase_id).where(s.id == row.id)).first()
     return Job(r.id, token, r.sha256, r.filename, r.kind, r.attempts, r.dataset, r.split, r.task,
                r.data_root, r.gt_file, r.score_version, bool(r.gt_public),
-               tuple(json.loads(r.private_videos)) if r.private_videos else ())
+               tuple(json.loads(r.private_videos)) if r.private_videos else (), float(r.min_coverage or 0.0))
 
 
 def _mine(job: Job):

@@ -15,7 +15,7 @@ ORDER = ("per_video", "error_histogram", "accuracy_curve", "tracks")
 # for a phase whose ground truth is hidden.
 GROUND_TRUTH_PLOTS = frozenset({"tracks"})
 # Plots of per-video scores: withheld from teams where the per-video tables are
-# (Board.shows_per_video: hidden ground truth, until the hosts show or reveal them).
+# (boatbench.leaderboard.visibility.shows_per_video).
 PER_VIDEO_PLOTS = frozenset({"per_video"})
 
 

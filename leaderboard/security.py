@@ -107,19 +107,6 @@ class DbRateLimiter:
     def _bucket(self, key: str) -> str:
         return f"{self.name}:{key}"[:120]
 
-    def blocked(self, key: str) -> bool:
-        from sqlalchemy import func, select
-
-        from boatbench.leaderboard import db
-        from boatbench.leaderboard.tables import rate_events as r
-
-        if self.limit <= 0:
-            return False
-        with db.read(self.engine) as c:
-            n = c.execute(select(func.count()).where(r.c.bucket == self._bucket(key),
-                                                     r.c.at > time.time() - self.window)).scalar_one()
-        return n >= self.limit
-
     def hit(self, key: str) -> float:
         """Record an event; return 0 if allowed, else the seconds to wait."""
         from sqlalchemy import delete, func, insert, select
@@ -150,15 +137,6 @@ class RateLimiter:
         self.window = window
         self._events: dict[str, deque] = {}
         self._lock = threading.Lock()
-
-    def blocked(self, key: str) -> bool:
-        """True while ``key`` has used up its events in the window (records nothing)."""
-        if self.limit <= 0:
-            return False
-        now = time.monotonic()
-        with self._lock:
-            q = self._events.get(key)
-            return bool(q) and sum(1 for t in q if t > now - self.window) >= self.limit
 
     def hit(self, key: str) -> float:
         """Record an event; return 0 if allowed, else the seconds to wait."""

@@ -17,9 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
-from sqlalchemy import and_, func, insert, select, update
+from sqlalchemy import and_, func, insert, or_, select, update
 
-from boatbench.leaderboard import db, ranking
+from boatbench.leaderboard import db, ranking, visibility
+from boatbench.leaderboard.names import NameRefused, check_display_name, name_key
 from boatbench.leaderboard.security import (UploadRejected, check_json_start, check_zip, display_filename,
                                             hash_token, new_token, sniff_kind, token_matches)
 from boatbench.leaderboard.storage import BlobStore
@@ -32,10 +33,18 @@ STATUSES = ("queued", "running", "finished", "failed")
 # The largest upload a phase may allow (MiB << 20); the web's request-body limit is a little above.
 HARD_MAX_BYTES = 200 << 20
 DEFAULT_MAX_FAILED_PER_DAY = 5
+# The guard of hidden ground truth (docs/leaderboard.md, "Probing"): a phase whose ground truth is
+# hidden gets these defaults unless the hosts give others.
+HIDDEN_GT_MAX_TOTAL = 10          # scored submissions per team
+HIDDEN_GT_MAX_ATTEMPTS = 20       # all uploads per team, failed ones included
+HIDDEN_GT_MIN_COVERAGE = 0.9      # share of the split's boxes a yaw file must predict
+DEFAULT_SHOWN_DECIMALS = 1        # of the ranking metrics teams see before the final reveal
+MAX_SHOWN_DECIMALS = 6
 # Phase settings `edit_phase` may change.
 REVEALS = ("results", "board")
 EDITABLE = ("title", "description", "public", "final", "reveal", "gt_public", "rule", "max_per_day", "max_total", "max_attempts",
-            "max_failed_per_day", "max_bytes", "opens_at", "closes_at", "frozen_at", "show_per_video")
+            "max_failed_per_day", "max_bytes", "opens_at", "closes_at", "frozen_at", "show_per_video",
+            "min_coverage", "shown_decimals")
 _EMAIL = re.compile(r"^[^@\s]{1,100}@[^@\s]{1,100}$")
 _SLUG = re.compile(r"^[a-z0-9][a-z0-9_-]{0,63}$")
 
@@ -86,6 +95,17 @@ def storage_refusal(used: int, quota: int, size: int | None = None) -> str:
             "period; ask the hosts to remove old files)")
 
 
+def _check_name(name: str | None, what: str) -> str:
+    """A displayed name: 1 to 100 characters, none of them invisible or reordering."""
+    name = (name or "").strip()
+    if not name or len(name) > 100:
+        raise ServiceError(f"{what}: expected 1 to 100 characters")
+    try:
+        return check_display_name(name, what)
+    except NameRefused as exc:
+        raise ServiceError(str(exc)) from None
+
+
 def _check_email(email: str, what: str = "e-mail") -> str:
     email = (email or "").strip()
     if not _EMAIL.match(email):
@@ -106,6 +126,18 @@ def _check_max_bytes(max_bytes: int) -> int:
         raise ServiceError(f"largest upload: {max_bytes / (1 << 20):g} MiB is above the service's hard limit "
                            f"of {HARD_MAX_BYTES >> 20} MiB")
     return max_bytes
+
+
+def _check_coverage(share: float) -> float:
+    if not isinstance(share, (int, float)) or isinstance(share, bool) or not 0.0 <= share <= 1.0:
+        raise ServiceError(f"coverage rule: expected a share of the boxes from 0 to 1 (0 to 100 %), got {share}")
+    return float(share)
+
+
+def _check_decimals(decimals: int) -> int:
+    if not isinstance(decimals, int) or isinstance(decimals, bool) or not 0 <= decimals <= MAX_SHOWN_DECIMALS:
+        raise ServiceError(f"shown decimals: expected 0 to {MAX_SHOWN_DECIMALS}, got {decimals}")
+    return decimals
 
 
 def _check_window(opens_at: float | None, closes_at: float | None) -> None:
@@ -158,17 +190,28 @@ class Board:
 
     def add_phase(self, challenge: str, slug: str, *, dataset: str, split: str, task: str,
                   title: str | None = None, description: str = "", public: bool = True,
-                  rule: str = "best", max_per_day: int | None = 5, max_total: int | None = None,
-                  max_attempts: int | None = None, max_bytes: int = 50 << 20,
+                  rule: str = "best", max_per_day: int | None = 5, max_total: int | None = ...,
+                  max_attempts: int | None = ..., max_bytes: int = 50 << 20,
                   max_failed_per_day: int | None = DEFAULT_MAX_FAILED_PER_DAY,
                   data_root: str | None = None, gt_file: str | None = None,
                   opens_at: float | None = None, closes_at: float | None = None,
                   gt_public: bool = False, check_gt: bool = False,
                   private_videos: list[str] | None = None, reveal: str = "results",
-                  show_per_video: bool = False) -> int:
+                  show_per_video: bool = False, min_coverage: float | None = None,
+                  shown_decimals: int = DEFAULT_SHOWN_DECIMALS) -> int:
         """Add a phase. ``gt_public``: its ground truth is published (then plots drawn from it, the
-        yaw along the tracks, are shown); ``check_gt`` loads the ground truth first."""
+        yaw along the tracks, are shown); ``check_gt`` loads the ground truth first. With hidden
+        ground truth, ``max_total``, ``max_attempts`` and ``min_coverage`` default to the guard's
+        :data:`HIDDEN_GT_MAX_TOTAL`, :data:`HIDDEN_GT_MAX_ATTEMPTS` and :data:`HIDDEN_GT_MIN_COVERAGE`
+        (with public ground truth: no limit, no rule); ``None`` is no limit."""
         _check_slug(slug, "phase")
+        if max_total is ...:
+            max_total = None if gt_public else HIDDEN_GT_MAX_TOTAL
+        if max_attempts is ...:
+            max_attempts = None if gt_public else HIDDEN_GT_MAX_ATTEMPTS
+        min_coverage = _check_coverage((0.0 if gt_public else HIDDEN_GT_MIN_COVERAGE) if min_coverage is None
+                                       else min_coverage)
+        _check_decimals(shown_decimals)
         if task not in TASKS:
             raise ServiceError(f"task {task!r}: expected one of {', '.join(TASKS)}")
         if rule not in RULES:
@@ -197,7 +240,7 @@ class Board:
                 rule=rule, public=public, max_per_day=max_per_day, max_total=max_total,
                 max_attempts=max_attempts, max_bytes=max_bytes, opens_at=opens_at,
                 max_failed_per_day=max_failed_per_day, gt_public=gt_public, reveal=reveal,
-                show_per_video=show_per_video,
+                show_per_video=show_per_video, min_coverage=min_coverage, shown_decimals=shown_decimals,
                 private_videos=json.dumps(sorted(private_videos)) if private_videos else None,
                 closes_at=closes_at, score_version=1, created_at=_now())).inserted_primary_key[0]
 
@@ -212,6 +255,10 @@ class Board:
             _check_max_bytes(changes["max_bytes"])
         if "reveal" in changes and changes["reveal"] not in REVEALS:
             raise ServiceError(f"reveal {changes['reveal']!r}: expected one of {', '.join(REVEALS)}")
+        if "min_coverage" in changes:
+            _check_coverage(changes["min_coverage"])
+        if "shown_decimals" in changes:
+            _check_decimals(changes["shown_decimals"])
         if "title" in changes and not (changes["title"] or "").strip():
             raise ServiceError("title: expected some text")
         with db.write(self.engine) as c:
@@ -287,9 +334,7 @@ class Board:
         """Self-registration: a team awaiting the hosts' approval, its owner (``owner``: their name,
         1 to 100 characters; ``contact``: their e-mail) and the owner's token (shown once; it works
         once the team is approved)."""
-        owner = (owner or "").strip()
-        if not owner or len(owner) > 100:
-            raise ServiceError("owner's name: expected 1 to 100 characters")
+        owner = _check_name(owner, "owner's name")
         contact = _check_email(contact, "contact")
         tid = self.add_team(name, approved=False, contact=contact, owner=owner)
         return tid, self.issue_token(tid, label="registration")
@@ -303,10 +348,10 @@ class Board:
                                             expires_at=_now() + valid_s))
         return code
 
-    def start_recovery(self, team_name: str, email: str | None = None) -> tuple[str, str] | None:
-        """A one-time code (valid :attr:`RECOVERY_S` seconds) to replace one member's lost token:
-        ``(the member's e-mail, code)``; the member is the one with ``email``, or the team's owner
-        when none is given. None when the team or member is unknown or has no e-mail."""
+    def recovery_member(self, team_name: str, email: str | None = None) -> tuple | None:
+        """``(team, member)`` whose lost token a recovery request names: the approved team of that
+        name (ignoring case) and its member with ``email``, or its owner when none is given. None
+        when either is unknown or the member has no e-mail."""
         name = (team_name or "").strip().casefold()
         row = next((t for t in self.teams() if t.name.casefold() == name), None)
         if row is None or not row.approved:
@@ -315,9 +360,12 @@ class Board:
         m = next((m for m in self.members(row.id) if (m.email.casefold() == email if email else m.owner)), None)
         if m is None or not m.email:
             return None
+        return row, m
+
+    def recovery_code(self, team_id: int, member_id: int) -> str:
+        """A one-time code (valid :attr:`RECOVERY_S` seconds) that replaces the member's tokens."""
         with db.write(self.engine) as c:
-            code = self._new_code(c, row.id, m.id, self.RECOVERY_S)
-        return m.email, code
+            return self._new_code(c, team_id, member_id, self.RECOVERY_S)
 
     def finish_recovery(self, code: str) -> tuple[str, str, str]:
         """Use a recovery or invitation code once: the member's tokens are revoked and a new one
@@ -354,9 +402,7 @@ class Board:
             return list(c.execute(q.order_by(members.c.owner.desc(), members.c.id)))
 
     def _add_member(self, team_id: int, name: str, email: str) -> int:
-        name = (name or "").strip()
-        if not name or len(name) > 100:
-            raise ServiceError("member name: expected 1 to 100 characters")
+        name = _check_name(name, "member name")
         email = _check_email(email)
         with db.write(self.engine) as c:
             c.execute(select(teams.c.id).where(teams.c.id == team_id).with_for_update()).first()
@@ -412,17 +458,18 @@ class Board:
                  contact: str | None = None, owner: str | None = None) -> int:
         """A team and its owner (``owner``: the owner's name, default the team's; their e-mail is
         ``contact``)."""
-        name = (name or "").strip()
-        if not name or len(name) > 100:
-            raise ServiceError("team name: expected 1 to 100 characters")
+        name = _check_name(name, "team name")
+        if owner:
+            owner = _check_name(owner, "owner's name")
         if contact:
             contact = _check_email(contact, "contact")
+        key = name_key(name)
         with db.write(self.engine) as c:
             c.execute(select(teams.c.id).with_for_update()).all()      # PostgreSQL: one insert at a time
             for (other,) in c.execute(select(teams.c.name)):
-                if other.casefold() == name.casefold():
+                if name_key(other) == key:
                     raise ServiceError(f"team {name!r} exists already (as {other!r}; names are compared "
-                                       "ignoring case)")
+                                       "ignoring case, compatibility forms and look-alike characters)")
             tid = c.execute(insert(teams).values(name=name, baseline=baseline, created_at=_now(), approved=approved,
                                                  contact=contact)).inserted_primary_key[0]
             c.execute(insert(members).values(team_id=tid, name=((owner or "").strip() or name)[:100],
@@ -497,9 +544,22 @@ class Board:
             c.execute(insert(audit).values(at=_now(), actor=actor[:100], action=action[:64],
                                            detail=json.dumps(detail, default=str)))
 
-    def audit_log(self, limit: int = 200) -> list:
+    AUDIT_WHO = ("hosts", "teams", "all")
+
+    def audit_log(self, limit: int = 200, offset: int = 0, *, who: str = "all", action: str | None = None) -> list:
+        """Audit lines, newest first: ``who`` ``hosts`` (the CLI and admin tokens), ``teams``
+        (everything else: registrations, owners, members, recoveries) or ``all``; ``action``: only
+        that action. ``offset`` lines are skipped (paging)."""
+        host = or_(audit.c.actor == "cli", audit.c.actor.like("admin token %"))
+        q = select(audit)
+        if who == "hosts":
+            q = q.where(host)
+        elif who == "teams":
+            q = q.where(~host)
+        if action:
+            q = q.where(audit.c.action == action)
         with db.read(self.engine) as c:
-            return list(c.execute(select(audit).order_by(audit.c.id.desc()).limit(limit)))
+            return list(c.execute(q.order_by(audit.c.id.desc()).limit(limit).offset(offset)))
 
     def authenticate(self, token: str | None) -> Principal | None:
         if not token or len(token) > 200:
@@ -547,7 +607,7 @@ class Board:
             self._check_window(ph, now)
             with db.read(self.engine) as c:     # refuse early, before storing anything
                 self._check_limits(c, ph, team_id, now)
-                self._check_storage(c, team_id, storage_quota, size, lambda: self.files.hash_file(src))
+                self._check_storage(c, team_id, storage_quota, size)
         try:
             if kind == "zip":
                 check_zip(src, max_uncompressed=max(ph.max_bytes * 20, 1 << 26))
@@ -563,7 +623,7 @@ class Board:
                 c.execute(select(teams.c.id).where(teams.c.id == team_id).with_for_update()).first()
                 if not by_host:
                     self._check_limits(c, ph, team_id, now)
-                    self._check_storage(c, team_id, storage_quota, size, sha)
+                    self._check_storage(c, team_id, storage_quota, size)
                 return c.execute(insert(submissions).values(
                     phase_id=phase_id, team_id=team_id, member_id=member_id, created_at=now,
                     filename=display_filename(filename),
@@ -575,9 +635,8 @@ class Board:
 
     def check_can_submit(self, ph, team_id: int, storage_quota: int | None = None) -> tuple[int, int] | None:
         """Refuse now what :meth:`submit` would refuse for the phase's window and the team's limits;
-        with a storage quota, ``(bytes the team stores, largest upload that may still be accepted)``:
-        the room left, or the team's largest stored file where that is more (an identical re-upload
-        needs no room). None: no quota."""
+        with a storage quota, ``(bytes the team stores, largest upload that may still be accepted)``.
+        None: no quota."""
         now = _now()
         self._check_window(ph, now)
         with db.read(self.engine) as c:
@@ -585,7 +644,7 @@ class Board:
             if storage_quota is None:
                 return None
             used = self._team_storage(c, team_id)
-            room = max(storage_quota - used, self._largest_stored(c, team_id))
+            room = storage_quota - used
         if room <= 0:
             raise ServiceError(storage_refusal(used, storage_quota), 413)
         return used, room
@@ -598,36 +657,24 @@ class Board:
     @classmethod
     def _team_storage(cls, c, team_id: int) -> int:
         s = submissions.c
-        q = select(s.sha256, s.size).where(s.team_id == team_id, cls._counted(s)).distinct()
-        return int(c.execute(select(func.coalesce(func.sum(q.subquery().c.size), 0))).scalar_one())
-
-    @classmethod
-    def _largest_stored(cls, c, team_id: int) -> int:
-        s = submissions.c
-        return int(c.execute(select(func.coalesce(func.max(s.size), 0))
+        return int(c.execute(select(func.coalesce(func.sum(s.size), 0))
                              .where(s.team_id == team_id, cls._counted(s))).scalar_one())
 
     def team_storage(self, team_id: int) -> int:
-        """Bytes of the files a team has stored (each file once, however often uploaded; its failed
-        submissions' files until they are deleted; not the hosts' submissions for it)."""
+        """Bytes a team's uploads count against its quota: every upload, the same file uploaded again
+        included (each one is a stored submission with its own results); its failed submissions'
+        until their files are deleted; not the hosts' submissions for it."""
         with db.read(self.engine) as c:
             return self._team_storage(c, team_id)
 
-    def _check_storage(self, c, team_id: int, quota: int | None, size: int, sha=None) -> None:
-        """The quota's one rule: an upload is accepted when the team stores this very file already
-        (it adds no bytes), or when the team's stored bytes plus its size are at most the quota.
-        ``sha``: the file's SHA-256, or a function that computes it (called only near the limit)."""
+    def _check_storage(self, c, team_id: int, quota: int | None, size: int) -> None:
+        """The quota's one rule: an upload is accepted when the team's stored bytes plus its size
+        are at most the quota."""
         if quota is None:
             return
         used = self._team_storage(c, team_id)
-        if used + size <= quota:
-            return
-        sha = sha() if callable(sha) else sha
-        s = submissions.c
-        if sha is not None and c.execute(select(s.id).where(s.team_id == team_id, s.sha256 == sha,
-                                                            self._counted(s)).limit(1)).first():
-            return
-        raise ServiceError(storage_refusal(used, quota, size), 413)
+        if used + size > quota:
+            raise ServiceError(storage_refusal(used, quota, size), 413)
 
     def _drop_unreferenced(self, sha: str) -> None:
         with db.read(self.engine) as c:
@@ -750,38 +797,6 @@ class Board:
             rows = c.execute(select(submissions.c.status, func.count()).group_by(submissions.c.status))
             return {s: n for s, n in rows}
 
-    # ---- visibility ------------------------------------------------------------------------
-    @staticmethod
-    def can_view(who: Principal | None, sub, ph) -> bool:
-        """Results of a submission: its team, the hosts, and everyone once the phase is public
-        (unless the hosts' reveal rule is ``board``: then only the leaderboard becomes public)."""
-        if who is not None and (who.admin or who.team_id == sub.team_id):
-            return True
-        return bool(ph.public) and ph.reveal == "results" and sub.status == "finished"
-
-    @staticmethod
-    def shows_private_part(who: Principal | None, ph) -> bool:
-        """The private part's scores of a split phase: the hosts, and everyone once final."""
-        return bool(ph.final) or (who is not None and who.admin)
-
-    @staticmethod
-    def can_download(who: Principal | None, sub) -> bool:
-        """The uploaded file itself: its team and the hosts only (while it is kept)."""
-        return who is not None and (who.admin or who.team_id == sub.team_id) and sub.file_deleted_at is None
-
-    @staticmethod
-    def shows_per_video(who: Principal | None, ph) -> bool:
-        """May ``who`` see a submission's per-video scores (table, ``per_video`` of the results, the
-        per-video plot)? Per-video scores of hidden ground truth help probe it one video at a time,
-        so teams see only the aggregates unless the ground truth is public, the hosts chose to show
-        them (``show_per_video``), or the phase was revealed with its result pages (reveal rule
-        ``results``; for a split test set, the final reveal). The hosts always see them."""
-        if who is not None and who.admin:
-            return True
-        if ph.gt_public or ph.show_per_video:
-            return True
-        return bool(ph.public) and ph.reveal == "results" and (not ph.private_videos or bool(ph.final))
-
     # ---- leaderboard -----------------------------------------------------------------------
     def _add_uncertainty(self, rows: list, key: str, private: bool) -> None:
         """Give each ranked row ``interval`` (its 95 % interval of the first ranking metric ``key``)
@@ -807,12 +822,14 @@ class Board:
             row["vs_above"] = None if above is None else self.separation.compare(above, scores, key)
             above = scores
 
-    def leaderboard(self, phase_id: int, part: str | None = None) -> dict:
+    def leaderboard(self, phase_id: int, part: str | None = None, decimals: int | None = None) -> dict:
         """``{"phase", "columns", "ranking", "rows"}``: one row per team (per method for baseline
         teams): the finished submission the team selected, else its best or latest by the phase's
         rule; equal keys share a rank. A frozen phase ranks only submissions made before the freeze.
         A split phase ranks its public part's scores until it is final, then the private part's
-        (``part``: ``"public"`` or ``"private"`` to choose, for the hosts)."""
+        (``part``: ``"public"`` or ``"private"`` to choose, for the hosts). ``decimals`` (the guard of
+        hidden ground truth, :func:`~boatbench.leaderboard.visibility.shown_decimals`): rows carry
+        only the ranking metrics rounded so, are chosen and ranked by those, and have no intervals."""
         ph = self.phase(phase_id)
         rules = ranking.ranking(ph.task)
         with db.read(self.engine) as c:
@@ -829,7 +846,7 @@ class Board:
         n_by_group: dict[tuple, int] = {}
         final = bool(ph.private_videos) and (ph.final if part is None else part == "private")
         for r in rows:
-            m = json.loads((r.private_metrics if final else r.metrics) or "{}")
+            m = visibility.shown_metrics(json.loads((r.private_metrics if final else r.metrics) or "{}"), ph, decimals)
             entry = {"submission_id": r.id, "team": r.name, "team_id": r.team_id, "baseline": bool(r.baseline),
                      "method": r.method, "submitted_at": r.created_at, "metrics": m,
                      "_key": ranking.sort_key(m, rules)}
@@ -851,7 +868,11 @@ class Board:
             e = {k: v for k, v in e.items() if k not in ("_key", "_group")} | {"n_submissions": n_by_group[e["_group"]]}
             e["rank"] = rank
             out.append(e)
-        self._add_uncertainty(out, rules[0][0], final)
+        if decimals is None:
+            self._add_uncertainty(out, rules[0][0], final)
+        else:
+            for row in out:
+                row["interval"] = row["vs_above"] = None
         ms = [e["metrics"] for e in out]
         return {"phase": ph, "ranking": rules, "columns": ranking.columns(ph.task, ms),
                 "part": ("private" if final else "public") if ph.private_videos else None,

@@ -46,17 +46,6 @@ class BlobStore:
             raise
         return digest
 
-    @staticmethod
-    def hash_file(src: BinaryIO, chunk: int = 1 << 20) -> str:
-        """The SHA-256 (hex) a file would be stored under, read from its start in chunks; the
-        file is left at its start."""
-        src.seek(0)
-        h = hashlib.sha256()
-        while block := src.read(chunk):
-            h.update(block)
-        src.seek(0)
-        return h.hexdigest()
-
     def put_file(self, src: BinaryIO, chunk: int = 1 << 20) -> tuple[str, int]:
         """Store the rest of ``src`` (read in chunks, never whole in memory); ``(sha256, bytes)``."""
         self.root.mkdir(parents=True, exist_ok=True)

@@ -54,6 +54,11 @@ phases = Table(
     Column("frozen_at", Float, nullable=True),    # leaderboard shows submissions before this time only
     # True: teams see per-video scores even while the ground truth is hidden (the host's choice)
     Column("show_per_video", Boolean, nullable=False, server_default=false()),
+    # The guard of hidden ground truth (boatbench.leaderboard.visibility): the least share of the
+    # split's boxes a yaw submission must predict to be scored (0..1), and the decimals of the
+    # ranking metrics teams see until the final reveal.
+    Column("min_coverage", Float, nullable=False, server_default="0"),
+    Column("shown_decimals", Integer, nullable=False, server_default="1"),
     UniqueConstraint("challenge_id", "slug", name="uq_phase_slug"),
 )
 
@@ -158,4 +163,21 @@ audit = Table(
     Column("actor", String(100), nullable=False),     # "cli", or "admin token <id>"
     Column("action", String(64), nullable=False),
     Column("detail", Text, nullable=False),           # JSON
+)
+
+# Mail waits here and is sent outside the request path (boatbench.leaderboard.mail.MailSender), so
+# that an answer takes the same time whether a mail follows or not.
+mail_outbox = Table(
+    "mail_outbox", metadata,
+    Column("id", Integer, primary_key=True),
+    Column("kind", String(16), nullable=False),          # recovery | invite
+    Column("created_at", Float, nullable=False),
+    Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=True),   # invites: the inviter
+    Column("recipient", String(200), nullable=True),     # invites: given; recoveries: found when sent
+    Column("request", Text, nullable=False),             # JSON: recovery {team, email}; invite {subject, body}
+    Column("claimed_at", Float, nullable=True),
+    Column("done_at", Float, nullable=True),
+    Column("outcome", String(16), nullable=True),        # sent | unknown | limited | failed
+    Index("ix_mail_outbox_done", "done_at"),
+    Index("ix_mail_outbox_recipient", "recipient", "created_at"),
 )

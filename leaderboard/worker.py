@@ -9,6 +9,7 @@ checks it again.
 
 from __future__ import annotations
 
+import json
 import logging
 import os
 import signal
@@ -20,6 +21,8 @@ import traceback
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from boatbench.leaderboard import jobs, ranking
 from boatbench.leaderboard.uncertainty import add_intervals
@@ -99,7 +102,36 @@ def score_file(data: bytes, filename: str, kind: str, *, dataset: str, split: st
     if results.get("task") not in (None, task):
         raise Rejected([f"{name}: /task: this phase takes {task!r} submissions (expected \"{task}\", "
                         f"got \"{results.get('task')}\")"])
+    bound_free_form(results, name)
     return results
+
+
+#: The stored result of a submission is bounded: its free-form part, the ``method`` object the file
+#: brings, is refused past this many bytes of JSON; a warning longer than MAX_WARNING_CHARS (one
+#: quoting the file's own key names, say) is cut, and at most MAX_WARNINGS are kept.
+MAX_METHOD_BYTES = 4096
+MAX_WARNING_CHARS = 300
+MAX_WARNINGS = 20
+
+
+def bound_free_form(results: dict, name: str) -> None:
+    """Refuse a ``method`` over :data:`MAX_METHOD_BYTES` (:class:`Rejected`), a method name with an
+    invisible or bidirectional control character, and cut the warnings to their bounds."""
+    from boatbench.leaderboard.names import NameRefused, check_display_name
+
+    size = len(json.dumps(results.get("method") or {}, ensure_ascii=False).encode())
+    if size > MAX_METHOD_BYTES:
+        raise Rejected([f"{name}: /method: {size} bytes of JSON (expected at most {MAX_METHOD_BYTES}: a name, "
+                        "a short description and a few settings)"])
+    try:
+        check_display_name(method_name(results), "/method/name")
+    except NameRefused as exc:
+        raise Rejected([f"{name}: {exc}"]) from None
+    warnings = [w if len(w) <= MAX_WARNING_CHARS else w[:MAX_WARNING_CHARS - 3] + "..."
+                for w in results.get("warnings") or []]
+    if len(warnings) > MAX_WARNINGS:
+        warnings = warnings[:MAX_WARNINGS - 1] + [f"... and {len(warnings) - MAX_WARNINGS + 1} more warnings"]
+    results["warnings"] = warnings
 
 
 @dataclass
@@ -116,27 +148,47 @@ class Scored:
     private: tuple[dict, bytes] | None = None
 
 
-def score_job(data: bytes, filename: str, kind: str, *, gt, private_videos=None, **kw) -> Scored:
-    """Everything a job computes: the whole file scored (its check), for a split test set each
-    part scored on its own, and the intervals and per-video scores of what is stored. Raises
-    :class:`Rejected`."""
+def check_coverage(results: dict, details: dict, min_coverage: float) -> None:
+    """The phase's coverage rule: a yaw file that predicts fewer than ``min_coverage`` of the split's
+    labelled boxes is refused (:class:`Rejected`). The line says the rule, not the file's share: the
+    share would count the hidden labels."""
+    if results.get("task") != "yaw" or min_coverage <= 0:
+        return
+    stats = details["yaw_stats"]
+    covered = int(np.count_nonzero(~np.isnan(stats.pred)))
+    if covered < min_coverage * len(stats):
+        pct = f"{100.0 * min_coverage:g}"
+        raise Rejected([f"/predictions: fewer than {pct} % of the boxes of {results.get('dataset')} "
+                        f"{results.get('split')} are predicted; this phase scores a file only when it predicts at "
+                        f"least {pct} % of them (a box without a prediction counts as 180 degrees off)"])
+
+
+def part_results(results: dict, details: dict, names: list[str]) -> tuple[dict, dict]:
+    """The results and statistics of the videos ``names`` of a scored file (a part of a split test
+    set), derived from its per-video statistics by :func:`boatbench.scoring.scorer.score_videos`
+    (the metrics declare their statistics, so any set of videos combines):
+    the file is read and resolved once, and its warnings are the whole file's, so a part never
+    fails and never tells which videos it holds."""
+    from boatbench.scoring.scorer import score_videos
+
+    scored, part = score_videos(results, details, names, breakdowns="breakdowns" in results)
+    out = dict(results, per_video={n: results["per_video"][n] for n in names}, **scored)
+    return out, part
+
+
+def score_job(data: bytes, filename: str, kind: str, *, gt, private_videos=None, min_coverage: float = 0.0,
+              **kw) -> Scored:
+    """Everything a job computes: the file scored once (its check, the phase's coverage rule), for a
+    split test set each part derived from that scoring by masks, and the intervals and per-video
+    scores of what is stored. Raises :class:`Rejected`."""
     details: dict = {}
     results = score_file(data, filename, kind, details=details, gt=gt, **kw)
+    check_coverage(results, details, min_coverage)
     if not private_videos:
         return Scored(results, details, add_intervals(results, details))
-    parts = {}
     hidden = set(private_videos)
-    for part, names in (("public", [v for v in gt.videos if v not in hidden]),
-                        ("private", [v for v in gt.videos if v in hidden])):
-        subset = gt.subset(names)
-        part_details: dict = {}
-        try:
-            part_results = score_file(submission_part(data, kind, subset, names), filename, kind,
-                                      details=part_details, gt=subset, **kw)
-        except Rejected as exc:
-            raise Rejected([f"({part} part of the test set) {line}" for line in exc.lines]) from None
-        parts[part] = (part_results, part_details)
-    public, private = parts["public"], parts["private"]
+    public = part_results(results, details, [v for v in gt.videos if v not in hidden])
+    private = part_results(results, details, [v for v in gt.videos if v in hidden])
     return Scored(public[0], public[1], add_intervals(*public), (private[0], add_intervals(*private)))
 
 
@@ -221,39 +273,6 @@ def _die_with_parent(sig: int) -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, sig)   # PR_SET_PDEATHSIG
     except (OSError, AttributeError):
         pass
-
-
-def submission_part(data: bytes, kind: str, gt, videos) -> bytes:
-    """The submission restricted to ``videos``: a JSON file's predictions of boxes in those videos
-    (by ``video``, else by ``annotation_id``), or a MOT zip's files of those videos."""
-    import io
-    import json
-    import zipfile
-    from pathlib import PurePosixPath
-
-    videos = set(videos)
-    if kind == "zip":
-        out = io.BytesIO()
-        with zipfile.ZipFile(io.BytesIO(data)) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
-            for info in src.infolist():
-                p = PurePosixPath(info.filename)
-                if p.suffix.lower() == ".txt" and not p.name.startswith(".") and p.stem not in videos:
-                    continue
-                dst.writestr(info, src.read(info))
-        return out.getvalue()
-    doc = json.loads(data)
-    video_of = {int(a): v.name for v in gt for a in v.boxes.ann_id.tolist() if a >= 0}
-
-    def keep(p) -> bool:
-        if not isinstance(p, dict):
-            return True
-        if "video" in p:
-            return p["video"] in videos
-        a = p.get("annotation_id")
-        return isinstance(a, int) and video_of.get(a) in videos
-
-    doc["predictions"] = [p for p in doc.get("predictions") or [] if keep(p)]
-    return json.dumps(doc).encode()
 
 
 def _strip(line: str, folder: str) -> str:
@@ -413,7 +432,7 @@ class Worker:
                 done = score_limited(
                     data, job.filename, job.kind, timeout_s=self.job_timeout_s, memory_mb=self.job_memory_mb,
                     hold_s=self.hold_s, dataset=job.dataset, split=job.split, task=job.task, gt=gt,
-                    private_videos=job.private_videos)
+                    private_videos=job.private_videos, min_coverage=job.min_coverage)
             except (Rejected, TooCostly) as exc:
                 self._fail(job, exc.lines)
                 return

@@ -104,17 +104,19 @@ def _ground_truth_strings(data_root: Path, split: str) -> list[str]:
 
 def test_a_private_phase_never_shows_its_ground_truth(site, data_root):
     c, alpha = site["client"], site["tokens"]["alpha"]
-    truth = labelled_annotations(data_root, "test")[:4]          # the attack: 4 predictions only
+    truth = labelled_annotations(data_root, "test")              # a probe covering the split (the rule)
     doc = {"dataset": "synth-uav", "split": "test", "task": "yaw", "method": {"name": "probe"},
            "predictions": [{"annotation_id": a["id"], "yaw": (a["yaw"] + 5.0) % 360} for a in truth]}
     sid = _upload(site, alpha, site["test"], json.dumps(doc).encode()).json()["id"]
     body = wait_status(c, sid, headers=_auth(alpha))
     assert body["status"] == "finished"
     end = time.monotonic() + 90
-    while not body["plots"] and time.monotonic() < end:     # the other plots are drawn ...
+    host = c.get(f"/api/submissions/{sid}", headers=_auth(site["admin"])).json()
+    while not host["plots"] and time.monotonic() < end:     # the other plots are drawn ...
         time.sleep(0.3)
-        body = c.get(f"/api/submissions/{sid}", headers=_auth(alpha)).json()
-    assert body["plots"] and "tracks" not in body["plots"]   # ... the ground truth's never
+        host = c.get(f"/api/submissions/{sid}", headers=_auth(site["admin"])).json()
+    assert host["plots"] and "tracks" not in host["plots"]   # ... the ground truth's never
+    assert c.get(f"/api/submissions/{sid}", headers=_auth(alpha)).json()["plots"] == []   # guarded: none
     with _board(site) as b, b.engine.connect() as conn:
         stored = json.loads(conn.execute(select(submissions.c.plots).where(submissions.c.id == sid)).scalar())
     assert "tracks" not in stored and stored                 # not even stored
@@ -446,7 +448,7 @@ def test_a_jobs_parts_and_intervals_are_computed_under_its_limits(data_root):
     that are stored) runs in the one limited child: what comes back is final, and a job over the
     memory or time limit fails with the limit's line."""
     from boatbench.leaderboard.uncertainty import load_scores
-    from boatbench.leaderboard.worker import TooCostly, load_ground_truth, score_file, score_limited, submission_part
+    from boatbench.leaderboard.worker import TooCostly, load_ground_truth, score_file, score_limited
     from boatbench.scoring import intervals as iv
 
     # a split tracking phase's big zip, from a fresh process as a worker is (the address-space limit
@@ -469,9 +471,12 @@ def test_a_jobs_parts_and_intervals_are_computed_under_its_limits(data_root):
     done = score_limited(data, "s.json", "json", timeout_s=120, memory_mb=1024, private_videos=["uav-test-001"], **kw)
     for results, scores, names in ((done.results, done.scores, ["uav-test-000"]),
                                    (done.private[0], done.private[1], ["uav-test-001"])):
-        subset = gt.subset(names)       # the reference: the public scorer on the part, intervals from it
+        subset = gt.subset(names)       # the reference: the public scorer on the part's boxes, intervals from it
+        ids = {int(a) for n in names for a in subset.videos[n].boxes.ann_id.tolist()}
+        doc = json.loads(data)
+        doc["predictions"] = [p for p in doc["predictions"] if p["annotation_id"] in ids]
         ref_details: dict = {}
-        ref = score_file(submission_part(data, "json", subset, names), "s.json", "json", dataset="synth-uav",
+        ref = score_file(json.dumps(doc).encode(), "s.json", "json", dataset="synth-uav",
                          split="test", task="yaw", gt=subset, details=ref_details)
         assert results["metrics"] == ref["metrics"] and results["per_video"] == ref["per_video"]
         assert results["intervals"] == iv.bootstrap_intervals(iv.video_scores(ref, ref_details), resamples=2000, seed=0)
@@ -593,6 +598,36 @@ def test_a_worker_survives_a_database_outage(tmp_path, data_root):
         server.stop()
         proxy.close()
         d.drop()
+
+
+def test_wrong_tokens_behind_a_shared_proxy_never_lock_out_a_valid_token(tmp_path, data_root):
+    """Every client behind one reverse proxy (or NAT) has its address: an attacker's wrong tokens
+    get 429 past the limit, a valid team or admin token from that address never does (API,
+    sign-in cookie, upload)."""
+    d = Database("sqlite", tmp_path)
+    info = setup_challenge(d.url, tmp_path / "files", data_root)
+    server = Server(d.url, tmp_path / "files", workers=0)
+    host, port = server.base.split("//")[1].split(":")
+    proxy = Outage((host, int(port)))            # a plain TCP proxy on loopback, never cut here
+    base = f"http://127.0.0.1:{proxy.port}"
+    alpha, admin = info["tokens"]["alpha"], info["admin"]
+    try:
+        with httpx.Client(base_url=base, timeout=30) as c:
+            codes = [c.get("/api/submissions/1", headers=_auth(f"bbt_guess{i}")).status_code for i in range(40)]
+            assert codes[:30] == [401] * 30 and set(codes[30:]) == {429}
+            for tok in (alpha, admin):
+                assert c.get(f"/api/phases/{info['dev']}/submissions", headers=_auth(tok)).status_code == 200
+            r = c.post(f"/api/phases/{info['dev']}/submissions", headers=_auth(alpha),
+                       files={"file": ("s.json", yaw_submission(data_root, "val", 0.0))})
+            assert r.status_code == 201, r.text
+            assert c.get("/api/submissions/1", headers=_auth("bbt_still-guessing")).status_code == 429
+        with httpx.Client(base_url=base, timeout=30, cookies={"bb_token": alpha}) as team:
+            assert team.get("/team").status_code == 200
+        with httpx.Client(base_url=base, timeout=30, cookies={"bb_token": "bbt_guess-cookie"}) as guess:
+            assert guess.get(f"/phases/{info['dev']}").status_code == 429
+    finally:
+        proxy.close()
+        server.stop()
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

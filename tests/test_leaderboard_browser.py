@@ -206,8 +206,9 @@ def open_site(tmp_path_factory, data_root):
 
 def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     """Host creates a phase with a deadline and a split test set; a team registers, is approved,
-    uploads, sees its public-part score only; the deadline passes; the host reveals the final
-    ranking, which shows the private part's scores."""
+    its owner invites a member, who joins by the link and uploads; the team sees its public-part
+    score only (rounded ranking metrics: hidden ground truth); the deadline passes; the host
+    reveals the final ranking, which shows the private part's scores."""
     import json
     import time
 
@@ -245,6 +246,18 @@ def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     team.fill("input[name=token]", token)
     team.click("form.submit button[type=submit]")
     team.wait_for_url(re.compile(rf"/phases/{pid}$"))
+    # the owner invites a member (no mail server here: the link is shown once), who joins by it
+    team.goto(f"{base}/team")
+    team.fill("form[action='/team/invite'] input[name=name]", "Nils Dock")
+    team.fill("form[action='/team/invite'] input[name=email]", "nils@harbour.example")
+    team.click("form[action='/team/invite'] button[type=submit]")
+    link = team.locator("#invite-link").inner_text().strip()
+    member = browser.new_context().new_page()
+    member.goto(link)
+    member.click("#accept")
+    assert member.locator("#token").inner_text().startswith("bbt_")       # and signed in with it
+    team = member                                                          # Nils uploads for the team
+    team.goto(f"{base}/phases/{pid}")
     assert "closes " in team.locator("#window").inner_text()
     ann = json.loads((data_root / "synth-uav" / "annotations" / "instances_test.json").read_text())
     names = {v["id"]: v["name"] for v in ann["videos"]}
@@ -260,7 +273,9 @@ def test_a_whole_challenge(browser, open_site, data_root, tmp_path, capsys):
     result_url = team.url
     assert _wait_final(team) == "finished"
     assert re.search(r"yaw\.acc30\s+100\.00", team.locator("#metrics").inner_text())   # the public part
-    assert team.locator("#private-metrics").count() == 0
+    assert "mean_error" not in team.locator("#metrics").inner_text()                   # the guard
+    assert "rounded to 1 decimal," in team.locator("#scores-guarded").inner_text()
+    assert team.locator("#private-metrics").count() == 0 and team.locator("#member").inner_text() == "Nils Dock"
     team.goto(f"{base}/phases/{pid}")
     assert team.locator("table.board").count() == 0 and "public part of the test set" in team.content()
     time.sleep(max(closes - time.time() + 0.5, 0))                                      # the deadline passes

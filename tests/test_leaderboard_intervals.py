@@ -207,15 +207,20 @@ def split_board(request, tmp_path_factory, data_root):
 def test_private_part_intervals_appear_only_after_the_final_reveal(split_board):
     c, pid = split_board["client"], split_board["phase"]
     alpha = _auth(split_board["tokens"]["alpha"])
-    rows = c.get(f"/api/phases/{pid}/leaderboard").json()["rows"]
+    hosts = _auth(split_board["hosts"].issue_token(admin=True))
+    rows = c.get(f"/api/phases/{pid}/leaderboard", headers=hosts).json()["rows"]
     assert [r["method"] for r in rows] == ["public-right", "private-right"]
     assert rows[0]["interval"] == [100.0, 100.0] and rows[1]["interval"] == [0.0, 0.0]
     assert rows[1]["vs_above"]["separated"] is True
-    mine = c.get(f"/api/submissions/{split_board['ids']['alpha']}", headers=alpha).json()
-    assert "private_results" not in mine and mine["results"]["intervals"]["yaw"]["acc30"] == [100.0, 100.0]
-    table = list(csv.DictReader(io.StringIO(c.get(f"/phases/{pid}/leaderboard.csv").text)))
+    host_view = c.get(f"/api/submissions/{split_board['ids']['alpha']}", headers=hosts).json()
+    assert host_view["results"]["intervals"]["yaw"]["acc30"] == [100.0, 100.0]
+    table = list(csv.DictReader(io.StringIO(c.get(f"/phases/{pid}/leaderboard.csv", headers=hosts).text)))
     assert [(t["method"], t["yaw.acc30 interval low"]) for t in table] == [("public-right", "100.0"),
                                                                           ("private-right", "0.0")]
+    # hidden ground truth: until the final reveal teams and the public see no interval (the guard)
+    assert [r["interval"] for r in c.get(f"/api/phases/{pid}/leaderboard").json()["rows"]] == [None, None]
+    mine = c.get(f"/api/submissions/{split_board['ids']['alpha']}", headers=alpha).json()
+    assert "private_results" not in mine and "intervals" not in mine["results"]
     split_board["hosts"].edit_phase(pid, final=True)
     rows = c.get(f"/api/phases/{pid}/leaderboard").json()["rows"]
     assert [r["method"] for r in rows] == ["private-right", "public-right"]

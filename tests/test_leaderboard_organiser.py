@@ -158,7 +158,7 @@ def test_a_split_test_set_ranks_the_public_part_until_the_final_reveal(site, dat
     assert mine["status"] == "finished", mine
     assert (mine["metrics"]["yaw.acc30"], mine["metrics"]["yaw.median_error"]) == (100.0, 0.0)
     # hidden ground truth: the team sees the aggregates only, the hosts the public part's videos
-    assert "private_metrics" not in mine and mine["results"]["per_video"] == {} and mine["per_video_withheld"]
+    assert "private_metrics" not in mine and "per_video" not in mine["results"] and mine["per_video_withheld"]
     host = c.get(f"/api/submissions/{sid}", headers=_auth(site["admin"])).json()
     assert set(host["results"]["per_video"]) == {"uav-test-000"}
     assert host["private_metrics"]["yaw.acc30"] == 0.0

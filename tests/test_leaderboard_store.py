@@ -35,7 +35,7 @@ def _j(n) -> bytes:
 
 def _phase(b: Board, **kw) -> int:
     b.create_challenge("c", "C")
-    args = dict(dataset="synth-uav", split="val", task="yaw", max_per_day=None)
+    args = dict(dataset="synth-uav", split="val", task="yaw", max_per_day=None, max_total=None, max_attempts=None)
     args.update(kw)
     return b.add_phase("c", "dev", **args)
 

@@ -334,8 +334,8 @@ def test_a_database_of_the_old_schema_keeps_its_tokens_as_the_owners(backend, tm
                 assert (who.team_id, who.member_id, who.member_name, who.owner) == (tid, m.id, name, True)
                 assert (m.email, m.owner) == ((f"{name}@old.example" if tid == 1 else ""), True)
                 assert board.submission(tid).member_name == name
-            assert board.start_recovery("alpha")[0] == "alpha@old.example"
-            assert board.start_recovery("bravo") is None          # no e-mail: nothing to mail
+            assert board.recovery_member("alpha")[1].email == "alpha@old.example"
+            assert board.recovery_member("bravo") is None          # no e-mail: nothing to mail
             assert board.phase(1).show_per_video is False
             # the old team works as a team of members now
             mid, tok = board.add_member("bravo", "Bea", "bea@bravo.example")
@@ -509,9 +509,10 @@ def _junk_of(i: int, total: int) -> bytes:
     return head + bytes([97 + i % 26]) * (total - len(head) - len(tail)) + tail
 
 
-def test_the_quota_is_exact_and_a_stored_file_uploaded_again_is_free(site, capsys):
-    """One rule before and after hashing: accepted when the team stores the very file already, or
-    when its stored bytes plus the upload are at most the quota."""
+def test_the_quota_is_exact_and_a_file_uploaded_again_counts_again(site, capsys):
+    """One rule before and after reading the body: accepted when the team's counted bytes plus the
+    upload are at most the quota; every upload counts, the same file again included (each one is
+    a submission whose results are stored)."""
     quota = QUOTA_MB << 20
     c = site["client"]
     _cli(capsys, "add-team", "edge", *site["db"])
@@ -530,26 +531,21 @@ def test_the_quota_is_exact_and_a_stored_file_uploaded_again_is_free(site, capsy
         assert b.team_storage(team_id) == quota
     finally:
         b.close()
-    # full: a file the team stores is free again (API, page form, the library), a new byte is not
-    r = _upload(site, tok, pid, a)
-    assert r.status_code == 201, r.text
-    r = c.post(f"/phases/{pid}/submit", headers=_cookie(tok), files={"file": ("again.json", exact, "application/json")})
-    assert r.status_code == 303 and re.search(r"/submissions/\d+$", r.headers["location"])
-    for data in (_junk_of(3, 100), a[:-2] + b"9}"):           # a small new file; one byte changed
+    # full: the same file again is refused like a new one (API, page form, the library)
+    for data in (a, _junk_of(3, 100)):
         r = _upload(site, tok, pid, data)
         assert r.status_code == 413 and "your team stores 1.0 MiB of its 1.0 MiB" in r.json()["error"]
-    r = c.post(f"/phases/{pid}/submit", headers=_cookie(tok), files={"file": ("new.json", _junk_of(4, 100), "application/json")})
+    r = c.post(f"/phases/{pid}/submit", headers=_cookie(tok), files={"file": ("again.json", exact, "application/json")})
     assert r.status_code == 413 and "storage quota" in r.text
     b = Board(site["url"], site["storage"], migrate=False)
     try:
         member = b.members(team_id)[0].id
-        assert b.submit(pid, team_id, "lib.json", a, member_id=member, storage_quota=quota) > 0
         with pytest.raises(ServiceError, match="storage quota") as exc:
-            b.submit(pid, team_id, "lib.json", _junk_of(5, 1), member_id=member, storage_quota=quota)
+            b.submit(pid, team_id, "lib.json", a, member_id=member, storage_quota=quota)
         assert exc.value.status == 413
         assert b.team_storage(team_id) == quota
         with b.engine.connect() as conn:                         # refused files were not kept
-            shas = set(conn.execute(select(submissions.c.sha256).where(submissions.c.team_id == team_id)).scalars())
+            shas = list(conn.execute(select(submissions.c.sha256).where(submissions.c.team_id == team_id)).scalars())
         assert len(shas) == 2
     finally:
         b.close()
@@ -593,9 +589,9 @@ def test_hidden_ground_truth_shows_teams_aggregates_only(site, capsys):
         return body, page, plot
 
     body, page, plot = team_view()
-    assert body["metrics"]["yaw.median_error"] == pytest.approx(12.0)     # the aggregates stay
-    assert body["results"]["per_video"] == {} and body["per_video_withheld"] is True
-    assert "per_video" not in body["plots"] and "error_histogram" in body["plots"] and plot == 404
+    assert body["metrics"]["yaw.median_error"] == pytest.approx(12.0)     # the ranking metrics stay, rounded
+    assert "per_video" not in body["results"] and body["per_video_withheld"] is True
+    assert body["plots"] == [] and plot == 404                           # guarded: no plot at all
     assert 'id="per-video-withheld"' in page and 'id="per-video"' not in page
     videos = list(host["results"]["per_video"])
     assert not any(v in page or v in json.dumps(body) for v in videos)
@@ -606,9 +602,12 @@ def test_hidden_ground_truth_shows_teams_aggregates_only(site, capsys):
     assert c.get(f"/api/phases/{pid}").json()["show_per_video"] is True
     assert _cli(capsys, "edit-phase", str(pid), "--hide-per-video", *db)[0] == 0
     assert team_view()[0]["per_video_withheld"] is True
-    # ... and revealing the results (the phase's reveal rule is "results") shows them to everyone
+    # ... revealing the board keeps the guard; the final reveal (the phase's reveal rule is
+    # "results") shows them to everyone
     assert _cli(capsys, "reveal", str(pid), *db)[0] == 0
     try:
+        assert team_view()[0]["per_video_withheld"] is True
+        assert _cli(capsys, "reveal", str(pid), "--final", *db)[0] == 0
         body, page, plot = team_view()
         assert body["results"]["per_video"] == host["results"]["per_video"] and plot == 200
         anyone = c.get(f"/api/submissions/{sid}").json()

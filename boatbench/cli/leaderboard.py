@@ -92,6 +92,24 @@ def _positive(text: str) -> float:
     return v
 
 
+def _percent(text: str) -> float:
+    """``--min-coverage``: a percentage from 0 to 100, returned as a share (0..1)."""
+    try:
+        v = float(text.rstrip("%"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a percentage from 0 to 100, got {text!r}") from None
+    if not 0.0 <= v <= 100.0:
+        raise argparse.ArgumentTypeError(f"expected a percentage from 0 to 100, got {text}")
+    return v / 100.0
+
+
+def _decimals(text: str) -> int:
+    v = _count(text, "a whole number of decimals")
+    if v > 6:
+        raise argparse.ArgumentTypeError(f"expected 0 to 6 decimals, got {v}")
+    return v
+
+
 def _mib_or_none(text: str) -> float | None:
     """``--team-storage-mb``: a positive size in MiB, or ``none`` for no quota."""
     if text.strip().lower() in ("none", "unlimited"):
@@ -154,6 +172,8 @@ def register(subparsers) -> None:
                    help="set up a demo challenge on the synthetic benchmark first (idempotent)")
     s.add_argument("--lease", type=float, default=60.0, help="job lease of the local workers, seconds")
     s.add_argument("--upload-rate", type=int, default=30, help="uploads per token per minute (default 30)")
+    s.add_argument("--anonymous-rate", type=int, default=300,
+                   help="requests without a token per client address per minute (default 300)")
     s.add_argument("--no-plots", action="store_true", help="local workers draw no plots")
     s.add_argument("--secure-cookies", action="store_true", help="mark the sign-in cookie Secure (behind HTTPS)")
     s.add_argument("--smtp-host", default=None, help="mail server for token recovery by e-mail (needs --public-url)")
@@ -209,8 +229,16 @@ def register(subparsers) -> None:
     p.add_argument("--rule", choices=("best", "latest"), default="best",
                    help="which submission of a team is ranked (default best)")
     p.add_argument("--max-per-day", type=_opt_int, default=5, help="per team and UTC day, failed ones excluded (default 5)")
-    p.add_argument("--max-total", type=_opt_int, default=None, help="per team, failed ones excluded (default none)")
-    p.add_argument("--max-attempts", type=_opt_int, default=None, help="per team, failed ones included (default none)")
+    p.add_argument("--max-total", type=_opt_int, default=...,
+                   help="per team, failed ones excluded (default: 10 with hidden ground truth, else none)")
+    p.add_argument("--max-attempts", type=_opt_int, default=...,
+                   help="per team, failed ones included (default: 20 with hidden ground truth, else none)")
+    p.add_argument("--min-coverage", type=_percent, default=None, metavar="PCT",
+                   help="yaw files predicting fewer than PCT %% of the split's boxes are refused "
+                        "(default: 90 with hidden ground truth, else 0)")
+    p.add_argument("--decimals", dest="shown_decimals", type=_decimals, default=1,
+                   help="decimals of the ranking metrics teams see of hidden ground truth before "
+                        "'admin reveal --final' (default 1)")
     p.add_argument("--max-failed-per-day", type=_opt_int, default=5,
                    help="failed uploads per team and UTC day (default 5)")
     p.add_argument("--max-mb", type=_max_mb, default=50.0,
@@ -239,6 +267,8 @@ def register(subparsers) -> None:
     p.add_argument("--max-total", type=_opt_int, default=argparse.SUPPRESS)
     p.add_argument("--max-attempts", type=_opt_int, default=argparse.SUPPRESS)
     p.add_argument("--max-failed-per-day", type=_opt_int, default=argparse.SUPPRESS)
+    p.add_argument("--min-coverage", type=_percent, default=argparse.SUPPRESS, metavar="PCT")
+    p.add_argument("--decimals", dest="shown_decimals", type=_decimals, default=argparse.SUPPRESS)
     p.add_argument("--max-mb", type=_max_mb)
     p.add_argument("--opens", type=_utc_time, metavar="TIME", help="ISO 8601 time, or 'now'")
     p.add_argument("--closes", type=_utc_time, metavar="TIME", help="ISO 8601 time, or 'now' (closes the phase)")
@@ -408,7 +438,8 @@ def _add_phase(args) -> int:
                       max_failed_per_day=args.max_failed_per_day, max_bytes=int(args.max_mb * (1 << 20)),
                       data_root=args.data_root, gt_file=args.gt_file, opens_at=args.opens, closes_at=args.closes,
                       gt_public=args.public_gt, check_gt=True, reveal=args.reveal,
-                      show_per_video=args.show_per_video,
+                      show_per_video=args.show_per_video, min_coverage=args.min_coverage,
+                      shown_decimals=args.shown_decimals,
                       private_videos=[v for v in (args.private_videos or "").split(",") if v.strip()] or None)
     b.record("cli", "add-phase", phase=pid, challenge=args.challenge, slug=args.slug)
     print(f"phase {args.challenge}/{args.slug} (id {pid})")
@@ -420,7 +451,7 @@ def _edit_phase(args) -> int:
     b = _board(args)
     ph = b.find_phase(args.phase)
     changes = {k: getattr(args, k) for k in ("title", "description", "rule", "reveal") if getattr(args, k) is not None}
-    for k in ("max_per_day", "max_total", "max_attempts", "max_failed_per_day"):
+    for k in ("max_per_day", "max_total", "max_attempts", "max_failed_per_day", "min_coverage", "shown_decimals"):
         if hasattr(args, k):
             changes[k] = getattr(args, k)
     if args.max_mb is not None:
@@ -677,7 +708,8 @@ def _serve(args) -> int:
                              pointer="--public-url")
         smtp = SmtpSettings(args.smtp_host, args.smtp_port, args.smtp_from, args.smtp_starttls)
     quota = None if args.team_storage_mb is None else int(args.team_storage_mb * (1 << 20))
-    settings = Settings(url=url, storage=storage, upload_rate=args.upload_rate, secure_cookies=args.secure_cookies,
+    settings = Settings(url=url, storage=storage, upload_rate=args.upload_rate, anonymous_rate=args.anonymous_rate,
+                        secure_cookies=args.secure_cookies,
                         registration=args.registration, smtp=smtp, public_url=args.public_url,
                         team_storage_bytes=quota)
     try:

@@ -7,6 +7,7 @@ from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 
 from boatbench import __version__
+from boatbench.leaderboard import visibility
 from boatbench.leaderboard.routes.context import Id, Site, fmt_time, phase_json
 from boatbench.leaderboard.service import NotFound, ServiceError
 
@@ -40,11 +41,12 @@ def api_router(site: Site) -> APIRouter:
     @router.get("/api/phases/{phase_id}/submissions")
     def api_list(request: Request, phase_id: Id):
         who = site.api_principal(request)
-        board.phase(phase_id)
+        ph = board.phase(phase_id)
+        decimals = visibility.shown_decimals(who, ph)
         rows = board.submissions(phase_id, None if who.admin else who.team_id, limit=1000)
         return [{"id": r.id, "team": r.team_name, "status": r.status, "method": r.method,
                  "filename": r.filename, "submitted_at": fmt_time(r.created_at),
-                 "metrics": json.loads(r.metrics) if r.metrics else None,
+                 "metrics": visibility.shown_metrics(json.loads(r.metrics) if r.metrics else None, ph, decimals),
                  "error": json.loads(r.error) if r.error else None} for r in rows]
 
     @router.get("/api/submissions/{sub_id}")
@@ -52,7 +54,7 @@ def api_router(site: Site) -> APIRouter:
         who = site.api_principal(request, required=False)
         sub = board.submission(sub_id)
         ph = board.phase(sub.phase_id)
-        if not board.can_view(who, sub, ph):
+        if not visibility.can_view(who, sub, ph):
             raise NotFound(f"no submission {sub_id} visible to you")
         return site.sub_view(sub, ph, who)
 

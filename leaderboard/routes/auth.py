@@ -1,15 +1,11 @@
 """Sign-in and team accounts: sign in and out (the token in a cookie), self-registration, and
 token recovery by e-mail. Every form post must come from the site's own pages."""
 
-import logging
-
 from fastapi import APIRouter, Form, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 
 from boatbench.leaderboard.routes.context import COOKIE, Site, client, require_same_origin
 from boatbench.leaderboard.service import NotFound, ServiceError
-
-log = logging.getLogger("boatbench.leaderboard.app")
 
 
 def safe_next(target: str) -> str:
@@ -59,8 +55,10 @@ def auth_router(site: Site) -> APIRouter:
     @router.post("/recover", response_class=HTMLResponse)
     def recover(request: Request, name: str = Form(...), email: str = Form("")):
         """Mail a one-time link to the member's address (``email``: a member's; none: the team's
-        owner). The answer is the same whether the team or member exists or not (no probing)."""
-        from boatbench.leaderboard.mail import send_mail
+        owner). The request only queues it (the mail sender looks the member up, applies the
+        limits and sends), so the answer is the same, in the same time, whether the team or member
+        exists or not (no probing)."""
+        from boatbench.leaderboard import mail
 
         recovery_on()
         try:
@@ -69,19 +67,8 @@ def auth_router(site: Site) -> APIRouter:
                 raise ServiceError("too many recovery requests from your address; try again later", 429)
         except ServiceError as exc:
             return render(request, "recover.html", status=exc.status, form_error=str(exc))
-        found = board.start_recovery(name, email)
-        if found is not None:
-            contact, code = found
-            link = settings.public_url.rstrip("/") + f"/recover/{code}"
-            try:
-                send_mail(settings.smtp, contact, "Your boatbench challenge token",
-                          f"Someone asked for a new token for {contact} in team {name.strip()!r}.\n\n"
-                          f"To get it (your old token then stops working; your team's other members'\n"
-                          f"tokens keep working), open within one hour:\n{link}\n\n"
-                          "If it was not you, ignore this message.\n")
-            except Exception:   # noqa: BLE001 - the hosts' mail server; logged, the team sees the same page
-                log.exception("recovery mail to team %r failed", name)
-            board.record(f"recovery from {client(request)}", "recover", team=name.strip())
+        mail.queue(board.engine, "recovery", {"team": name.strip()[:200], "email": email.strip()[:200],
+                                              "client": client(request)})
         return render(request, "recover.html", sent=True)
 
     @router.get("/recover/{code}", response_class=HTMLResponse)

@@ -22,8 +22,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from boatbench import __version__
 from boatbench.leaderboard import markdown, ranking, times
 from boatbench.leaderboard.middleware import BodyTooLarge
+from boatbench.leaderboard import visibility
 from boatbench.leaderboard.phase_files import PhaseFiles
-from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS, PER_VIDEO_PLOTS
 from boatbench.leaderboard.plots import ORDER as PLOT_ORDER
 from boatbench.leaderboard.security import DbRateLimiter, RateLimiter
 from boatbench.leaderboard.service import HARD_MAX_BYTES, Board, Principal, ServiceError, storage_refusal
@@ -46,6 +46,7 @@ class Settings:
     upload_rate: int = 30          # uploads per token per minute
     request_rate: int = 600        # API requests per token per minute
     bad_token_rate: int = 30       # failed sign-ins per client address per minute
+    anonymous_rate: int = 300      # requests without a token per client address per minute
     max_request_bytes: int = HARD_MAX_BYTES + MULTIPART_SLACK
     secure_cookies: bool = False   # set behind HTTPS
     registration: bool = False     # teams may register themselves (the hosts approve them)
@@ -105,7 +106,9 @@ def phase_json(ph) -> dict:
             "opens_at": fmt_time(ph.opens_at) or None, "closes_at": fmt_time(ph.closes_at) or None,
             "frozen_at": fmt_time(ph.frozen_at) or None, "ground_truth_public": bool(ph.gt_public),
             "max_failed_per_day": ph.max_failed_per_day, "split_test_set": bool(ph.private_videos),
-            "final": bool(ph.final), "reveal": ph.reveal, "show_per_video": bool(ph.show_per_video)}
+            "final": bool(ph.final), "reveal": ph.reveal, "show_per_video": bool(ph.show_per_video),
+            "min_coverage": ph.min_coverage, "shown_decimals": ph.shown_decimals,
+            "scores_guarded": visibility.guarded(ph)}
 
 
 def client(request: Request) -> str:
@@ -137,25 +140,12 @@ def require_same_origin(request: Request) -> None:
         raise ServiceError("cross-site form posts are refused (post from this site's own pages)", 403)
 
 
-def visible_plots(sub, ph, who) -> dict:
-    """The submission's plots that may be shown: none drawn from hidden ground truth, and the
-    per-video one only where ``who`` may see per-video scores."""
-    have = json.loads(sub.plots) if sub.plots else {}
-    per_video = Board.shows_per_video(who, ph)
-    return {k: v for k, v in have.items() if (ph.gt_public or k not in GROUND_TRUTH_PLOTS)
-            and (per_video or k not in PER_VIDEO_PLOTS)}
-
-
-def visible_board(ph, who) -> bool:
-    return bool(ph.public) or (who is not None and who.admin)
-
-
 class Site:
     """The application's shared parts and the checks every router makes (who asks, limits, views).
 
     Rate limiters (events a minute): ``uploads`` (uploads per token; registrations and recovery
     requests per client address), ``api_requests`` (API calls per token), ``bad_tokens`` (failed
-    sign-ins per client address)."""
+    sign-ins per client address), ``anonymous`` (requests without a token per client address)."""
 
     def __init__(self, settings: Settings, board: Board):
         self.settings = settings
@@ -166,22 +156,34 @@ class Site:
             self.uploads = DbRateLimiter(board.engine, "upload", settings.upload_rate)
             self.api_requests = DbRateLimiter(board.engine, "api", settings.request_rate)
             self.bad_tokens = DbRateLimiter(board.engine, "bad-token", settings.bad_token_rate)
+            self.anonymous = DbRateLimiter(board.engine, "anon", settings.anonymous_rate)
         else:
             self.uploads = RateLimiter(settings.upload_rate)
             self.api_requests = RateLimiter(settings.request_rate)
             self.bad_tokens = RateLimiter(settings.bad_token_rate)
+            self.anonymous = RateLimiter(settings.anonymous_rate)
+
+    def limit_anonymous(self, request: Request) -> None:
+        """A dependency of every route: a request with neither a bearer token nor a sign-in cookie
+        counts against its client address (``anonymous_rate`` a minute, then 429); requests with a
+        token are limited per token instead."""
+        if bearer(request) or request.cookies.get(COOKIE):
+            return
+        wait = self.anonymous.hit(client(request))
+        if wait:
+            raise ServiceError(f"rate limit: too many requests without a token from your address; try again "
+                               f"in {wait:.0f} s", 429)
 
     # ---- who asks ------------------------------------------------------------------------------
     def principal_from(self, request: Request, token: str | None, *, api: bool) -> Principal | None:
-        """The token's owner; a wrong token counts against the client's failed sign-ins."""
+        """The token's owner. A wrong token counts against the client address's failed sign-ins
+        (past the limit wrong tokens get 429); a valid token is never refused by that count, so a
+        client behind the same proxy or NAT cannot lock the others out."""
         if not token:
             return None
-        if self.bad_tokens.blocked(client(request)):
-            raise ServiceError("too many failed sign-ins; try again later", 429)
         who = self.board.authenticate(token)
         if who is None:
-            wait = self.bad_tokens.hit(client(request))
-            if wait:
+            if self.bad_tokens.hit(client(request)):
                 raise ServiceError("too many failed sign-ins; try again later", 429)
             raise ServiceError("unknown or revoked token", 401)
         if who.pending:
@@ -206,8 +208,6 @@ class Site:
         token = request.cookies.get(COOKIE)
         who = None
         if token:
-            if self.bad_tokens.blocked(client(request)):
-                raise ServiceError("too many failed sign-ins; try again later", 429)
             who = self.board.authenticate(token)
             if who is None and self.bad_tokens.hit(client(request)):
                 raise ServiceError("too many failed sign-ins; try again later", 429)
@@ -261,28 +261,25 @@ class Site:
         return self.templates.TemplateResponse(request, name, ctx, status_code=status)
 
     def sub_view(self, sub, ph, who) -> dict:
-        """A submission as the viewer may see it (the API's answer and the page's data)."""
+        """A submission as the viewer may see it (the API's answer and the page's data), by
+        :mod:`~boatbench.leaderboard.visibility`."""
+        decimals = visibility.shown_decimals(who, ph)
         out = {"id": sub.id, "phase_id": sub.phase_id, "team": sub.team_name, "baseline": bool(sub.baseline),
                "status": sub.status, "filename": sub.filename, "size": sub.size, "kind": sub.kind,
                "method": sub.method, "submitted_at": sub.created_at, "selected": bool(sub.selected), "started_at": sub.started_at,
                "finished_at": sub.finished_at, "attempts": sub.attempts,
                "error": json.loads(sub.error) if sub.error else None,
-               "metrics": json.loads(sub.metrics) if sub.metrics else None}
+               "metrics": visibility.shown_metrics(json.loads(sub.metrics) if sub.metrics else None, ph, decimals)}
         if sub.status == "finished" and sub.results:
-            out["results"] = json.loads(sub.results)
-        have = visible_plots(sub, ph, who)
+            out["results"] = visibility.shown_results(json.loads(sub.results), ph, who)
+        have = visibility.visible_plots(sub, ph, who)
         out["plots"] = [k for k in PLOT_ORDER if k in have] + sorted(k for k in have if k not in PLOT_ORDER)
-        if not ph.gt_public and out.get("results"):
-            out["results"] = {k: v for k, v in out["results"].items() if k != "gt_sha256"}
         out["file_kept"] = sub.file_deleted_at is None
-        if ph.private_videos and self.board.shows_private_part(who, ph) and sub.private_metrics:
-            out["private_metrics"] = json.loads(sub.private_metrics)
-            out["private_results"] = json.loads(sub.private_results)
-        out["per_video_withheld"] = not self.board.shows_per_video(who, ph)
-        if out["per_video_withheld"]:     # aggregates only: per-video scores would help probe hidden labels
-            for key in ("results", "private_results"):
-                if out.get(key):
-                    out[key] = {k: v for k, v in out[key].items() if k != "gt_sha256"} | {"per_video": {}}
+        if ph.private_videos and visibility.shows_private_part(who, ph) and sub.private_metrics:
+            out["private_metrics"] = visibility.shown_metrics(json.loads(sub.private_metrics), ph, decimals)
+            out["private_results"] = visibility.shown_results(json.loads(sub.private_results), ph, who)
+        out["per_video_withheld"] = not visibility.shows_per_video(who, ph)
+        out["scores_rounded"] = decimals
         if who is not None and (who.admin or who.team_id == sub.team_id):
             out["member"] = sub.member_name       # who of the team uploaded it: the team and the hosts only
         if who is not None and who.admin:
@@ -291,13 +288,16 @@ class Site:
             out["scored_count"] = sub.scored_count
         return out
 
+    def leaderboard_of(self, ph, who) -> dict:
+        """The phase's leaderboard as ``who`` may see it (403 while it is private to them)."""
+        if not visibility.visible_board(ph, who):
+            raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
+        return self.board.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph))
+
     def leaderboard_payload(self, phase_id: int, who) -> dict:
         """A phase's leaderboard as JSON (403 while it is private to the viewer)."""
-        board = self.board
-        ph = board.phase(phase_id)
-        if not visible_board(ph, who):
-            raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
-        lb = board.leaderboard(phase_id)
+        ph = self.board.phase(phase_id)
+        lb = self.leaderboard_of(ph, who)
         return {"phase": phase_json(ph), "part": lb["part"],
                 "ranking": [{"metric": k, "order": o} for k, o in lb["ranking"]],
                 "columns": lb["all_columns"],
@@ -309,9 +309,7 @@ class Site:
         """Everything about an upload that is checked before its body is read; the phase. The
         team's storage quota is checked here too: full, or less room left than the request's
         ``Content-Length`` surely needs, is refused now; the room bounds the body as it is read
-        (``request.scope["bb_quota_left"]``). The room is the quota's free bytes, or the team's
-        largest stored file where that is more: an identical re-upload is free (the rule of
-        :meth:`Board.submit`, which decides once the file is hashed)."""
+        (``request.scope["bb_quota_left"]``): the quota's free bytes (the rule of :meth:`Board.submit`)."""
         if who.admin and who.team_id is None:
             raise ServiceError("admin tokens cannot submit; use a team token "
                                "(or 'boatbench leaderboard admin submit')", 403)

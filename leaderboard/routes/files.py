@@ -8,8 +8,9 @@ from starlette.concurrency import run_in_threadpool
 
 from boatbench import tables
 from boatbench.errors import InputError
+from boatbench.leaderboard import visibility
 from boatbench.leaderboard.phase_files import folder_labels_zip, ground_truth_path
-from boatbench.leaderboard.routes.context import Id, Site, fmt_time, visible_board, visible_plots
+from boatbench.leaderboard.routes.context import Id, Site, fmt_time
 from boatbench.leaderboard.service import NotFound, ServiceError
 from boatbench.scoring.sample import FILE_NAMES
 
@@ -23,8 +24,8 @@ def files_router(site: Site) -> APIRouter:
         who = site.viewer(request)
         sub = board.submission(sub_id)
         ph = board.phase(sub.phase_id)
-        plots = visible_plots(sub, ph, who)
-        if not board.can_view(who, sub, ph) or name not in plots:
+        plots = visibility.visible_plots(sub, ph, who)
+        if not visibility.can_view(who, sub, ph) or name not in plots:
             raise NotFound("no such plot")
         return Response(board.files.get(plots[name]), media_type="image/png")
 
@@ -32,8 +33,8 @@ def files_router(site: Site) -> APIRouter:
     def submission_file(request: Request, sub_id: Id):
         who = site.viewer(request)
         sub = board.submission(sub_id)
-        if not board.can_download(who, sub):
-            if sub.file_deleted_at is not None and board.can_view(who, sub, board.phase(sub.phase_id)):
+        if not visibility.can_download(who, sub):
+            if sub.file_deleted_at is not None and visibility.can_view(who, sub, board.phase(sub.phase_id)):
                 raise NotFound(f"the file of submission {sub_id} was deleted (failed submissions' files are "
                                "kept for a limited time)")
             raise NotFound(f"no submission {sub_id} visible to you")
@@ -44,10 +45,7 @@ def files_router(site: Site) -> APIRouter:
     @router.get("/phases/{phase_id}/leaderboard.csv")
     def leaderboard_csv(request: Request, phase_id: Id):
         who = site.viewer(request)
-        ph = board.phase(phase_id)
-        if not visible_board(ph, who):
-            raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
-        lb = board.leaderboard(phase_id)
+        lb = site.leaderboard_of(board.phase(phase_id), who)
         key = lb["ranking"][0][0]
         part = lb["part"] or ""
         head = (["rank", "team", "baseline", "method", "submission_id", "submitted_at", "part"] + lb["all_columns"]

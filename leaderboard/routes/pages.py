@@ -7,9 +7,9 @@ from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 from starlette.concurrency import run_in_threadpool
 
-from boatbench.leaderboard import ranking
+from boatbench.leaderboard import ranking, visibility
 from boatbench.scoring import sample
-from boatbench.leaderboard.routes.context import Id, Site, require_same_origin, visible_board
+from boatbench.leaderboard.routes.context import Id, Site, require_same_origin
 from boatbench.leaderboard.service import NotFound, Principal, ServiceError
 
 
@@ -47,7 +47,7 @@ def pages_router(site: Site) -> APIRouter:
         ch = board.challenge(ph.challenge_id)
         now = time.time()
         ctx = {"ph": ph, "ch": ch, "who": who, "ranking": ranking.ranking(ph.task), "now": now,
-               "board": board.leaderboard(phase_id) if visible_board(ph, who) else None,
+               "board": site.leaderboard_of(ph, who) if visibility.visible_board(ph, who) else None,
                "closed": ph.closes_at is not None and now >= ph.closes_at,
                "not_open": ph.opens_at is not None and now < ph.opens_at,
                "parts": split_parts(ph), "example": sample.example(ph.task, ph.dataset, ph.split),
@@ -56,7 +56,10 @@ def pages_router(site: Site) -> APIRouter:
         if ctx["board"] is not None and ph.private_videos and ph.final:
             ctx["shakeup"] = shake_up(board.leaderboard(phase_id, part="public"), ctx["board"])
         if who is not None and who.team_id is not None:
-            ctx["mine"] = board.submissions(phase_id, who.team_id, limit=50)
+            decimals = visibility.shown_decimals(who, ph)
+            ctx["mine"] = [dict(r._mapping, metrics=json.dumps(visibility.shown_metrics(
+                json.loads(r.metrics) if r.metrics else None, ph, decimals)))
+                for r in board.submissions(phase_id, who.team_id, limit=50)]
             ctx["usage"] = board.usage(phase_id, who.team_id)
             ctx["ranked_id"] = ranked_submission(phase_id, who.team_id)
         return ctx
@@ -76,7 +79,8 @@ def pages_router(site: Site) -> APIRouter:
     def ranked_submission(phase_id: int, team_id: int) -> int | None:
         """The team's submission that the phase ranks (its choice, else the rule's), even while the
         leaderboard is private."""
-        for row in board.leaderboard(phase_id)["rows"]:
+        ph = board.phase(phase_id)       # ranked as the team sees the board (rounded while guarded)
+        for row in board.leaderboard(phase_id, decimals=visibility.shown_decimals(None, ph))["rows"]:
             if row["team_id"] == team_id and not row["baseline"]:
                 return row["submission_id"]
         return None
@@ -125,7 +129,7 @@ def pages_router(site: Site) -> APIRouter:
         who = site.page_principal(request)
         sub = board.submission(sub_id)
         ph = board.phase(sub.phase_id)
-        if not board.can_view(who, sub, ph):
+        if not visibility.can_view(who, sub, ph):
             raise NotFound(f"no submission {sub_id} visible to you (sign in with your team's token)")
         view = site.sub_view(sub, ph, who)
         plots_pending = (sub.status == "finished" and not sub.plots
@@ -133,13 +137,13 @@ def pages_router(site: Site) -> APIRouter:
         now = time.time()
         ranked = None
         if who is not None and who.team_id == sub.team_id and sub.status == "finished":
-            ranked = next((r["submission_id"] for r in board.leaderboard(ph.id)["rows"]
+            ranked = next((r["submission_id"] for r in board.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph))["rows"]
                            if r["team_id"] == sub.team_id and (not r["baseline"] or r["method"] == sub.method)), None)
         return render(request, "submission.html", s=view, ph=ph, ch=board.challenge(ph.challenge_id),
                       plots_pending=plots_pending, now=now, ranked_id=ranked, parts=split_parts(ph),
                       closed=ph.closes_at is not None and now >= ph.closes_at,
                       keys=[k for k, _ in ranking.ranking(ph.task)],
-                      can_download=board.can_download(who, sub))
+                      can_download=visibility.can_download(who, sub))
 
     @router.post("/submissions/{sub_id}/select")
     def page_select(request: Request, sub_id: Id):

@@ -4,16 +4,12 @@ link, mailed where the site has a mail server) and removes them (their tokens st
 member may leave.
 Every form post must come from the site's own pages; owners' actions go to the audit log."""
 
-import logging
-
 from fastapi import APIRouter, Form, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 
+from boatbench.leaderboard import mail
 from boatbench.leaderboard.routes.context import COOKIE, Id, Site, require_same_origin
 from boatbench.leaderboard.service import Principal, ServiceError
-
-log = logging.getLogger("boatbench.leaderboard.app")
-
 
 def team_router(site: Site) -> APIRouter:
     router = APIRouter()
@@ -48,29 +44,28 @@ def team_router(site: Site) -> APIRouter:
     def invite(request: Request, name: str = Form(""), email: str = Form("")):
         """The owner invites a member: a one-time link (valid a week) that gives them their own token."""
         who = owner(request)
+        mailing = settings.smtp is not None and bool(settings.public_url)
         try:
+            refusal = mailing and mail.invite_refusal(board.engine, who.team_id, email.strip())
+            if refusal:
+                raise ServiceError(refusal, 429)
             mid, code = board.invite_member(who.team_id, name, email)
         except ServiceError as exc:
             return render(request, "team.html", status=exc.status, who=who, form_error=str(exc),
                           **team_context(who))
         base = (settings.public_url or str(request.base_url)).rstrip("/")
         link = f"{base}/invite/{code}"
-        mailed = False
-        if settings.smtp is not None and settings.public_url:
-            from boatbench.leaderboard.mail import send_mail
-
-            try:
-                send_mail(settings.smtp, email.strip(), f"Join team {who.team_name!r}",
-                          f"{who.member_name} invites you to team {who.team_name!r}.\n\n"
-                          f"To get your own token, open within a week:\n{link}\n\n"
-                          "If you did not expect this, ignore this message.\n")
-                mailed = True
-            except Exception:   # noqa: BLE001 - the hosts' mail server; the owner gets the link instead
-                log.exception("invitation mail for team %r failed", who.team_name)
+        if mailing:      # queued: the mail sender sends it, out of the request path
+            mail.queue(board.engine, "invite", {
+                "subject": f"Join team {who.team_name!r}",
+                "body": (f"{who.member_name} invites you to team {who.team_name!r}.\n\n"
+                         f"To get your own token, open within a week:\n{link}\n\n"
+                         "If you did not expect this, ignore this message.\n")},
+                team_id=who.team_id, recipient=email.strip().casefold())
         board.record(f"team {who.team_name} owner {who.member_name}", "invite", team=who.team_name,
-                     member=name.strip(), email=email.strip(), member_id=mid, mailed=mailed)
+                     member=name.strip(), email=email.strip(), member_id=mid, mailed=mailing)
         return render(request, "team.html", who=who, invited=name.strip(), invite_email=email.strip(),
-                      invite_link=None if mailed else link, **team_context(who))
+                      invite_link=None if mailing else link, **team_context(who))
 
     @router.post("/team/members/{member_id}/remove")
     def remove(request: Request, member_id: Id):

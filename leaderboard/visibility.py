@@ -1,0 +1,139 @@
+"""Who sees what: the one visibility policy every route, page and export asks.
+
+The *guard* of hidden ground truth: on a phase whose ground truth is hidden, until the hosts' final
+reveal (``admin reveal --final``), teams and the public see of any submission only the phase's
+ranking metrics, rounded to the phase's ``shown_decimals``: no aggregate from which single boxes
+can be recovered (``mean_error``, ``yaw_aos``, ``n_missing``, the breakdowns, per-video scores,
+intervals, plots), and the leaderboard ranks by the rounded values, so its order says nothing
+finer either. The hosts always see everything. docs/leaderboard.md gives the threat model and the
+probing budget this leaves.
+"""
+
+from __future__ import annotations
+
+import json
+
+from boatbench.leaderboard import ranking
+from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS, PER_VIDEO_PLOTS
+
+#: Warnings of the scorer that count hidden labels (which boxes are ignored or unlabelled): shown
+#: only where full results are.
+LABEL_WARNINGS = ("predictions are for unlabelled or ignored boxes",)
+
+
+def is_host(who) -> bool:
+    return who is not None and who.admin
+
+
+def guarded(ph) -> bool:
+    """True while the phase's ground truth is hidden and the hosts have not revealed it finally
+    (nor chosen to show full results with ``show_per_video``)."""
+    return not ph.gt_public and not ph.final and not ph.show_per_video
+
+
+def full_scores(who, ph) -> bool:
+    """May ``who`` see a submission's scores unrounded, every metric and breakdown?"""
+    return is_host(who) or not guarded(ph)
+
+
+def shown_decimals(who, ph) -> int | None:
+    """Decimals of the ranking metrics ``who`` sees (None: all of them, as computed)."""
+    return None if full_scores(who, ph) else int(ph.shown_decimals)
+
+
+def can_view(who, sub, ph) -> bool:
+    """Results of a submission: its team, the hosts, and everyone once the phase is public
+    (unless the hosts' reveal rule is ``board``: then only the leaderboard becomes public)."""
+    if who is not None and (who.admin or who.team_id == sub.team_id):
+        return True
+    return bool(ph.public) and ph.reveal == "results" and sub.status == "finished"
+
+
+def shows_private_part(who, ph) -> bool:
+    """The private part's scores of a split phase: the hosts, and everyone once final."""
+    return bool(ph.final) or is_host(who)
+
+
+def can_download(who, sub) -> bool:
+    """The uploaded file itself: its team and the hosts only (while it is kept)."""
+    return who is not None and (who.admin or who.team_id == sub.team_id) and sub.file_deleted_at is None
+
+
+def shows_ground_truth(who, ph) -> bool:
+    """What is drawn from the phase's ground truth (the tracks plot): the hosts, unless the phase's
+    ground truth is public."""
+    return bool(ph.gt_public) or is_host(who)
+
+
+def shows_per_video(who, ph) -> bool:
+    """A submission's per-video scores (table, ``per_video`` of the results, the per-video plot):
+    full scores only, and for teams only once the results are public to them: public ground truth,
+    the hosts' ``show_per_video``, or the phase revealed with its result pages (reveal rule
+    ``results``; for a split test set, the final reveal)."""
+    if is_host(who):
+        return True
+    if guarded(ph):
+        return False
+    if ph.gt_public or ph.show_per_video:
+        return True
+    return bool(ph.public) and ph.reveal == "results" and (not ph.private_videos or bool(ph.final))
+
+
+def visible_board(ph, who) -> bool:
+    return bool(ph.public) or is_host(who)
+
+
+def visible_plots(sub, ph, who) -> dict:
+    """The submission's plots that may be shown: none while guarded (every plot is drawn from the
+    per-box errors), none drawn from hidden ground truth, and the per-video one only where ``who``
+    may see per-video scores."""
+    if not full_scores(who, ph):
+        return {}
+    have = json.loads(sub.plots) if sub.plots else {}
+    per_video = shows_per_video(who, ph)
+    return {k: v for k, v in have.items() if (shows_ground_truth(who, ph) or k not in GROUND_TRUTH_PLOTS)
+            and (per_video or k not in PER_VIDEO_PLOTS)}
+
+
+def rounded(value, decimals: int):
+    """``value`` rounded half to even at ``decimals`` (None and NaN kept)."""
+    if isinstance(value, float) and value == value:
+        return round(value, decimals)
+    return value
+
+
+def shown_metrics(metrics: dict | None, ph, decimals: int | None) -> dict | None:
+    """A flat ``{family.metric: value}`` as shown: all of it (``decimals`` None), else only the
+    phase's ranking metrics, rounded."""
+    if metrics is None or decimals is None:
+        return metrics
+    return {k: rounded(metrics[k], decimals) for k, _ in ranking.ranking(ph.task) if k in metrics}
+
+
+def shown_results(results: dict | None, ph, who) -> dict | None:
+    """A results object as ``who`` may see it: while guarded, the file's identity, its warnings
+    that count no hidden label, and the ranking metrics rounded; ``gt_sha256`` only with public
+    ground truth; ``per_video`` emptied where per-video scores are withheld."""
+    if results is None:
+        return None
+    decimals = shown_decimals(who, ph)
+    if decimals is not None:
+        flat = shown_metrics(ranking.flatten_metrics(results), ph, decimals)
+        metrics: dict = {}
+        for key, value in flat.items():
+            family, _, name = key.partition(".")
+            metrics.setdefault(family, {})[name] = value
+        keep = ("boatbench", "dataset", "split", "task", "method", "submission_sha256", "engine")
+        out = {k: results[k] for k in keep if k in results}
+        out["metrics"] = metrics
+        out["warnings"] = [w for w in results.get("warnings") or [] if not any(s in w for s in LABEL_WARNINGS)]
+        out["withheld"] = (f"the ground truth of this phase is hidden: until the hosts' final reveal the "
+                           f"ranking metrics are shown rounded to {decimals} decimal{'' if decimals == 1 else 's'}, "
+                           "and nothing else")
+        return out
+    out = dict(results)
+    if not shows_ground_truth(who, ph):
+        out.pop("gt_sha256", None)
+    if not shows_per_video(who, ph):
+        out["per_video"] = {}
+    return out
