@@ -205,7 +205,8 @@ class Procs:
         log_path = self.tmp / f"web{i}.log"
         log = open(log_path, "wb")
         cmd = [sys.executable, "-m", "boatbench", "leaderboard", "serve", "--db", url, "--storage", str(storage),
-               "--host", "127.0.0.1", "--port", "0", "--workers", "0", "--upload-rate", str(upload_rate)]
+               "--host", "127.0.0.1", "--port", "0", "--workers", "0", "--upload-rate", str(upload_rate),
+               "--anonymous-rate", "0"]     # every simulated reader has this one address
         p = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
         log.close()
         self.by_role["web"].append(p)

@@ -165,14 +165,25 @@ def check_coverage(results: dict, details: dict, min_coverage: float) -> None:
 
 def part_results(results: dict, details: dict, names: list[str]) -> tuple[dict, dict]:
     """The results and statistics of the videos ``names`` of a scored file (a part of a split test
-    set), derived from its per-video statistics by :func:`boatbench.scoring.scorer.score_videos`
-    (the metrics declare their statistics, so any set of videos combines):
-    the file is read and resolved once, and its warnings are the whole file's, so a part never
-    fails and never tells which videos it holds."""
-    from boatbench.scoring.scorer import score_videos
+    set), derived from its per-video statistics: the metrics by
+    :func:`boatbench.scoring.intervals.part_metrics` (the metrics declare their statistics, so any
+    set of videos combines), the breakdowns from those videos' pooled per-box statistics; equal to
+    scoring the file's predictions of those videos alone. The file is read and resolved once, and
+    its warnings are the whole file's, so a part never fails and never tells which videos it holds."""
+    from boatbench.scoring import intervals as iv
+    from boatbench.scoring import yaw_metrics as ym
+    from boatbench.scoring.scorer import _plain
 
-    scored, part = score_videos(results, details, names, breakdowns="breakdowns" in results)
-    out = dict(results, per_video={n: results["per_video"][n] for n in names}, **scored)
+    count_missing = bool(details["count_missing"])
+    pooled = ym.combine([details["video_yaw_stats"][n] for n in names])
+    part = {"yaw_stats": pooled, "count_missing": count_missing,
+            "video_yaw_stats": {n: details["video_yaw_stats"][n] for n in names}}
+    if "video_tracking_stats" in details:
+        part["video_tracking_stats"] = {n: details["video_tracking_stats"][n] for n in names}
+    out = dict(results, per_video={n: results["per_video"][n] for n in names},
+               metrics=_plain(iv.part_metrics(iv.video_scores(results, details), names)))
+    if "breakdowns" in results:
+        out["breakdowns"] = _plain(ym.breakdowns(pooled, count_missing=count_missing))
     return out, part
 
 

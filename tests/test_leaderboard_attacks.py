@@ -220,12 +220,19 @@ def test_csv_cells_are_never_formulas(site, data_root):
     pid = b.add_phase("csvinj", "p", dataset="synth-uav", split="val", task="yaw", data_root=str(data_root))
     b.close()
     evil = {"=cmd|' /C calc'!A0": '=HYPERLINK("http://evil.example/?x="&A1,"click")',
-            "+plus": "@SUM(A1:A9)", "-minus": "\tTAB", "@at": "\rCR", "\uff1dfull-width": "\uff20full-width"}
+            "+plus": "@SUM(A1:A9)", "-minus": "-1+1", "@at": "@at", "\uff1dfull-width": "\uff20full-width"}
     ids = []
     for team, method in evil.items():
         ids.append(_upload(site, _team(site, team), pid, yaw_submission(data_root, "val", 2.0, method)).json()["id"])
     for sid in ids:
         assert wait_status(site["client"], sid, headers=_auth(site["admin"]))["status"] == "finished"
+    # a method name starting with a tab or a carriage return is not stored at all: control characters
+    # are refused in every displayed name (the CSV rule would quote it; the page could not show it)
+    tok = _team(site, "controls")
+    for method, code in (("\tTAB", "U+0009"), ("\rCR", "U+000D")):
+        sid = _upload(site, tok, pid, yaw_submission(data_root, "val", 2.0, method)).json()["id"]
+        failed = wait_status(site["client"], sid, headers=_auth(tok))
+        assert failed["status"] == "failed" and code in failed["error"][0]
     rows = list(csv.reader(io.StringIO(site["client"].get(f"/phases/{pid}/leaderboard.csv").text)))
     got = {r[1]: r[3] for r in rows[1:]}
     assert got == {"'" + t: "'" + m for t, m in evil.items()}

@@ -727,7 +727,7 @@ def test_an_owner_invites_and_removes_a_member_in_a_browser(browser, site, tmp_p
     dana.goto(f"{base}/team")
     assert "sign in with your team" in dana.content() and dana.locator("#me").count() == 0
     assert c.get(f"/api/phases/{site['dev']}/submissions", headers=_auth(dana_token)).status_code == 401
-    rc_log = c.get("/admin", headers=_cookie(site["admin"])).text
+    rc_log = c.get("/admin?audit=teams", headers=_cookie(site["admin"])).text      # a team's own action
     assert "remove-member" in rc_log and "dana@sailors.example" in rc_log
 
 

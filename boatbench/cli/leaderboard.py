@@ -173,7 +173,7 @@ def register(subparsers) -> None:
     s.add_argument("--lease", type=float, default=60.0, help="job lease of the local workers, seconds")
     s.add_argument("--upload-rate", type=int, default=30, help="uploads per token per minute (default 30)")
     s.add_argument("--anonymous-rate", type=int, default=300,
-                   help="requests without a token per client address per minute (default 300)")
+                   help="requests without a token per client address per minute (default 300; 0: no limit)")
     s.add_argument("--no-plots", action="store_true", help="local workers draw no plots")
     s.add_argument("--secure-cookies", action="store_true", help="mark the sign-in cookie Secure (behind HTTPS)")
     s.add_argument("--smtp-host", default=None, help="mail server for token recovery by e-mail (needs --public-url)")

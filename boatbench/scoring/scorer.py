@@ -330,27 +330,6 @@ def score(sub: Submission, ds: Dataset, *, engine: str = "fast", progress: bool 
     return _plain(out)
 
 
-def score_videos(results: dict, details: dict, names, *, breakdowns: bool = True) -> tuple[dict, dict]:
-    """The metrics of some videos of a scored file, from the statistics :func:`evaluate` put into
-    ``details``: ``({"metrics", "breakdowns"?}, details of those videos)``. Equal to scoring the
-    file's predictions of those videos alone against those videos: the metrics by
-    :func:`boatbench.scoring.intervals.part_metrics` (the registry's statistics combined over those
-    videos), the breakdowns from their pooled per-box statistics; the file is not read again."""
-    from boatbench.scoring import intervals as iv
-
-    names = list(names)
-    count_missing = bool(details["count_missing"])
-    pooled = ym.combine([details["video_yaw_stats"][n] for n in names])
-    part = {"yaw_stats": pooled, "count_missing": count_missing,
-            "video_yaw_stats": {n: details["video_yaw_stats"][n] for n in names}}
-    if "video_tracking_stats" in details:
-        part["video_tracking_stats"] = {n: details["video_tracking_stats"][n] for n in names}
-    out = {"metrics": iv.part_metrics(iv.video_scores(results, details), names)}
-    if breakdowns:
-        out["breakdowns"] = ym.breakdowns(pooled, count_missing=count_missing)
-    return _plain(out), part
-
-
 # --- the entry points -------------------------------------------------------------------------------
 
 def _agree(sub: Submission, dataset, split) -> tuple[str, str]:
