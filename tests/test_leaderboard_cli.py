@@ -46,7 +46,7 @@ def test_admin_commands_build_a_challenge(tmp_path, capsys, data_root):
     listing = capsys.readouterr().out
     assert "boats/dev: synth-uav/val task yaw public rule best, reveal results, ground-truth hidden" in listing
     assert "boats/test: synth-uav/test task tracking public rule latest" in listing
-    assert "limits per day 3, total none, attempts none, failed per day 5, files up to 50 MiB" in listing
+    assert "limits per day 3, total 10, attempts none, failed per day 5, files up to 50 MiB" in listing
     final = next(line for line in listing.splitlines() if "boats/final" in line)
     assert "closes 2031-05-02T08:30:00Z" in final
     assert "split test set, private part uav-test-001, final (ranked on the private part)" in final
