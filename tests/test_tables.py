@@ -76,6 +76,7 @@ def test_compare_outputs_use_the_one_writer():
               "comparisons": [{"a": "@a", "b": "-b", "metric": "acc30", "difference": -1.5, "interval": [-2.0, -1.0],
                                "p_value": 0.01}]}
     rows = list(csv.reader(io.StringIO(format_comparisons(report, "csv"))))
-    assert rows[1] == ["'@a", "'-b", "acc30", "-1.5", "-2.0", "-1.0", "0.01"]
+    # p_adjusted (compare's multiplicity correction) is empty where the report carries none
+    assert rows[0][-1] == "p_adjusted" and rows[1] == ["'@a", "'-b", "acc30", "-1.5", "-2.0", "-1.0", "0.01", ""]
     assert "\\bottomrule" in format_comparisons(report, "latex")
-    assert format_comparisons(report, "markdown").splitlines()[1] == "|---|---|---|---:|---:|---:|---:|"
+    assert format_comparisons(report, "markdown").splitlines()[1] == "|---|---|---|---:|---:|---:|---:|---:|"
