@@ -32,12 +32,10 @@ from pathlib import Path
 
 import numpy as np
 
+from boatbench.angles import yaw_error_deg
+
 SINGLE = "hyperposepdf"
 TEMPORAL = ("mode-running-mean", "distribution-running-mean", "distribution-running-mean-paper")
-
-
-def _circ(a, b):
-    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
 
 
 #: The registry's temporal diagnostics reported per method (``boatbench.scoring.registry``).
@@ -78,7 +76,7 @@ def world_facts(ds, t: dict, tracks_file: Path) -> dict:
         f = t["frame"][rows]
         lengths.append(len(rows))
         secs.append((f.max() - f.min() + 1) / fps[str(t["video"][rows[0]])])
-        sweep.append(float(_circ(t["yaw"][rows][1:], t["yaw"][rows][:-1]).sum()))
+        sweep.append(float(yaw_error_deg(t["yaw"][rows][1:], t["yaw"][rows][:-1]).sum()))
     sym = None
     if tracks_file.exists():
         meta = json.loads(tracks_file.read_text())
