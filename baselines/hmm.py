@@ -23,8 +23,9 @@ overrules an image only when it all but rules it out, so that it breaks few boxe
 right, and keeps the refined single-image estimate where it agrees.
 
 ``fit_motion`` fits ``drift_deg``, ``turn_prob`` and ``turn_deg`` by maximum likelihood to the
-ground-truth yaw changes of consecutive labelled frames; the emission parameters and
-``flip_prob`` are chosen by a grid on train (``scripts/fit_temporal.py``). Numpy only.
+ground-truth yaw changes of consecutive labelled frames; a scale of both standard deviations, the
+emission parameters, ``flip_prob`` and ``switch_mass`` are chosen by a grid on val
+(``scripts/fit_temporal.py``). Numpy only.
 """
 
 from __future__ import annotations

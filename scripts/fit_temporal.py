@@ -1,17 +1,20 @@
-"""Fit the temporal baselines on train, measure them against the single image, store both.
+"""Fit the temporal baselines (motion on train, the grid on val), measure them against the single image, store both.
 
 Per dataset (the shipped HyperPosePDF checkpoint's single-image predictions, yaw task,
 ground-truth boxes, from ``boatbench.baselines.run.run_methods``):
 
-1. **fit** (train split): the HMM's motion (``drift_deg``, ``turn_prob``, ``turn_deg``) by maximum
-   likelihood on the ground-truth yaw changes of consecutive labelled frames
+1. **fit**: the HMM's motion (``drift_deg``, ``turn_prob``, ``turn_deg``) by maximum likelihood
+   on the ground-truth yaw changes of consecutive labelled train frames
    (:func:`boatbench.baselines.hmm.fit_motion`); a ``motion_scale`` of both standard deviations
-   (the maximum-likelihood motion of near-steady ground truth can be too tight for a model's
-   errors), the emission ``temperature``, ``floor``, ``flip_prob`` and the decision's
-   ``switch_mass`` by a grid (:data:`GRID`), separately for
-   ``hmm-smoother`` and ``hmm-filter``: the
-   highest train acc30 among the points that break at most :data:`MAX_BROKEN` % of the boxes the
-   single image has right (the lowest broken share if none does). Written to
+   (the motion of the ground truth is far tighter than what a model's errors need: the best
+   scales are 4-16), the emission ``temperature``, ``floor``, ``flip_prob`` and the decision's
+   ``switch_mass`` by a grid (:data:`GRID`) on the ``--grid-split`` (default val: the shipped
+   checkpoints learn their train split by heart, so train predictions say nothing about the
+   errors time must fix), separately for ``hmm-smoother`` and ``hmm-filter``: the point of highest
+   acc30 (``--max-broken PCT``: among the points that break at most PCT % of the boxes the single
+   image has right). Beside it, a **2-fold cross-validation over the grid split's videos** (the
+   grid chosen on one half of the videos, scored on the other, both ways, pooled): the honest
+   figure for that split, since the chosen point's own figure there is in-sample. Written to
    ``baselines/checkpoints/temporal-hyperposepdf-<dataset>.json`` with the whole grid, the data
    and the checkpoint it was fitted on;
 2. **measure** (``--splits``, default val and test): every temporal method of ``baseline run``
@@ -51,10 +54,11 @@ MODEL = "hyperposepdf"
 #: The temporal methods measured, in table order; ``hyperposepdf`` is the reference.
 METHODS = ("mode-running-mean", "distribution-running-mean-paper", "distribution-running-mean", "flip-vote",
            "hmm-filter", "flip-vote-offline", "hmm-smoother")
-#: Emission and flip grid of the fit.
-GRID = {"motion_scale": (1.0, 4.0), "temperature": (0.25, 0.5, 1.0), "floor": (0.01, 0.1, 0.3),
-        "flip_prob": (1e-4, 1e-3, 1e-2), "switch_mass": (0.02, 0.05, 0.1, 0.2, 0.4, 1.0)}
-MAX_BROKEN = 2.0
+#: Motion scale, emission, flip and decision grid of the fit (180 posteriors a method, 4 decisions each).
+GRID = {"motion_scale": (1.0, 4.0, 8.0, 16.0, 32.0), "temperature": (0.02, 0.05, 0.1, 0.25, 0.5, 1.0),
+        "floor": (0.01, 0.1), "flip_prob": (1e-3, 1e-2, 3e-2), "switch_mass": (0.1, 0.2, 0.4, 1.0)}
+#: Folds of the cross-validation over the grid split's videos.
+CV_FOLDS = 2
 LAG_FRAMES = 4
 
 
@@ -119,9 +123,46 @@ def motion_steps(d: dict) -> np.ndarray:
     return ((d["truth"][1:] - d["truth"][:-1] + 180.0) % 360.0 - 180.0)[same]
 
 
-def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None) -> dict:
-    """The record of the fit: the motion by maximum likelihood on train ``d``, the emission grid
-    per method on ``g`` (the ``grid_split``'s boxes; default ``d``)."""
+def choose(grid: list[dict], max_broken: float | None = None) -> dict:
+    """The grid point of highest acc30 (ties: the one breaking fewer boxes); with ``max_broken``,
+    among the points breaking at most that share (%) of the single image's right boxes (the least
+    breaking point if none does)."""
+    ok = [r for r in grid if max_broken is None or r["broken_share"] <= max_broken]
+    if not ok:
+        return min(grid, key=lambda r: (r["broken_share"], -r["acc30"]))
+    return max(ok, key=lambda r: (r["acc30"], -r["broken_share"]))
+
+
+def video_folds(videos: np.ndarray, k: int = CV_FOLDS) -> np.ndarray:
+    """Fold number (N,) of every box: the split's videos in name order dealt to ``k`` folds in turn."""
+    names = np.unique(videos)
+    fold_of = {v: i % k for i, v in enumerate(names)}
+    return np.array([fold_of[v] for v in videos], dtype=np.int64)
+
+
+def cross_validated(d: dict, points: list[dict], yaws: list[np.ndarray], max_broken: float | None) -> dict:
+    """k-fold cross-validation over videos of a grid: per fold, the point chosen (:func:`choose`) on
+    the other folds' boxes, its yaw on this fold's; the gain of the pooled yaw, with the points chosen."""
+    fold = video_folds(d["video"])
+    yaw = np.empty_like(d["yaw"])
+    chosen = []
+    for k in range(int(fold.max()) + 1):
+        rest, here = fold != k, fold == k
+        if not rest.any():                      # one video: nothing to choose on
+            return {}
+        sub = {key: d[key][rest] for key in ("video", "track", "truth", "yaw")}
+        scored = [{**pt, **{f: gain(sub, y[rest])[f] for f in ("acc30", "broken_share")}} for pt, y in zip(points, yaws)]
+        best = choose(scored, max_broken)
+        chosen.append({key: best[key] for key in GRID})
+        yaw[here] = yaws[scored.index(best)][here]
+    return {**gain(d, yaw), "folds": int(fold.max()) + 1, "chosen_per_fold": chosen}
+
+
+def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
+        max_broken: float | None = None) -> dict:
+    """The record of the fit: the motion by maximum likelihood on train ``d``, the grid per method
+    on ``g`` (the ``grid_split``'s boxes; default ``d``), the chosen point and a cross-validation
+    of the choice over ``g``'s videos."""
     from boatbench.baselines import hmm
     from boatbench.baselines.checkpoint import default_checkpoint
     from boatbench.baselines.results_store import stamp
@@ -131,36 +172,40 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None)
     base = {k: motion[k] for k in ("drift_deg", "turn_prob", "turn_deg")}
     methods = {}
     for method in ("hmm-smoother", "hmm-filter"):
-        grid = []
+        grid, yaws = [], []
         for ms, t, f, p in itertools.product(GRID["motion_scale"], GRID["temperature"], GRID["floor"],
                                              GRID["flip_prob"]):
             params = hmm.HMMParams(drift_deg=ms * base["drift_deg"], turn_prob=base["turn_prob"],
                                    turn_deg=ms * base["turn_deg"], temperature=t, floor=f, flip_prob=p)
             post = aggregated(d, method, params, probs=True)     # the decision rule reuses one run's posteriors
             for sm in GRID["switch_mass"]:
-                g = gain(d, hmm.decide(post, d["yaw"], dataclasses.replace(params, switch_mass=sm)))
+                yaw = hmm.decide(post, d["yaw"], dataclasses.replace(params, switch_mass=sm))
+                r = gain(d, yaw)
                 grid.append({"motion_scale": ms, "temperature": t, "floor": f, "flip_prob": p, "switch_mass": sm,
-                             "acc30": g["acc30"], "broken_share": g["broken_share"], "fixed": g["fixed"],
-                             "broken": g["broken"]})
-        ok = [r for r in grid if r["broken_share"] <= MAX_BROKEN]
-        best = (max(ok, key=lambda r: (r["acc30"], -r["broken_share"])) if ok
-                else min(grid, key=lambda r: (r["broken_share"], -r["acc30"])))
+                             "acc30": r["acc30"], "broken_share": r["broken_share"], "fixed": r["fixed"],
+                             "broken": r["broken"]})
+                yaws.append(yaw)
+        best = choose(grid, max_broken)
         params = hmm.HMMParams(drift_deg=best["motion_scale"] * base["drift_deg"], turn_prob=base["turn_prob"],
                                turn_deg=best["motion_scale"] * base["turn_deg"],
                                **{k: best[k] for k in GRID if k != "motion_scale"})
-        methods[method] = {"params": params.as_dict(), "chosen": best, "grid": grid}
+        points = [{k: r[k] for k in GRID} for r in grid]
+        methods[method] = {"params": params.as_dict(), "chosen": best,
+                           "cross_validated": cross_validated(d, points, yaws, max_broken), "grid": grid}
     ckpt = default_checkpoint(MODEL, dataset)
+    rule = ("highest acc30" if max_broken is None else
+            f"highest acc30 among the points that break at most {max_broken:g} % of the boxes the single image has right")
     return {"format": hmm.FITTED_FORMAT, "model": MODEL, "dataset": dataset, **stamp(),
             "checkpoint": ckpt.name, "checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(),
             "fitted_on": {"split": grid_split, "videos": int(len(np.unique(d["video"]))), "boxes": int(d["truth"].size),
-                          "predictions_sha256": d["submission_sha256"],
+                          "predictions_sha256": d["submission_sha256"], "max_broken": max_broken,
                           "motion": {"split": "train", "videos": int(len(np.unique(train["video"]))),
                                      "boxes": int(train["truth"].size)}},
             "how": (f"motion: maximum likelihood on {motion['steps']} ground-truth yaw changes of consecutive "
                     "labelled train frames (hmm.fit_motion), both standard deviations then scaled by motion_scale; "
-                    "motion_scale, temperature, floor, flip_prob, switch_mass: the grid "
-                    f"point of highest {grid_split} acc30 that breaks at most {MAX_BROKEN:g} % of the boxes the single image has right "
-                    "(scripts/fit_temporal.py)"),
+                    f"motion_scale, temperature, floor, flip_prob, switch_mass: the grid point of {rule} on "
+                    f"{grid_split}; cross_validated: the same choice made on {CV_FOLDS - 1} of {CV_FOLDS} folds of "
+                    f"the {grid_split} videos and scored on the last, pooled (scripts/fit_temporal.py)"),
             "motion": motion, "methods": methods}
 
 
@@ -206,7 +251,12 @@ def measure(dataset: str, split: str, d: dict) -> dict:
         params, source = load_fitted(MODEL, dataset, m) if m.startswith("hmm-") else (None, "")
         rows[m] = {**gain(d, aggregated(d, m, params)), **({"parameters": source} if source else {})}
         if source.startswith("fitted on"):
-            rows[m]["fitted_on"] = json.loads(hmm_path(dataset).read_text())["fitted_on"]["split"]
+            fitted = json.loads(hmm_path(dataset).read_text())
+            rows[m]["fitted_on"] = fitted["fitted_on"]["split"]
+            cv = fitted["methods"].get(m, {}).get("cross_validated")
+            if rows[m]["fitted_on"] == split and cv and fitted["fitted_on"].get("predictions_sha256") == d[
+                    "submission_sha256"]:
+                rows[m]["cross_validated"] = cv
     return {**stamp(), "dataset": dataset, "split": split, "reference": MODEL,
             "videos": int(len(np.unique(d["video"]))), "predictions_sha256": d["submission_sha256"],
             "methods": rows, "drm_lag": drm_lag(d)}
@@ -236,15 +286,24 @@ def docs_block(store) -> str:
         first = next(iter(r["methods"].values()))
         parts.append(f"{r['dataset']} {r['split']} (generator {r['generator']}, {r['videos']} videos, "
                      f"{first['boxes']} labelled boxes; `results/temporal/{name}.json`): single image "
-                     f"{first['acc30_single']:.1f}, consensus ceiling {first['ceiling']:.1f} acc30 %.\n")
+                     f"{first['acc30_single']:.1f}, consensus ceiling {first['ceiling']:.1f} acc30 %"
+                     + (f"; {first['right_in_mostly_wrong']} of the single image's right boxes "
+                        f"({first['right_in_mostly_wrong_share']:.1f} %) lie in tracks it has mostly wrong, "
+                        "which a per-track majority would break" if "right_in_mostly_wrong" in first else "")
+                     + ".\n")
         parts.append("| method | acc30 % | fixed | broken (% of the single image's right boxes) | "
                      "share of the ceiling's gain |")
         parts.append("|---|--:|--:|--:|--:|")
         for m, g in sorted(r["methods"].items(), key=lambda kv: METHODS.index(kv[0]) if kv[0] in METHODS else 99):
-            share = "–" if g["share_of_ceiling"] is None else f"{g['share_of_ceiling']:.0f} %"
             inside = f" (fitted on {r['split']}: in-sample)" if g.get("fitted_on") == r["split"] else ""
-            parts.append(f"| {LABELS.get(m, m)}{inside} | {g['acc30']:.1f} | {g['fixed']} | {g['broken']} "
-                         f"({g['broken_share']:.1f} %) | {share} |")
+            rows = [(f"{LABELS.get(m, m)}{inside}", g)]
+            if g.get("cross_validated"):
+                cv = g["cross_validated"]
+                rows.append((f"{LABELS.get(m, m)} ({cv['folds']}-fold cross-validated over the videos)", cv))
+            for label, x in rows:
+                share = "–" if x["share_of_ceiling"] is None else f"{x['share_of_ceiling']:.0f} %"
+                parts.append(f"| {label} | {x['acc30']:.1f} | {x['fixed']} | {x['broken']} "
+                             f"({x['broken_share']:.1f} %) | {share} |")
         lag = {k: v for k, v in r.get("drm_lag", {}).items() if "broken_after_image_error" in v}
         parts.append("")
         if lag:                     # records of an earlier version of this script measured another lag
@@ -290,9 +349,11 @@ def main(argv=None) -> int:
                     help="single-image submissions (written here once, reused)")
     ap.add_argument("--store", default=str(REPO / "results"))
     ap.add_argument("--no-fit", action="store_true", help="keep the fitted files as they are")
-    ap.add_argument("--grid-split", choices=("train", "val"), default="train",
-                    help="the split the emission grid is chosen on (default train; val when the checkpoint has "
-                         "learnt its train split by heart: its measurement on val is then in-sample)")
+    ap.add_argument("--grid-split", choices=("train", "val"), default="val",
+                    help="the split the grid is chosen on (default val: the shipped checkpoints learn their train "
+                         "split by heart; val's own rows are then in-sample, beside their cross-validation)")
+    ap.add_argument("--max-broken", type=float, default=None, metavar="PCT",
+                    help="choose among the grid points that break at most PCT %% of the single image's right boxes")
     ap.add_argument("--no-measure", action="store_true")
     ap.add_argument("--docs", action="store_true", help="regenerate the docs tables from the store (docs_tables.py)")
     args = ap.parse_args(argv)
@@ -303,12 +364,13 @@ def main(argv=None) -> int:
         if not args.no_fit:
             train = single_image_split(ds, "train", args.data_root, args.runs)
             rec = fit(ds, train, args.grid_split, None if args.grid_split == "train" else
-                      single_image_split(ds, args.grid_split, args.data_root, args.runs))
+                      single_image_split(ds, args.grid_split, args.data_root, args.runs), args.max_broken)
             # the grid, one row a line
             text = json.dumps({k: v for k, v in rec.items() if k != "methods"}, indent=1, sort_keys=True)
             methods = ",\n".join(
                 f' "{m}": {{"params": {json.dumps(v["params"], sort_keys=True)}, '
-                f'"chosen": {json.dumps(v["chosen"], sort_keys=True)}, "grid": [\n  '
+                f'"chosen": {json.dumps(v["chosen"], sort_keys=True)}, '
+                f'"cross_validated": {json.dumps(v["cross_validated"], sort_keys=True)}, "grid": [\n  '
                 + ",\n  ".join(json.dumps(r, sort_keys=True) for r in v["grid"]) + "]}"
                 for m, v in rec["methods"].items())
             hmm.fitted_path(MODEL, ds).write_text(text[:-2] + ',\n "methods": {\n' + methods + "\n }\n}\n")

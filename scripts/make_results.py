@@ -36,11 +36,14 @@ from boatbench.baselines import results_store
 REPO = Path(__file__).resolve().parents[1]
 DATASETS = ("synth-uav", "synth-usv")
 METHODS = ("hyperposepdf", "hyperposepdf-marginal-mode", "implicitpdf", "mode-running-mean",
-           "distribution-running-mean-paper", "distribution-running-mean", "trajectory")
+           "distribution-running-mean-paper", "distribution-running-mean", "flip-vote", "flip-vote-offline",
+           "hmm-filter", "hmm-smoother", "trajectory")
 LABEL = {"implicitpdf": "ImplicitPDF", "hyperposepdf": "HyperPosePDF",
          "hyperposepdf-marginal-mode": "HyperPosePDF (marginal mode)", "mode-running-mean": "+Mode Running Mean",
          "distribution-running-mean-paper": "+Distribution Running Mean (paper's equations only)",
          "distribution-running-mean": "+Distribution Running Mean (extended: fusion, re-init, pooling)",
+         "flip-vote": "+Flip vote (causal)", "flip-vote-offline": "+Flip vote (offline)",
+         "hmm-filter": "+HMM filter (causal)", "hmm-smoother": "+HMM smoother (offline)",
          "trajectory": "Trajectory-based"}
 #: The primary comparison, declared before any result is read: does the distribution running mean
 #: improve the single image's acc30? One test per (dataset, task) cell of a split; the family of
@@ -51,7 +54,8 @@ PRIMARY_METRIC = "acc30"
 CORRECTION = "holm"
 #: Paired comparisons reported (a, b): b - a on the same videos.
 PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf-marginal-mode", "distribution-running-mean"),
-         ("hyperposepdf-marginal-mode", "distribution-running-mean-paper"), ("hyperposepdf", "implicitpdf"))
+         ("hyperposepdf-marginal-mode", "distribution-running-mean-paper"), ("hyperposepdf", "implicitpdf"),
+         ("hyperposepdf", "hmm-filter"), ("hyperposepdf", "hmm-smoother"), ("distribution-running-mean", "hmm-smoother"))
 RESAMPLES = 10_000
 
 
@@ -60,7 +64,7 @@ TASKS = (("yaw", "yaw", "gt", "", METHODS),
          ("tracking", "tracking", "gt", "", METHODS),
          ("yaw on detector boxes", "yaw", "detections", "-detector-boxes",
           ("hyperposepdf", "hyperposepdf-marginal-mode", "mode-running-mean", "distribution-running-mean-paper",
-           "distribution-running-mean")))
+           "distribution-running-mean", "hmm-filter", "hmm-smoother")))
 TASK_NAMES = tuple(t[0] for t in TASKS)
 #: Training seeds reported (0 = the shipped checkpoints; k > 0 from baselines/checkpoints/seeds/).
 SEEDS = (0, 1, 2)
@@ -77,7 +81,16 @@ def seed_checkpoints(ds: str, seed: int) -> dict | None:
     from boatbench.baselines.checkpoint import seed_checkpoint
 
     found = {m: seed_checkpoint(m, ds, seed) for m in ("hyperposepdf", "implicitpdf")}
-    return {m: p for m, p in found.items() if p.is_file()}
+    return {m: p for m, p in found.items() if p.is_file() and trained_on_this_world(p)}
+
+
+def trained_on_this_world(checkpoint: Path) -> bool:
+    """Whether a checkpoint was trained on the current synthetic generator (its side file's
+    ``generator_version``): a seed trained on an older world is no sample of this one's recipe."""
+    from boatbench.dataset.root import GENERATOR_VERSION
+
+    side = checkpoint.with_suffix(".json")
+    return side.is_file() and json.loads(side.read_text()).get("generator_version") == GENERATOR_VERSION
 
 
 def run_folder(runs: Path, ds: str, split: str, task_name: str, seed: int = 0) -> Path:
@@ -517,7 +530,8 @@ def fmt(v, nd=1):
 def table1(results, split):
     lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | flip rate ↓ | loglik ↑ |", "|---|---|--:|--:|--:|--:|--:|"]
     for ds in DATASETS:
-        for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean-paper", "distribution-running-mean"):
+        for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean-paper", "distribution-running-mean",
+                  "hmm-filter", "hmm-smoother"):
             r = results.get((ds, split, "yaw", m))
             if r is None:
                 lines.append(f"| {LABEL[m]} | {ds} | not run | | | | |")
@@ -546,7 +560,8 @@ def table3(results, split):
     lines = ["| | Method+Tracking | Acc30 ↑ | ME ↓ | matched boxes | flip rate ↓ |", "|---|---|--:|--:|--:|--:|"]
     for ds in DATASETS:
         for m in ("trajectory", "hyperposepdf", "hyperposepdf-marginal-mode", "mode-running-mean",
-                  "distribution-running-mean-paper", "distribution-running-mean", "implicitpdf"):
+                  "distribution-running-mean-paper", "distribution-running-mean", "hmm-filter", "hmm-smoother",
+                  "implicitpdf"):
             r = results.get((ds, split, "tracking", m))
             if r is None:
                 lines.append(f"| {ds} | {LABEL[m].lstrip('+')} | not run | | | |")

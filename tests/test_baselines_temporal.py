@@ -166,6 +166,8 @@ def test_gain_against_single_image_counts_boxes():
     assert g["ceiling"] == 100.0 * 5 / 8
     assert g["share_of_ceiling"] == 100.0                  # (62.5 - 50) / (62.5 - 50)
     assert g["broken_share"] == 25.0 and g["fixed_share"] == 50.0
+    # track b is mostly wrong: its one right box is what a majority vote would break
+    assert g["right_in_mostly_wrong"] == 1 and g["right_in_mostly_wrong_share"] == 25.0
     assert consensus_ceiling(np.array([True, False]), np.array([1, 1])) == 50.0   # a tie is not "mostly"
 
 

@@ -31,18 +31,24 @@ def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypat
     runs = tmp_path / "runs"
     train = ft.single_image_split("synth-uav", "train", synth_root, runs)
     assert (np.diff(train["frame"])[(train["track"][1:] == train["track"][:-1])] > 0).all()   # sorted by track, frame
-    rec = ft.fit("synth-uav", train)
-    assert rec["format"] == hmm.FITTED_FORMAT and rec["fitted_on"]["split"] == "train"
+    val = ft.single_image_split("synth-uav", "val", synth_root, runs)
+    rec = ft.fit("synth-uav", train, "val", val)
+    assert rec["format"] == hmm.FITTED_FORMAT and rec["fitted_on"]["split"] == "val"
+    assert rec["fitted_on"]["boxes"] == val["truth"].size and rec["fitted_on"]["motion"]["split"] == "train"
     for method, m in rec["methods"].items():
         assert len(m["grid"]) == 4
-        # the chosen point: the best acc30 among those breaking at most 2 % (or the least breaking)
-        ok = [r for r in m["grid"] if r["broken_share"] <= ft.MAX_BROKEN] or m["grid"]
-        assert m["chosen"]["acc30"] == max(r["acc30"] for r in ok) or not any(
-            r["broken_share"] <= ft.MAX_BROKEN for r in m["grid"])
+        # the chosen point: the best val acc30, ties to the one breaking fewer boxes
+        assert m["chosen"]["acc30"] == max(r["acc30"] for r in m["grid"])
         assert hmm.HMMParams(**m["params"]).switch_mass == m["chosen"]["switch_mass"]
+        # the cross-validation: one video a fold, each scored with the point chosen on the other
+        cv = m["cross_validated"]
+        assert cv["folds"] == 2 and len(cv["chosen_per_fold"]) == 2 and cv["boxes"] == val["truth"].size
+        assert 0 <= cv["acc30"] <= 100
+    # a bound on the broken boxes restricts the choice to the points that keep it (or the least breaking)
+    bounded = ft.choose(rec["methods"]["hmm-smoother"]["grid"], max_broken=0.0)
+    assert bounded["broken_share"] == min(r["broken_share"] for r in rec["methods"]["hmm-smoother"]["grid"])
     assert rec["motion"]["steps"] > 10 and rec["motion"]["drift_deg"] > 0
     # the measurement: the gains are those of the arrays, the record is stamped and stored
-    val = ft.single_image_split("synth-uav", "val", synth_root, runs)
     meas = ft.measure("synth-uav", "val", val)
     g = gain_against_single_image(val["truth"], val["yaw"], ft.aggregated(val, "flip-vote"), ft._track_key(val))
     assert meas["methods"]["flip-vote"] == g and set(meas["methods"]) == set(ft.METHODS)

@@ -178,3 +178,20 @@ def test_seeds_pooled_rows_show_the_per_seed_gains_and_a_test_over_seeds(mr):
     p = ttest_1samp([2.48, 0.54, 3.56], 0.0).pvalue          # about 0.13: training variance counts
     assert "+2.48, +0.54, +3.56" in table and f"mean +2.19, t-test p = {p:.3f}" in table
     assert mr.seed_test([1.0]) == (1.0, None) and mr.seed_test([0.0, 0.0]) == (0.0, 1.0)
+
+
+def test_a_seed_trained_on_another_world_is_left_out(mr, tmp_path, monkeypatch):
+    """A training seed's checkpoint counts only if its side file says it was trained on the current
+    generator: an older world's seed is no sample of this world's recipe."""
+    from boatbench.baselines import checkpoint
+    from boatbench.dataset.root import GENERATOR_VERSION
+
+    monkeypatch.setattr(checkpoint, "CHECKPOINT_DIR", tmp_path)
+    (tmp_path / "seeds").mkdir()
+    for method, gen in (("hyperposepdf", GENERATOR_VERSION), ("implicitpdf", GENERATOR_VERSION - 3)):
+        ckpt = checkpoint.seed_checkpoint(method, "synth-uav", 1)
+        ckpt.write_bytes(b"weights")
+        ckpt.with_suffix(".json").write_text(json.dumps({"generator_version": gen}))
+    assert set(mr.seed_checkpoints("synth-uav", 1)) == {"hyperposepdf"}
+    assert mr.group_methods("synth-uav", mr.METHODS, 1) == ["hyperposepdf", "distribution-running-mean"]
+    assert mr.seed_checkpoints("synth-uav", 2) == {}                  # none trained: the seed is left out
