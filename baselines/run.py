@@ -298,6 +298,31 @@ def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root
     return written
 
 
+def yaw_task_inputs(dataset: str, split: str, data_root=None, model: str = "hyperposepdf",
+                    checkpoints: dict | None = None, progress: bool = False) -> dict:
+    """What the temporal methods of ``run_methods``' yaw task (ground-truth boxes) start from, for
+    every box of the split (unlabelled and ignored boxes too: they are frames of the tracks):
+    arrays ``video``, ``frame``, ``track`` (ground-truth track id), ``labelled`` (the boxes the yaw
+    task scores), ``truth`` (degrees; NaN where not labelled), and the single image's ``yaw``
+    (refined mode, degrees) and ``probs`` (N, B) of ``model``, in the crop set's order."""
+    from boatbench.baselines.crops import cache_folder, crop_dataset
+    from boatbench.dataset.registry import load_split
+    from boatbench.dataset.root import data_root_for
+
+    root = data_root_for(dataset, data_root)
+    ds = load_split(dataset, split, data_root=root)
+    models = _Models(dataset, checkpoints, progress)
+    cfg = models.crop_config(model)
+    cs = crop_dataset(ds, size=cfg["crop_size"], margin=cfg["margin"], cache_dir=cache_folder(root),
+                      default_pitch=cfg["default_pitch"], progress=progress)
+    pred = models.predict(model, "yaw", cs.crops, cs.view)
+    labelled = np.asarray(cs.labelled, dtype=bool)
+    return {"video": np.asarray(cs.video).astype(str), "frame": np.asarray(cs.frame, dtype=np.int64),
+            "track": np.asarray(cs.track_id, dtype=np.int64), "labelled": labelled,
+            "truth": np.where(labelled, np.asarray(cs.yaw, dtype=np.float64), np.nan),
+            "yaw": np.asarray(pred["yaw"], dtype=np.float64), "probs": np.asarray(pred["yaw_probs"], dtype=np.float64)}
+
+
 def _yaw_task_boxes(ds, boxes: str, split: str, root, det_dir, info: dict) -> dict:
     """The yaw task's boxes per video for protocol ``boxes`` != "gt" (``box_noise``); the noise
     model (``jittered``) is measured on the train split's public detections, or on ``det_dir``'s

@@ -1,7 +1,9 @@
 """Fit the temporal baselines (motion on train, the grid on val), measure them against the single image, store both.
 
-Per dataset (the shipped HyperPosePDF checkpoint's single-image predictions, yaw task,
-ground-truth boxes, from ``boatbench.baselines.run.run_methods``):
+Per dataset, on exactly what ``baseline run``'s temporal methods see (the shipped HyperPosePDF
+checkpoint's predictions on every ground-truth box of the yaw task, unlabelled frames of a track
+included: ``boatbench.baselines.run.yaw_task_inputs``), so that a measured row equals the
+``against_single_image`` of ``baseline run``'s ``run_info.json``:
 
 1. **fit**: the HMM's motion (``drift_deg``, ``turn_prob``, ``turn_deg``) by maximum likelihood
    on the ground-truth yaw changes of consecutive labelled train frames
@@ -63,33 +65,41 @@ LAG_FRAMES = 4
 
 
 def single_image_split(dataset: str, split: str, data_root, runs: Path) -> dict:
-    """The split's labelled yaw-task boxes with the single image's predictions: arrays ``video``,
-    ``frame``, ``track``, ``truth`` (degrees), ``yaw`` (refined mode), ``probs`` (N, B), sorted by
-    (video, track, frame). Runs ``hyperposepdf`` unless ``runs/<dataset>-<split>/yaw/hyperposepdf.json`` exists."""
-    from boatbench.baselines.run import run_methods
+    """What ``baseline run``'s temporal methods see on the split's yaw task
+    (:func:`boatbench.baselines.run.yaw_task_inputs`: every box, the unlabelled and ignored ones
+    too, with the single image's predictions), sorted by (video, track, frame), plus
+    ``predictions_sha256``. Kept in ``runs/<dataset>-<split>/single-image-inputs.npz`` once computed."""
+    from boatbench.baselines.run import yaw_task_inputs
+
+    cache = runs / f"{dataset}-{split}" / "single-image-inputs.npz"
+    if cache.is_file():
+        with np.load(cache) as z:
+            d = {k: z[k] for k in z.files}
+    else:
+        d = yaw_task_inputs(dataset, split, data_root=data_root, model=MODEL)
+        order = np.lexsort((d["frame"], d["track"], d["video"]))
+        d = {k: v[order] for k, v in d.items()}
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(cache, **d)
+    h = hashlib.sha256()
+    for k in ("yaw", "probs"):
+        h.update(np.ascontiguousarray(d[k]).tobytes())
+    return {**d, "predictions_sha256": h.hexdigest()}
+
+
+def labelled_tracks(dataset: str, split: str, data_root) -> dict:
+    """The split's labelled boxes (no predictions): arrays ``video``, ``track``, ``frame``, ``truth``
+    (degrees), sorted by (video, track, frame); what the motion is fitted on."""
     from boatbench.dataset.registry import load_split
 
-    path = runs / f"{dataset}-{split}" / "yaw" / f"{MODEL}.json"
-    if not path.exists():
-        run_methods([MODEL], dataset, split, "yaw", path.parent.parent, data_root=data_root)
-    sub = json.loads(path.read_text())
-    # COCO-video splits key predictions by annotation id, BOArienT / MOT ones by (video, frame, track)
-    by_key = {(int(p["annotation_id"]),) if "annotation_id" in p else (str(p["video"]), int(p["frame"]),
-                                                                        int(p["track_id"])): p
-              for p in sub["predictions"]}
     rows = []
     for v in load_split(dataset, split, data_root=data_root):
         b = v.boxes
-        for a, f, t, y, ign in zip(b.ann_id, b.frame, b.track_id, b.yaw, b.ignore):
-            key = (int(a),) if a >= 0 else (v.name, int(f), int(t))
-            if np.isfinite(y) and not ign and key in by_key:
-                rows.append((v.name, int(t), int(f), float(y), by_key[key]))
-    rows.sort(key=lambda r: r[:3])
-    return {"video": np.array([r[0] for r in rows]), "track": np.array([r[1] for r in rows]),
-            "frame": np.array([r[2] for r in rows], dtype=np.int64), "truth": np.array([r[3] for r in rows]),
-            "yaw": np.array([r[4]["yaw"] for r in rows], dtype=np.float64),
-            "probs": np.array([r[4]["yaw_probs"] for r in rows], dtype=np.float64),
-            "submission_sha256": hashlib.sha256(path.read_bytes()).hexdigest()}
+        lab = b.labelled
+        rows += [(v.name, int(t), int(f), float(y)) for t, f, y in zip(b.track_id[lab], b.frame[lab], b.yaw[lab])]
+    rows.sort()
+    return {"video": np.array([r[0] for r in rows]), "track": np.array([r[1] for r in rows], dtype=np.int64),
+            "frame": np.array([r[2] for r in rows], dtype=np.int64), "truth": np.array([r[3] for r in rows])}
 
 
 def _track_key(d: dict) -> np.ndarray:
@@ -114,12 +124,14 @@ def aggregated(d: dict, method: str, params=None, probs: bool = False):
 def gain(d: dict, yaw: np.ndarray) -> dict:
     from boatbench.baselines.temporal_gain import gain_against_single_image
 
-    return gain_against_single_image(d["truth"], d["yaw"], yaw, _track_key(d))
+    lab = d["labelled"]
+    return gain_against_single_image(d["truth"][lab], d["yaw"][lab], np.asarray(yaw)[lab], _track_key(d)[lab])
 
 
 def motion_steps(d: dict) -> np.ndarray:
     """Ground-truth yaw changes (degrees) between labelled frames one apart in the same track."""
     same = (d["video"][1:] == d["video"][:-1]) & (d["track"][1:] == d["track"][:-1]) & (np.diff(d["frame"]) == 1)
+    same &= np.isfinite(d["truth"][1:]) & np.isfinite(d["truth"][:-1])
     return ((d["truth"][1:] - d["truth"][:-1] + 180.0) % 360.0 - 180.0)[same]
 
 
@@ -150,7 +162,7 @@ def cross_validated(d: dict, points: list[dict], yaws: list[np.ndarray], max_bro
         rest, here = fold != k, fold == k
         if not rest.any():                      # one video: nothing to choose on
             return {}
-        sub = {key: d[key][rest] for key in ("video", "track", "truth", "yaw")}
+        sub = {key: d[key][rest] for key in ("video", "track", "truth", "yaw", "labelled")}
         scored = [{**pt, **{f: gain(sub, y[rest])[f] for f in ("acc30", "broken_share")}} for pt, y in zip(points, yaws)]
         best = choose(scored, max_broken)
         chosen.append({key: best[key] for key in GRID})
@@ -160,9 +172,10 @@ def cross_validated(d: dict, points: list[dict], yaws: list[np.ndarray], max_bro
 
 def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
         max_broken: float | None = None) -> dict:
-    """The record of the fit: the motion by maximum likelihood on train ``d``, the grid per method
-    on ``g`` (the ``grid_split``'s boxes; default ``d``), the chosen point and a cross-validation
-    of the choice over ``g``'s videos."""
+    """The record of the fit: the motion by maximum likelihood on train ``d`` (labelled boxes,
+    :func:`labelled_tracks`), the grid per method on ``g`` (the ``grid_split``'s
+    :func:`single_image_split`; default ``d``, which then needs its predictions), the chosen
+    point and a cross-validation of the choice over ``g``'s videos."""
     from boatbench.baselines import hmm
     from boatbench.baselines.checkpoint import default_checkpoint
     from boatbench.baselines.results_store import stamp
@@ -197,10 +210,10 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
             f"highest acc30 among the points that break at most {max_broken:g} % of the boxes the single image has right")
     return {"format": hmm.FITTED_FORMAT, "model": MODEL, "dataset": dataset, **stamp(),
             "checkpoint": ckpt.name, "checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(),
-            "fitted_on": {"split": grid_split, "videos": int(len(np.unique(d["video"]))), "boxes": int(d["truth"].size),
-                          "predictions_sha256": d["submission_sha256"], "max_broken": max_broken,
+            "fitted_on": {"split": grid_split, "videos": int(len(np.unique(d["video"]))), "boxes": int(d["labelled"].sum()),
+                          "predictions_sha256": d["predictions_sha256"], "max_broken": max_broken,
                           "motion": {"split": "train", "videos": int(len(np.unique(train["video"]))),
-                                     "boxes": int(train["truth"].size)}},
+                                     "boxes": int(np.isfinite(train["truth"]).sum())}},
             "how": (f"motion: maximum likelihood on {motion['steps']} ground-truth yaw changes of consecutive "
                     "labelled train frames (hmm.fit_motion), both standard deviations then scaled by motion_scale; "
                     f"motion_scale, temperature, floor, flip_prob, switch_mass: the grid point of {rule} on "
@@ -217,18 +230,20 @@ def drm_lag(d: dict) -> dict:
     from boatbench.angles import yaw_error_deg
     from boatbench.baselines.aggregate import DRMParams
 
-    ok1 = yaw_error_deg(d["yaw"], d["truth"]) <= 30.0
-    key = _track_key(d)
+    lab = d["labelled"]                          # the scored boxes, still sorted by (video, track, frame)
+    truth, frame = d["truth"][lab], d["frame"][lab]
+    ok1 = yaw_error_deg(d["yaw"][lab], truth) <= 30.0
+    key = _track_key(d)[lab]
     after_error = np.zeros(ok1.size, bool)
-    for lag in range(1, LAG_FRAMES + 1):        # rows are sorted by (video, track, frame)
-        same = (key[lag:] == key[:-lag]) & (d["frame"][lag:] - d["frame"][:-lag] <= LAG_FRAMES)
+    for lag in range(1, LAG_FRAMES + 1):
+        same = (key[lag:] == key[:-lag]) & (frame[lag:] - frame[:-lag] <= LAG_FRAMES)
         after_error[lag:] |= same & ~ok1[:-lag]
     out = {}
     for name, params in (("shipped (return after 0)", DRMParams()), ("no return", DRMParams(return_after=-1)),
                          ("return after 1", DRMParams(return_after=1))):
         yaw = aggregated(d, "distribution-running-mean", params)
         g = gain(d, yaw)
-        broken = ok1 & ~(yaw_error_deg(yaw, d["truth"]) <= 30.0)
+        broken = ok1 & ~(yaw_error_deg(yaw[lab], truth) <= 30.0)
         out[name] = {"acc30": g["acc30"], "fixed": g["fixed"], "broken": g["broken"],
                      "broken_after_image_error": int((broken & after_error).sum()),
                      "share_after_image_error": round(100.0 * int((broken & after_error).sum()) / max(g["broken"], 1), 1)}
@@ -255,10 +270,10 @@ def measure(dataset: str, split: str, d: dict) -> dict:
             rows[m]["fitted_on"] = fitted["fitted_on"]["split"]
             cv = fitted["methods"].get(m, {}).get("cross_validated")
             if rows[m]["fitted_on"] == split and cv and fitted["fitted_on"].get("predictions_sha256") == d[
-                    "submission_sha256"]:
+                    "predictions_sha256"]:
                 rows[m]["cross_validated"] = cv
     return {**stamp(), "dataset": dataset, "split": split, "reference": MODEL,
-            "videos": int(len(np.unique(d["video"]))), "predictions_sha256": d["submission_sha256"],
+            "videos": int(len(np.unique(d["video"]))), "predictions_sha256": d["predictions_sha256"],
             "methods": rows, "drm_lag": drm_lag(d)}
 
 
@@ -346,7 +361,7 @@ def main(argv=None) -> int:
     ap.add_argument("--datasets", nargs="+", choices=DATASETS, default=list(DATASETS))
     ap.add_argument("--splits", nargs="+", choices=("val", "test"), default=["val", "test"])
     ap.add_argument("--runs", type=Path, default=Path("runs/temporal"),
-                    help="single-image submissions (written here once, reused)")
+                    help="the single image's predictions on every box of a split (computed once, kept here)")
     ap.add_argument("--store", default=str(REPO / "results"))
     ap.add_argument("--no-fit", action="store_true", help="keep the fitted files as they are")
     ap.add_argument("--grid-split", choices=("train", "val"), default="val",
@@ -362,9 +377,8 @@ def main(argv=None) -> int:
         return 2
     for ds in args.datasets:
         if not args.no_fit:
-            train = single_image_split(ds, "train", args.data_root, args.runs)
-            rec = fit(ds, train, args.grid_split, None if args.grid_split == "train" else
-                      single_image_split(ds, args.grid_split, args.data_root, args.runs), args.max_broken)
+            grid = single_image_split(ds, args.grid_split, args.data_root, args.runs)
+            rec = fit(ds, labelled_tracks(ds, "train", args.data_root), args.grid_split, grid, args.max_broken)
             # the grid, one row a line
             text = json.dumps({k: v for k, v in rec.items() if k != "methods"}, indent=1, sort_keys=True)
             methods = ",\n".join(

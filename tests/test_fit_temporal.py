@@ -24,17 +24,21 @@ def ft():
 
 def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypatch):
     from boatbench.baselines import hmm, results_store
+    from boatbench.baselines.run import run_methods
     from boatbench.baselines.temporal_gain import gain_against_single_image
 
     monkeypatch.setattr(ft, "GRID", {"motion_scale": (1.0,), "temperature": (0.4, 1.0), "floor": (0.05,),
                                      "flip_prob": (1e-3,), "switch_mass": (0.1, 1.0)})
     runs = tmp_path / "runs"
-    train = ft.single_image_split("synth-uav", "train", synth_root, runs)
+    train = ft.labelled_tracks("synth-uav", "train", synth_root)
     assert (np.diff(train["frame"])[(train["track"][1:] == train["track"][:-1])] > 0).all()   # sorted by track, frame
     val = ft.single_image_split("synth-uav", "val", synth_root, runs)
+    assert (~val["labelled"]).any() and np.isnan(val["truth"][~val["labelled"]]).all()     # unlabelled frames kept
+    again = ft.single_image_split("synth-uav", "val", synth_root, runs)                     # from the cache
+    assert again["predictions_sha256"] == val["predictions_sha256"]
     rec = ft.fit("synth-uav", train, "val", val)
     assert rec["format"] == hmm.FITTED_FORMAT and rec["fitted_on"]["split"] == "val"
-    assert rec["fitted_on"]["boxes"] == val["truth"].size and rec["fitted_on"]["motion"]["split"] == "train"
+    assert rec["fitted_on"]["boxes"] == val["labelled"].sum() and rec["fitted_on"]["motion"]["split"] == "train"
     for method, m in rec["methods"].items():
         assert len(m["grid"]) == 4
         # the chosen point: the best val acc30, ties to the one breaking fewer boxes
@@ -42,16 +46,25 @@ def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypat
         assert hmm.HMMParams(**m["params"]).switch_mass == m["chosen"]["switch_mass"]
         # the cross-validation: one video a fold, each scored with the point chosen on the other
         cv = m["cross_validated"]
-        assert cv["folds"] == 2 and len(cv["chosen_per_fold"]) == 2 and cv["boxes"] == val["truth"].size
+        assert cv["folds"] == 2 and len(cv["chosen_per_fold"]) == 2 and cv["boxes"] == val["labelled"].sum()
         assert 0 <= cv["acc30"] <= 100
     # a bound on the broken boxes restricts the choice to the points that keep it (or the least breaking)
     bounded = ft.choose(rec["methods"]["hmm-smoother"]["grid"], max_broken=0.0)
     assert bounded["broken_share"] == min(r["broken_share"] for r in rec["methods"]["hmm-smoother"]["grid"])
     assert rec["motion"]["steps"] > 10 and rec["motion"]["drift_deg"] > 0
-    # the measurement: the gains are those of the arrays, the record is stamped and stored
+    # the measurement is baseline run's own: the same boxes, the same tracks, the same gains
     meas = ft.measure("synth-uav", "val", val)
-    g = gain_against_single_image(val["truth"], val["yaw"], ft.aggregated(val, "flip-vote"), ft._track_key(val))
-    assert meas["methods"]["flip-vote"] == g and set(meas["methods"]) == set(ft.METHODS)
+    assert set(meas["methods"]) == set(ft.METHODS)
+    info: dict = {}
+    run_methods(["hyperposepdf", *ft.METHODS], "synth-uav", "val", "yaw", tmp_path / "run", data_root=synth_root,
+                info=info)
+    for m in ft.METHODS:
+        theirs = info["against_single_image"][m]
+        assert {k: meas["methods"][m][k] for k in theirs} == theirs, m
+    lab = val["labelled"]
+    g = gain_against_single_image(val["truth"][lab], val["yaw"][lab], ft.aggregated(val, "flip-vote")[lab],
+                                  ft._track_key(val)[lab])
+    assert meas["methods"]["flip-vote"] == g
     results_store.write_record(tmp_path / "store" / "temporal", "val-synth-uav", meas)
     block = ft.docs_block(tmp_path / "store")
     assert "synth-uav val" in block and f"| `flip-vote` (causal) | {g['acc30']:.1f} | {g['fixed']} |" in block
