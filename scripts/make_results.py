@@ -308,7 +308,7 @@ def pooled_table(pooled: dict, comps: dict | None = None, split: str | None = No
                          for sd in c["seeds"]]
                 mean, p = seed_test(gains)
                 cell = (", ".join("-" if g is None else f"{g:+.2f}" for g in gains) + " | "
-                        + ("-" if p is None else f"mean {mean:+.2f}, t-test p = {_p(p)}"))
+                        + ("-" if p is None else f"mean {mean:+.2f}, t-test {_p_eq(p)}"))
                 lines.append(comparison_row(ds, task, a, b, ", ".join(map(str, c["seeds"])), c,
                                             adjusted.get((ds, task, a, b)), seeds_cell=cell))
     return "\n".join(lines)
@@ -404,6 +404,12 @@ def _p(p) -> str:
     return format_p(p)
 
 
+def _p_eq(p) -> str:
+    """``p = 0.012`` or ``p < 0.001`` (the Monte-Carlo floor), for prose."""
+    text = _p(p)
+    return f"p {text}" if text.startswith("<") else f"p = {text}"
+
+
 def comparison_row(ds, task, a, b, column, c, p_adjusted=None, seeds_cell: str | None = None) -> str:
     """One Markdown row: dataset, task, ``b − a``, ``column`` (videos or seeds), Δacc30 and ΔME with
     intervals and p-values (acc30's Holm-adjusted too where the row is primary), the acc30 verdict;
@@ -412,7 +418,7 @@ def comparison_row(ds, task, a, b, column, c, p_adjusted=None, seeds_cell: str |
     primary = is_primary(a, b)
     p_acc = _p(acc["p_value"]) + (f" (Holm {_p(p_adjusted)})" if primary and p_adjusted is not None else "")
     extra = "" if seeds_cell is None else f" {seeds_cell} |"
-    return (f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {column} | "
+    return (f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a].lstrip('+')} | {column} | "
             f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
             f"{p_acc} | {me['difference']:+.1f} [{me['interval'][0]:+.1f}, "
             f"{me['interval'][1]:+.1f}] | {_p(me['p_value'])} | {verdict(acc, p_adjusted, primary)} |" + extra)
@@ -464,7 +470,7 @@ def _gain_parts(comparison_of, absent: str, adjusted_of) -> list:
                 continue
             acc = c["acc30"]
             parts.append(f"{ds}, {task}: {acc['difference']:+.1f} acc30 points "
-                         f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], p = {_p(acc['p_value'])} "
+                         f"[{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}], {_p_eq(acc['p_value'])} "
                          f"(Holm {_p(adjusted_of(ds, task))}), "
                          + ("significant" if (adjusted_of(ds, task) or 1.0) < 0.05 else "**not significant**"))
     return parts
@@ -517,7 +523,7 @@ def seed_table(results, comps, split, seeds):
                     if c is None:
                         continue
                     acc = c["acc30"]
-                    lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a]} | {sd} | "
+                    lines.append(f"| {ds} | {task} | {LABEL[b].lstrip('+')} − {LABEL[a].lstrip('+')} | {sd} | "
                                  f"{acc['difference']:+.1f} [{acc['interval'][0]:+.1f}, {acc['interval'][1]:+.1f}] | "
                                  f"{_p(acc['p_value'])} | {verdict(acc, primary=False)} |")
     return "\n".join(lines)
@@ -820,7 +826,10 @@ def main(argv=None) -> int:
         "The scored groups are kept in `results/` (one JSON file per dataset, split, task and training seed, "
         "with the commit and date of its run), so the page can be regenerated a group at a time.",
         "",
-        "Methods were chosen and tuned on **val** only; **test** was scored once at the end. "
+        "Methods were chosen and tuned on **val** only; **test** was scored once at the end. The HMM "
+        "filter's and smoother's parameters were chosen by a grid on val (docs/baselines.md, \"Fitted "
+        "parameters\"), so their val rows are in-sample: read their test rows, or the cross-validated val "
+        "rows of docs/baselines.md. "
         "Acc30 = % of boxes with yaw error ≤ 30°, ME = median error in degrees (the paper's Acc and ME); "
         "see docs/metrics.md for the others and docs/baselines.md for the methods.",
         "",
