@@ -322,10 +322,10 @@ def newly_plotted(engine, seen: dict[int, float]) -> None:
 
     now = time.time()
     with engine.connect() as c:
-        rows = c.execute(select(s.c.id, s.c.finished_at).where(
-            s.c.status == "finished", s.c.plots.is_not(None), s.c.plots != "{}")).all()
-    for sid, finished_at in rows:
-        if sid not in seen:
+        rows = c.execute(select(s.c.id, s.c.finished_at, s.c.plots).where(
+            s.c.status == "finished", s.c.plots.is_not(None))).all()
+    for sid, finished_at, plots in rows:
+        if plots and sid not in seen:
             seen[sid] = now - finished_at
 
 
@@ -359,7 +359,7 @@ def exactly_once(engine, phase: int, sent: dict[int, float]) -> dict:
             problems.append(f"submission {sid}: status {r.status}, {r.scored_count} result writes, "
                             f"{r.attempts} attempts (expected finished, 1, 1)")
             continue
-        med = json.loads(r.metrics or "{}").get("yaw.median_error")
+        med = (r.metrics or {}).get("yaw.median_error")
         if r.results is None or med is None or abs(med - offset) > 1e-6:
             problems.append(f"submission {sid}: median error {med}, expected {offset}")
     extra = sorted(set(by_id) - set(sent))

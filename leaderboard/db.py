@@ -3,12 +3,14 @@
 SQLite runs in WAL mode with a busy timeout; every transaction that writes starts with
 ``BEGIN IMMEDIATE`` (use :func:`write`), so concurrent writers queue instead of failing.
 PostgreSQL URLs use psycopg 3 (``postgresql+psycopg://user:pass@host/db``; a plain
-``postgresql://`` URL is rewritten to that driver).
+``postgresql://`` URL is rewritten to that driver). JSON columns are written by :func:`json_text`.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 from pathlib import Path
 
@@ -43,6 +45,24 @@ def normalize_url(url: str) -> str:
     return url
 
 
+def finite(value):
+    """``value`` with every float that is not finite (NaN, infinities) replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
+    return value
+
+
+def json_text(value) -> str:
+    """The text of a JSON column's value: standard JSON, so numbers that are not finite become
+    ``null`` (PostgreSQL's ``json`` type refuses ``NaN``; the ranking and the pages treat a missing
+    value and NaN alike)."""
+    return json.dumps(finite(value), allow_nan=False, ensure_ascii=False, separators=(",", ":"))
+
+
 def is_sqlite(engine: Engine) -> bool:
     return engine.dialect.name == "sqlite"
 
@@ -54,8 +74,8 @@ def make_engine(url: str) -> Engine:
         path = url.split("///", 1)[1] if "///" in url else ""
         if path and path != ":memory:":
             Path(path).parent.mkdir(parents=True, exist_ok=True)
-        engine = create_engine(url, connect_args={"check_same_thread": False,
-                                                  "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
+        engine = create_engine(url, json_serializer=json_text,
+                               connect_args={"check_same_thread": False, "timeout": SQLITE_BUSY_TIMEOUT_MS / 1000})
 
         @event.listens_for(engine, "connect")
         def _on_connect(dbapi_conn, _record):
@@ -74,7 +94,7 @@ def make_engine(url: str) -> Engine:
             conn.exec_driver_sql(f"BEGIN {mode}")
 
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=5, max_overflow=10)
+    return create_engine(url, json_serializer=json_text, pool_pre_ping=True, pool_size=5, max_overflow=10)
 
 
 @contextlib.contextmanager

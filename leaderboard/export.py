@@ -10,7 +10,6 @@ split test set. Times are Unix seconds here and naive UTC datetimes in the bundl
 from __future__ import annotations
 
 import datetime as dt
-import json
 
 from boatbench.errors import InputError
 from boatbench.scoring.adapters.bundle import Phase, Texts, default_gt
@@ -45,7 +44,7 @@ def challenge_for_export(board, slug: str) -> tuple[Texts, list[Phase]]:
                          end=_utc(ph.closes_at), max_submissions_per_day=min(per_day, total),
                          max_submissions=total, gt=gt, description=ph.description or "",
                          public_gt=bool(ph.gt_public),
-                         private_videos=json.loads(ph.private_videos) if ph.private_videos else None))
+                         private_videos=list(ph.private_videos) if ph.private_videos else None))
     if not out:
         raise InputError(f"challenge {slug!r} has no phases", file="--from-leaderboard")
     return Texts(title=ch.title, description=ch.description or ""), out

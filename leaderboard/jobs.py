@@ -9,7 +9,6 @@ every submission is scored exactly once per scoring version.
 
 from __future__ import annotations
 
-import json
 import secrets
 import time
 from dataclasses import dataclass
@@ -56,8 +55,8 @@ def claim(engine, worker: str, lease_s: float = DEFAULT_LEASE_S, max_tries: int 
         c.execute(update(submissions)
                   .where(s.status == "running", s.lease_expires < now, s.attempts >= max_tries)
                   .values(status="failed", lease_token=None, lease_expires=None, finished_at=now,
-                          error=json.dumps([f"scoring did not finish in {max_tries} tries (the scorer "
-                                            "crashed or ran out of time); the hosts can re-score it"]),
+                          error=[f"scoring did not finish in {max_tries} tries (the scorer "
+                                 "crashed or ran out of time); the hosts can re-score it"],
                           internal_error=f"internal error: {max_tries} leases ran out without a result "
                                          "(the workers that took it died or stalled; see their logs)"))
         row = c.execute(select(s.id).where(_claimable(now)).order_by(s.id).limit(1)
@@ -76,7 +75,7 @@ def claim(engine, worker: str, lease_s: float = DEFAULT_LEASE_S, max_tries: int 
                       .join(phases, phases.c.id == s.phase_id).where(s.id == row.id)).first()
     return Job(r.id, token, r.sha256, r.filename, r.kind, r.attempts, r.dataset, r.split, r.task,
                r.data_root, r.gt_file, r.score_version, bool(r.gt_public),
-               tuple(json.loads(r.private_videos)) if r.private_videos else (), float(r.min_coverage or 0.0))
+               tuple(r.private_videos or ()), float(r.min_coverage or 0.0))
 
 
 def _mine(job: Job):
@@ -99,11 +98,11 @@ def finish(engine, job: Job, results: dict, metrics: dict, plots: dict, method: 
     s = submissions.c
     with db.write(engine) as c:
         return c.execute(update(submissions).where(_mine(job)).values(
-            private_results=json.dumps(private[0], allow_nan=True) if private else None,
-            private_metrics=json.dumps(private[1]) if private else None,
+            private_results=private[0] if private else None,
+            private_metrics=private[1] if private else None,
             scores_file=scores_files[0], private_scores_file=scores_files[1],
-            status="finished", results=json.dumps(results, allow_nan=True), metrics=json.dumps(metrics),
-            plots=json.dumps(plots), method=method[:200], error=None, internal_error=None,
+            status="finished", results=results, metrics=metrics,
+            plots=plots, method=method[:200], error=None, internal_error=None,
             lease_token=None, lease_expires=None, finished_at=time.time(),
             scored_count=s.scored_count + 1)).rowcount == 1
 
@@ -112,7 +111,7 @@ def fail(engine, job: Job, lines: list[str], internal: str | None = None) -> boo
     """Mark the job failed with the lines the team sees; True when written."""
     with db.write(engine) as c:
         return c.execute(update(submissions).where(_mine(job)).values(
-            status="failed", error=json.dumps(lines), internal_error=internal, lease_token=None,
+            status="failed", error=list(lines), internal_error=internal, lease_token=None,
             lease_expires=None, finished_at=time.time())).rowcount == 1
 
 
@@ -122,4 +121,4 @@ def attach_plots(engine, job: Job, plots: dict) -> bool:
     with db.write(engine) as c:
         return c.execute(update(submissions).where(
             s.id == job.submission_id, s.score_version == job.score_version, s.status == "finished")
-            .values(plots=json.dumps(plots))).rowcount == 1
+            .values(plots=plots)).rowcount == 1

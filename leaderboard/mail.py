@@ -5,7 +5,6 @@ needs one, from ``$BOATBENCH_SMTP_USER`` and ``$BOATBENCH_SMTP_PASSWORD``."""
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import smtplib
@@ -63,7 +62,7 @@ def queue(engine, kind: str, request: dict, *, team_id: int | None = None, recip
 
     with db.write(engine) as c:
         c.execute(insert(mail_outbox).values(kind=kind, created_at=time.time(), team_id=team_id,
-                                             recipient=recipient, request=json.dumps(request)))
+                                             recipient=recipient, request=request))
 
 
 def _mailed_since(c, since: float, **where) -> int:
@@ -144,7 +143,7 @@ class MailSender:
         n = 0
         while (row := self._claim()) is not None:
             n += 1
-            request = json.loads(row.request)
+            request = row.request or {}
             try:
                 if row.kind == "recovery":
                     self._recovery(row, request)

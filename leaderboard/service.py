@@ -10,7 +10,6 @@ from __future__ import annotations
 import calendar
 import io
 import secrets
-import json
 import re
 import time
 from dataclasses import dataclass
@@ -157,6 +156,18 @@ def check_ground_truth(dataset: str, split: str, data_root: str | None = None, g
         raise ServiceError("ground truth of the phase: " + "; ".join(exc.lines())) from None
 
 
+def _plain(value):
+    """An audit detail's value as JSON keeps it: numbers, text, lists and dicts of them; anything
+    else as its text."""
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    return str(value)
+
+
 def fmt_utc(t: float) -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(t))
 
@@ -241,7 +252,7 @@ class Board:
                 max_attempts=max_attempts, max_bytes=max_bytes, opens_at=opens_at,
                 max_failed_per_day=max_failed_per_day, gt_public=gt_public, reveal=reveal,
                 show_per_video=show_per_video, min_coverage=min_coverage, shown_decimals=shown_decimals,
-                private_videos=json.dumps(sorted(private_videos)) if private_videos else None,
+                private_videos=sorted(private_videos) if private_videos else None,
                 closes_at=closes_at, score_version=1, created_at=_now())).inserted_primary_key[0]
 
     def edit_phase(self, phase_id: int, **changes) -> object:
@@ -542,7 +553,7 @@ class Board:
         """One line of the hosts' audit log."""
         with db.write(self.engine) as c:
             c.execute(insert(audit).values(at=_now(), actor=actor[:100], action=action[:64],
-                                           detail=json.dumps(detail, default=str)))
+                                           detail={k: _plain(v) for k, v in detail.items()}))
 
     AUDIT_WHO = ("hosts", "teams", "all")
 
@@ -813,8 +824,8 @@ class Board:
         unseen = [i for i in ids if files.get(i) and not self.separation.knows_interval(files[i], key)]
         if unseen:
             with db.read(self.engine) as c:
-                for sid, text in c.execute(select(s.id, results_col).where(s.id.in_(unseen))):
-                    self.separation.remember_interval(files[sid], key, interval_of(json.loads(text or "{}"), key))
+                for sid, results in c.execute(select(s.id, results_col).where(s.id.in_(unseen))):
+                    self.separation.remember_interval(files[sid], key, interval_of(results or {}, key))
         above = None
         for row in rows:
             scores = files.get(row["submission_id"])
@@ -846,7 +857,7 @@ class Board:
         n_by_group: dict[tuple, int] = {}
         final = bool(ph.private_videos) and (ph.final if part is None else part == "private")
         for r in rows:
-            m = visibility.shown_metrics(json.loads((r.private_metrics if final else r.metrics) or "{}"), ph, decimals)
+            m = visibility.shown_metrics((r.private_metrics if final else r.metrics) or {}, ph, decimals)
             entry = {"submission_id": r.id, "team": r.name, "team_id": r.team_id, "baseline": bool(r.baseline),
                      "method": r.method, "submitted_at": r.created_at, "metrics": m,
                      "_key": ranking.sort_key(m, rules)}

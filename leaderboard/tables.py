@@ -1,16 +1,20 @@
 """The leaderboard's database tables (SQLAlchemy Core), the single source for the schema.
 
 Times are seconds since the epoch (UTC) as floats, so SQLite and PostgreSQL compare them the
-same way. JSON payloads are stored as text. The migration in ``migrations/versions`` creates
-exactly these tables; a test checks that the two agree.
+same way. JSON payloads are ``JSON`` columns: SQLAlchemy reads and writes them as Python values
+(:func:`boatbench.leaderboard.db.json_text` writes them; numbers that are not finite are stored as
+``null``, which JSON and PostgreSQL's ``json`` type require). The migrations in
+``migrations/versions`` create exactly these tables; a test checks that the two agree.
 """
 
 from __future__ import annotations
 
-from sqlalchemy import (Boolean, Column, Float, ForeignKey, Index, Integer, MetaData, String,
+from sqlalchemy import (JSON, Boolean, Column, Float, ForeignKey, Index, Integer, MetaData, String,
                         Table, Text, UniqueConstraint, false)
 
 metadata = MetaData()
+# A JSON payload; Python None is SQL NULL (not the JSON value null), as it was in the text columns.
+JSON_VALUE = JSON(none_as_null=True)
 
 challenges = Table(
     "challenges", metadata,
@@ -39,9 +43,9 @@ phases = Table(
     Column("max_total", Integer, nullable=True),
     Column("max_attempts", Integer, nullable=True),   # all uploads, failed ones included
     Column("max_failed_per_day", Integer, nullable=True),   # failed uploads per team and UTC day
-    # Public/private split of the test set: JSON list of the videos of the private part (None: no
+    # Public/private split of the test set: the list of the videos of the private part (None: no
     # split). Until `final`, teams and the leaderboard see the public part's scores only.
-    Column("private_videos", Text, nullable=True),
+    Column("private_videos", JSON_VALUE, nullable=True),
     Column("final", Boolean, nullable=False, default=False),
     Column("reveal", String(16), nullable=False, default="results"),   # results | board: what reveal shows
     Column("max_bytes", Integer, nullable=False, default=50 << 20),
@@ -110,11 +114,11 @@ submissions = Table(
     Column("kind", String(8), nullable=False),          # json | zip
     Column("method", String(200), nullable=False, default=""),
     Column("status", String(16), nullable=False),       # queued | running | finished | failed
-    Column("error", Text, nullable=True),               # JSON list of lines shown to the team
+    Column("error", JSON_VALUE, nullable=True),               # list of lines shown to the team
     Column("internal_error", Text, nullable=True),      # traceback, hosts only
-    Column("results", Text, nullable=True),             # the scorer's results object (JSON)
-    Column("metrics", Text, nullable=True),             # flat {family.metric: value} for ranking
-    Column("plots", Text, nullable=True),               # JSON {name: sha256 of a PNG}
+    Column("results", JSON_VALUE, nullable=True),             # the scorer's results object
+    Column("metrics", JSON_VALUE, nullable=True),             # flat {family.metric: value} for ranking
+    Column("plots", JSON_VALUE, nullable=True),               # {name: sha256 of a PNG}
     Column("lease_token", String(64), nullable=True),
     Column("lease_expires", Float, nullable=True),
     Column("worker", String(100), nullable=True),
@@ -126,8 +130,8 @@ submissions = Table(
     Column("by_host", Boolean, nullable=False, default=False),   # 'admin submit': outside the team's limits
     Column("file_deleted_at", Float, nullable=True),             # stored file removed (retention of failed ones)
     Column("selected", Boolean, nullable=False, default=False),  # the team chose it to be ranked
-    Column("private_results", Text, nullable=True),     # the private part's results (split phases)
-    Column("private_metrics", Text, nullable=True),
+    Column("private_results", JSON_VALUE, nullable=True),     # the private part's results (split phases)
+    Column("private_metrics", JSON_VALUE, nullable=True),
     # sha256 in the file store of the per-video scores (zlib-compressed JSON of
     # boatbench.scoring.intervals.to_json), for intervals and paired comparisons; None before 0003
     Column("scores_file", String(64), nullable=True),
@@ -162,7 +166,7 @@ audit = Table(
     Column("at", Float, nullable=False),
     Column("actor", String(100), nullable=False),     # "cli", or "admin token <id>"
     Column("action", String(64), nullable=False),
-    Column("detail", Text, nullable=False),           # JSON
+    Column("detail", JSON_VALUE, nullable=False),           # {key: value} of the action
 )
 
 # Mail waits here and is sent outside the request path (boatbench.leaderboard.mail.MailSender), so
@@ -174,7 +178,7 @@ mail_outbox = Table(
     Column("created_at", Float, nullable=False),
     Column("team_id", Integer, ForeignKey("teams.id", ondelete="CASCADE"), nullable=True),   # invites: the inviter
     Column("recipient", String(200), nullable=True),     # invites: given; recoveries: found when sent
-    Column("request", Text, nullable=False),             # JSON: recovery {team, email}; invite {subject, body}
+    Column("request", JSON_VALUE, nullable=False),             # recovery {team, email, client}; invite {subject, body}
     Column("claimed_at", Float, nullable=True),
     Column("done_at", Float, nullable=True),
     Column("outcome", String(16), nullable=True),        # sent | unknown | limited | failed

@@ -6,7 +6,6 @@ Times are Unix seconds; they are shown as ``YYYY-MM-DD HH:MM UTC`` with a countd
 
 from __future__ import annotations
 
-import json
 import time
 
 _UNITS = ((86400, "d"), (3600, "h"), (60, "min"), (1, "s"))
@@ -47,12 +46,8 @@ def readable(detail: dict) -> dict:
     return out
 
 
-def readable_detail(text: str) -> str:
-    """An audit line's JSON detail with its times readable, as ``key value, key value``."""
-    try:
-        detail = json.loads(text or "{}")
-    except ValueError:
-        return text
+def readable_detail(detail) -> str:
+    """An audit line's detail (a dict) with its times readable, as ``key value, key value``."""
     if not isinstance(detail, dict):
-        return text
+        return "" if detail is None else str(detail)
     return ", ".join(f"{k} {'none' if v is None else v}" for k, v in readable(detail).items())

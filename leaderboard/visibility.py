@@ -11,8 +11,6 @@ probing budget this leaves.
 
 from __future__ import annotations
 
-import json
-
 from boatbench.leaderboard import ranking
 from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS, PER_VIDEO_PLOTS
 
@@ -54,6 +52,22 @@ def shows_private_part(who, ph) -> bool:
     return bool(ph.final) or is_host(who)
 
 
+def part_sizes(who, ph, videos: list | None) -> dict:
+    """How many videos each part of the phase's test set has, as ``who`` may know it: ``all``,
+    ``public``, ``private`` and ``ranked`` (the part the leaderboard ranks); ``videos``: the split's
+    videos (None where this process cannot read the ground truth: counts None). On a split test set
+    a team learns nothing about the private part's size before the final reveal, so there every
+    count is None (the whole split's size would give it away: teams know the split's videos)."""
+    n = len(videos) if videos is not None else None
+    if not ph.private_videos:
+        return {"all": n, "public": n, "private": 0, "ranked": n}
+    if not shows_private_part(who, ph):
+        return {"all": None, "public": None, "private": None, "ranked": None}
+    n_private = len(ph.private_videos)
+    n_public = n - n_private if n is not None else None
+    return {"all": n, "public": n_public, "private": n_private, "ranked": n_private if ph.final else n_public}
+
+
 def can_download(who, sub) -> bool:
     """The uploaded file itself: its team and the hosts only (while it is kept)."""
     return who is not None and (who.admin or who.team_id == sub.team_id) and sub.file_deleted_at is None
@@ -89,7 +103,7 @@ def visible_plots(sub, ph, who) -> dict:
     may see per-video scores."""
     if not full_scores(who, ph):
         return {}
-    have = json.loads(sub.plots) if sub.plots else {}
+    have = sub.plots or {}
     per_video = shows_per_video(who, ph)
     return {k: v for k, v in have.items() if (shows_ground_truth(who, ph) or k not in GROUND_TRUTH_PLOTS)
             and (per_video or k not in PER_VIDEO_PLOTS)}

@@ -382,7 +382,7 @@ def wait_scored(url: str, storage: Path, timeout: float = 900, plots: bool = Tru
         while time.time() < end:
             subs = [b.submission(s.id) for s in b.submissions()]
             # a finished result has plots "{}" until the worker has drawn them
-            if all(s.status == "failed" or (s.status == "finished" and (json.loads(s.plots or "{}") or not plots))
+            if all(s.status == "failed" or (s.status == "finished" and (s.plots or not plots))
                    for s in subs):
                 return
             time.sleep(1)

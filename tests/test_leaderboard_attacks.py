@@ -118,7 +118,7 @@ def test_a_private_phase_never_shows_its_ground_truth(site, data_root):
     assert host["plots"] and "tracks" not in host["plots"]   # ... the ground truth's never
     assert c.get(f"/api/submissions/{sid}", headers=_auth(alpha)).json()["plots"] == []   # guarded: none
     with _board(site) as b, b.engine.connect() as conn:
-        stored = json.loads(conn.execute(select(submissions.c.plots).where(submissions.c.id == sid)).scalar())
+        stored = conn.execute(select(submissions.c.plots).where(submissions.c.id == sid)).scalar()
     assert "tracks" not in stored and stored                 # not even stored
     for who in (alpha, site["admin"]):
         assert c.get(f"/submissions/{sid}/plots/tracks.png", headers=_auth(who)).status_code == 404

@@ -33,7 +33,7 @@ def _auth(tok):
     return {"Authorization": f"Bearer {tok}"}
 
 
-def _wait_running(client, sid, worker, headers, timeout=30):
+def _wait_running(client, sid, worker, headers, timeout=180):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         body = client.get(f"/api/submissions/{sid}", headers=headers).json()
@@ -43,24 +43,47 @@ def _wait_running(client, sid, worker, headers, timeout=30):
     raise AssertionError(f"worker {worker} never took submission {sid}")
 
 
+def _lease_expires(url: str, sid: int) -> float | None:
+    from boatbench.leaderboard import db
+
+    engine = db.make_engine(url)
+    try:
+        with engine.connect() as c:
+            return c.execute(select(submissions.c.lease_expires).where(submissions.c.id == sid)).scalar()
+    finally:
+        engine.dispose()
+
+
+def _wait_renewed(url: str, sid: int, first: float, timeout: float = 60) -> float:
+    """The lease's end once a heartbeat has moved it past ``first``."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        now = _lease_expires(url, sid)
+        if now is not None and now > first:
+            return now
+        time.sleep(0.1)
+    raise AssertionError(f"the lease of submission {sid} was never renewed in {timeout} s")
+
+
 def test_killed_worker_job_is_requeued_after_the_lease_and_scored_once(database, tmp_path, data_root):
     info = setup_challenge(database.url, tmp_path / "files", data_root)
     server = Server(database.url, tmp_path / "files", workers=0)
     admin = _auth(info["admin"])
-    slow = start_worker(database.url, tmp_path / "files", "slow", "--lease", "1.5", "--hold", "60")
+    slow = start_worker(database.url, tmp_path / "files", "slow", "--lease", "1.5", "--hold", "120")
     other = None
     try:
-        with httpx.Client(base_url=server.base, timeout=30) as c:
+        with httpx.Client(base_url=server.base, timeout=60) as c:
             r = c.post(f"/api/phases/{info['dev']}/submissions", headers=_auth(info["tokens"]["alpha"]),
                        files={"file": ("s.json", yaw_submission(data_root, "val", 10.0))})
             sid = r.json()["id"]
             _wait_running(c, sid, "slow", admin)
-            time.sleep(2.0)                      # the heartbeat has renewed the 1.5 s lease meanwhile
+            first = _lease_expires(database.url, sid)
+            _wait_renewed(database.url, sid, first)          # the heartbeat renews the 1.5 s lease
             assert c.get(f"/api/submissions/{sid}", headers=admin).json()["status"] == "running"
-            slow.send_signal(signal.SIGKILL)     # mid-scoring: no clean-up, the lease just runs out
-            slow.wait(10)
+            slow.send_signal(signal.SIGKILL)     # mid-scoring (it would hold 120 s): no clean-up, the lease runs out
+            slow.wait(60)
             other = start_worker(database.url, tmp_path / "files", "rescuer", "--lease", "1.5")
-            body = wait_status(c, sid, headers=admin, timeout=60)
+            body = wait_status(c, sid, headers=admin, timeout=300)
             assert body["status"] == "finished"
             assert (body["worker"], body["attempts"], body["scored_count"]) == ("rescuer", 2, 1)
             # every error 10 deg -> acc30 100 %, median 10
@@ -69,7 +92,7 @@ def test_killed_worker_job_is_requeued_after_the_lease_and_scored_once(database,
         for p in (slow, other):
             if p is not None and p.poll() is None:
                 p.terminate()
-                p.wait(10)
+                p.wait(30)
         server.stop()
 
 

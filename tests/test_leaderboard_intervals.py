@@ -255,8 +255,8 @@ def test_results_scored_before_0003_rank_without_intervals_after_the_upgrade(bac
             for sid, team, acc in ((1, 1, 80.0), (2, 2, 60.0)):
                 c.execute(insert(tables.submissions).values(
                     id=sid, phase_id=1, team_id=team, created_at=now, filename="a.json", sha256="0" * 64, size=1,
-                    kind="json", status="finished", results=json.dumps({"metrics": {"yaw": {"acc30": acc}}}),
-                    metrics=json.dumps({"yaw.acc30": acc})))
+                    kind="json", status="finished", results={"metrics": {"yaw": {"acc30": acc}}},
+                    metrics={"yaw.acc30": acc}))
         engine.dispose()
         board = Board(d.url, tmp_path / "files")
         try:

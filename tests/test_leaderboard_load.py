@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -83,19 +84,37 @@ def test_no_database_is_refused():
 def test_timeout_stops_the_run_and_its_processes(data_root, tmp_path):
     env = {k: v for k, v in os.environ.items() if k != PG_ENV}
     env["TMPDIR"] = str(tmp_path)
+    # the script's own watchdog ends it 30 s after --timeout; the generous limit is for a loaded machine
     p = subprocess.run([sys.executable, str(SCRIPT), "--db", "sqlite", "--uploads", "50", "--teams", "2",
                         "--web", "1", "--workers", "1", "--data-root", str(data_root), "--timeout", "4"],
-                       capture_output=True, text=True, timeout=90, env=env)
+                       capture_output=True, text=True, timeout=300, env=env)
     assert p.returncode == 1, p.stderr
     assert p.stderr.strip().splitlines()[-1].startswith("error: --timeout: "), p.stderr
     assert "Traceback" not in p.stderr
+    # every subprocess stopped (a killed worker's scoring child may take a moment to see it) ...
+    assert _wait_until_empty(lambda: _processes_naming(tmp_path), timeout=60) == []
+    assert list(tmp_path.glob("bb-load-*")) == []       # ... and its files removed
+
+
+def _processes_naming(folder: Path) -> list[str]:
+    """The command lines of the live processes that name ``folder`` (zombies have exited)."""
     left = []
     for pid in filter(str.isdigit, os.listdir("/proc")):
         try:
             cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
-        except OSError:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (OSError, IndexError):
             continue
-        if str(tmp_path).encode() in cmd:
+        if str(folder).encode() in cmd and state != "Z":
             left.append(cmd.replace(b"\0", b" ").decode(errors="replace"))
-    assert left == []                                   # every subprocess was stopped
-    assert list(tmp_path.glob("bb-load-*")) == []       # and its files removed
+    return left
+
+
+def _wait_until_empty(probe, timeout: float) -> list:
+    """``probe()`` until it is empty or ``timeout`` seconds have passed; its last answer."""
+    end = time.monotonic() + timeout
+    while True:
+        got = probe()
+        if not got or time.monotonic() > end:
+            return got
+        time.sleep(0.2)

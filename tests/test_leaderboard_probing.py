@@ -191,6 +191,35 @@ def test_float_ids_are_scored_on_both_parts_as_boatbench_evaluate_does(site, dat
     assert host["private_metrics"]["yaw.acc30"] == 100.0
 
 
+# ---- the private part's size ---------------------------------------------------------------------
+
+def test_pages_tell_teams_nothing_of_the_private_parts_size_before_the_final_reveal(site, data_root):
+    """The pages once said "public part: 1 of 2 videos": with the split's videos known to every
+    team (they predict on them), that is the private part's size. Before the final reveal a team,
+    signed in or not, sees no count of either part; the hosts see both."""
+    c = site["client"]
+    mine = [r for r in c.get(f"/api/phases/{site['phase']}/submissions", headers=_auth(site["tokens"]["honest"])).json()
+            if r["status"] == "finished"]
+    sid = mine[0]["id"] if mine else _submit(site, "honest", _file(
+        [{"annotation_id": b["id"], "yaw": b["yaw"]} for b in _boxes(data_root)], "exact"))["id"]
+    counts = re.compile(r"\d+\s+of\s+\d+\s+videos?|\(\d+\s+videos?\)|\d+\s+videos?\b")
+    for cookies in ({"bb_token": site["tokens"]["honest"]}, {"bb_token": site["tokens"]["mallory"]}, {}):
+        pages = [c.get(f"/phases/{site['phase']}", cookies=cookies).text]
+        if cookies.get("bb_token") == site["tokens"]["honest"]:
+            pages.append(c.get(f"/submissions/{sid}", cookies=cookies).text)
+        for page in pages:
+            assert "ranked on the public part of the test set" in page or 'id="metrics-part"' in page
+            assert not counts.search(page), counts.search(page).group(0)
+            assert PRIVATE not in page
+    host = {"bb_token": site["admin"]}
+    assert "(1 of 2 videos)" in c.get(f"/phases/{site['phase']}", cookies=host).text
+    assert "public part of the test set: 1 of 2 videos" in c.get(f"/submissions/{sid}", cookies=host).text
+    # the JSON answers carry no count either
+    for body in (c.get(f"/api/phases/{site['phase']}").json(), c.get(f"/api/phases/{site['phase']}/leaderboard").json(),
+                 c.get(f"/api/submissions/{sid}", headers=_auth(site["tokens"]["honest"])).json()):
+        assert PRIVATE not in json.dumps(body) and "videos" not in json.dumps(body).replace("split_test_set", "")
+
+
 # ---- failed uploads, totals, the board ---------------------------------------------------------------
 
 def test_failed_uploads_count_and_the_hidden_phase_has_finite_limits(site, data_root, capsys):

@@ -136,7 +136,7 @@ def test_a_job_that_keeps_crashing_fails_after_max_tries(board):
         time.sleep(0.1)
     assert jobs.claim(board.engine, "w", lease_s=0.05) is None
     row = board.submission(sid)
-    assert row.status == "failed" and "did not finish in 3 tries" in json.loads(row.error)[0]
+    assert row.status == "failed" and "did not finish in 3 tries" in row.error[0]
 
 
 def test_limits_failed_uploads_count_only_as_attempts(board):
@@ -285,3 +285,75 @@ def test_baseline_team_has_one_entry_per_method_and_equal_keys_share_a_rank(boar
     _finish(board, s3, 50.0, 30.0)
     rows = [(r["rank"], r["team"], r["submission_id"]) for r in board.leaderboard(pid)["rows"]]
     assert rows == [(1, "base", s1), (1, "alpha", s3), (3, "base", s2)]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_database_of_text_json_upgrades_to_json_columns(backend, tmp_path):
+    """A database at 0006, its JSON payloads in text columns as the service wrote them (NaN
+    included, which PostgreSQL's ``json`` refuses; one audit detail that is no JSON): after the
+    upgrade every payload reads back as the same Python value, NaN as None, and the phase ranks."""
+    import sqlalchemy as sa
+
+    d = Database(backend, tmp_path)
+    try:
+        engine = db.make_engine(db.normalize_url(d.url))
+        db.upgrade(engine, "0006")
+        now = time.time()
+        texts = {"results": '{"metrics": {"yaw": {"acc30": 80.0, "mean_error": NaN}}, "method": {"name": "m"}}',
+                 "metrics": '{"yaw.acc30": 80.0, "yaw.median_error": NaN}', "plots": "{}",
+                 "private_results": '{"metrics": {"yaw": {"acc30": Infinity}}}', "private_metrics": '{"yaw.acc30": 50.0}'}
+        raw = {name: sa.table(name, *(sa.column(c) for c in cols)) for name, cols in {
+            "challenges": ("id", "slug", "title", "description", "created_at"),
+            "phases": ("id", "challenge_id", "slug", "title", "description", "dataset", "split", "task", "created_at",
+                       "private_videos", "rule", "public", "final", "reveal", "max_bytes", "score_version", "gt_public"),
+            "teams": ("id", "name", "created_at", "baseline", "approved"),
+            "submissions": ("id", "phase_id", "team_id", "created_at", "filename", "sha256", "size", "kind", "status",
+                            "method", "attempts", "scored_count", "score_version", "by_host", "selected", "error",
+                            *texts),
+            "audit": ("at", "actor", "action", "detail"),
+            "mail_outbox": ("kind", "created_at", "request")}.items()}
+        with engine.begin() as c:
+            c.execute(sa.insert(raw["challenges"]).values(id=1, slug="old", title="Old", description="", created_at=now))
+            c.execute(sa.insert(raw["phases"]).values(
+                id=1, challenge_id=1, slug="test", title="test", description="", dataset="synth-uav", split="test",
+                task="yaw", created_at=now, private_videos='["uav-test-001"]', rule="best", public=True, final=False,
+                reveal="results", max_bytes=1 << 20, score_version=1, gt_public=True))
+            c.execute(sa.insert(raw["teams"]).values(id=1, name="alpha", created_at=now, baseline=False, approved=True))
+            common = dict(phase_id=1, team_id=1, created_at=now, filename="a.json", sha256="0" * 64, size=1, kind="json",
+                          method="m", attempts=1, scored_count=1, score_version=1, by_host=False, selected=False)
+            c.execute(sa.insert(raw["submissions"]).values(id=1, status="finished", **common, **texts))
+            c.execute(sa.insert(raw["submissions"]).values(id=2, status="failed", error='["/predictions/0/yaw: bad"]',
+                                                           **common))
+            # no ids given where the service adds rows later (a PostgreSQL sequence would not know them)
+            c.execute(sa.insert(raw["audit"]).values(at=now, actor="cli", action="add-team",
+                                                     detail='{"team": "alpha", "baseline": false}'))
+            c.execute(sa.insert(raw["audit"]).values(at=now, actor="cli", action="odd", detail="not json"))
+            c.execute(sa.insert(raw["mail_outbox"]).values(kind="recovery", created_at=now,
+                                                           request='{"team": "alpha", "email": ""}'))
+        engine.dispose()
+        b = Board(d.url, tmp_path / "files")
+        try:
+            assert db.current_revision(b.engine) == db.head_revision()
+            if backend == "postgres":
+                types = {c["name"]: str(c["type"]) for c in inspect(b.engine).get_columns("submissions")}
+                assert types["results"] == types["metrics"] == types["error"] == "JSON"
+            ok, failed = b.submission(1), b.submission(2)
+            assert ok.results == {"metrics": {"yaw": {"acc30": 80.0, "mean_error": None}}, "method": {"name": "m"}}
+            assert ok.metrics == {"yaw.acc30": 80.0, "yaw.median_error": None} and ok.plots == {}
+            assert ok.private_results == {"metrics": {"yaw": {"acc30": None}}}
+            assert ok.private_metrics == {"yaw.acc30": 50.0}
+            assert failed.error == ["/predictions/0/yaw: bad"] and failed.results is None
+            assert b.phase(1).private_videos == ["uav-test-001"]
+            assert [(r.action, r.detail) for r in b.audit_log(10)] == [
+                ("odd", "not json"), ("add-team", {"team": "alpha", "baseline": False})]
+            with b.engine.connect() as c:
+                assert c.execute(text("select request from mail_outbox")).scalar() in (
+                    {"team": "alpha", "email": ""}, '{"team":"alpha","email":""}')
+            assert [r["metrics"] for r in b.leaderboard(1)["rows"]] == [{"yaw.acc30": 80.0, "yaw.median_error": None}]
+            # new writes go through the JSON columns; NaN is stored as null there too
+            b.record("cli", "nan", value=float("nan"))
+            assert b.audit_log(1)[0].detail == {"value": None}
+        finally:
+            b.close()
+    finally:
+        d.drop()

@@ -252,7 +252,7 @@ def test_the_hosts_page_adds_and_removes_members_and_refuses_hostile_input(site)
     try:
         assert [m.name for m in b.members(tid)] == ["Boss"]
         assert alpha_member in [m.id for m in b.members(other_tid)]     # the other team's is untouched
-        log = [(r.actor, r.action, json.loads(r.detail)) for r in b.audit_log(20)]
+        log = [(r.actor, r.action, r.detail) for r in b.audit_log(20)]
     finally:
         b.close()
     mine = [(actor, action, d["member_id"]) for actor, action, d in log
@@ -287,7 +287,7 @@ def test_registration_names_the_owner(site):
         b.approve_team("Terns")
         who = b.authenticate(token)
         assert who.owner and who.member_name == "<b onmouseover=alert(1)>Ola</b>"
-        detail = json.loads(next(r for r in b.audit_log(20) if r.action == "register").detail)
+        detail = next(r for r in b.audit_log(20) if r.action == "register").detail
         assert detail["owner"] == "Ana Petrel"
     finally:
         b.close()
@@ -626,22 +626,43 @@ def _statuses(board, ids) -> dict:
     with board.engine.connect() as c:
         rows = c.execute(select(submissions.c.id, submissions.c.status, submissions.c.plots)
                          .where(submissions.c.id.in_(ids))).all()
-    return {r.id: (r.status, bool(json.loads(r.plots or "{}"))) for r in rows}
+    return {r.id: (r.status, bool(r.plots)) for r in rows}
 
 
-def _first_plots_seen(board, ids, timeout=180.0) -> dict:
-    """Poll until the first submission has its plots; every submission's status at that moment."""
+def _watch_plots(board, ids, ordered, timeout=600.0) -> None:
+    """Poll the database until every submission has its plots, asserting ``ordered(snapshot)`` of
+    each snapshot (``{id: (status, has plots)}``, read in one statement). What a snapshot must show
+    holds at every instant, so a poll slowed by a loaded machine sees less often, never wrongly."""
     end = time.monotonic() + timeout
-    while time.monotonic() < end:
+    while True:
         now = _statuses(board, ids)
-        if now[ids[0]][1]:
-            return now
+        ordered(now)
+        if all(has for _, has in now.values()):
+            return
+        if time.monotonic() > end:
+            raise AssertionError(f"not every submission had its plots after {timeout} s: {now}")
         time.sleep(0.05)
-    raise AssertionError(f"no plots for submission {ids[0]}")
 
 
-@pytest.mark.parametrize("backlog, third_at_first_plots", [("0", "queued"), (None, "finished")])
-def test_the_plot_backlog_is_a_worker_option(tmp_path, data_root, backlog, third_at_first_plots):
+def _each_plotted_before_the_next_starts(ids):
+    """--max-pending-plots 0: a job is claimed only once the previous result's plots are stored."""
+    def check(now):
+        for prev, nxt in zip(ids, ids[1:]):
+            assert now[nxt][0] == "queued" or now[prev][1], now
+    return check
+
+
+def _all_scored_before_any_plot(ids):
+    """The default backlog: three queued jobs are all scored before the first plots are drawn."""
+    def check(now):
+        if any(has for _, has in now.values()):
+            assert all(status == "finished" for status, _ in now.values()), now
+    return check
+
+
+@pytest.mark.parametrize("backlog, ordered", [("0", _each_plotted_before_the_next_starts),
+                                              (None, _all_scored_before_any_plot)])
+def test_the_plot_backlog_is_a_worker_option(tmp_path, data_root, backlog, ordered):
     """--max-pending-plots 0 draws each result's plots before the next job; the default (8) draws
     them only once the queue is empty, so three queued jobs are all scored first."""
     d = Database("sqlite", tmp_path)
@@ -652,8 +673,7 @@ def test_the_plot_backlog_is_a_worker_option(tmp_path, data_root, backlog, third
     extra = ["--hold", "0.5"] + (["--max-pending-plots", backlog] if backlog is not None else [])
     worker = start_worker(d.url, tmp_path / "files", "backlog", *extra)
     try:
-        seen = _first_plots_seen(b, ids)
-        assert seen[ids[2]][0] == third_at_first_plots, seen
+        _watch_plots(b, ids, ordered(ids))
     finally:
         worker.terminate()
         worker.wait(30)

@@ -627,8 +627,6 @@ def _admin_submit(args) -> int:
 
 @_guard
 def _list(args) -> int:
-    import json
-
     from boatbench.leaderboard.service import fmt_utc
 
     b = _board(args)
@@ -642,7 +640,7 @@ def _list(args) -> int:
                 ("failed per day", ph.max_failed_per_day)))
             split = ""
             if ph.private_videos:
-                split = (f"; split test set, private part {', '.join(json.loads(ph.private_videos))}, "
+                split = (f"; split test set, private part {', '.join(ph.private_videos)}, "
                          f"{'final (ranked on the private part)' if ph.final else 'not final (ranked on the public part)'}")
             print(f"  phase {ph.id} {ch.slug}/{ph.slug}: {ph.dataset}/{ph.split} task {ph.task} "
                   f"{'public' if ph.public else 'private'} rule {ph.rule}, reveal {ph.reveal},"

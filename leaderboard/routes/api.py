@@ -1,8 +1,6 @@
 """The JSON API for scripts (``/api/...``): challenges, phases, uploads, submissions, leaderboards,
 and the hosts' reveal / hide / re-score. Authentication: ``Authorization: Bearer TOKEN``."""
 
-import json
-
 from fastapi import APIRouter, Request
 from starlette.concurrency import run_in_threadpool
 
@@ -46,8 +44,8 @@ def api_router(site: Site) -> APIRouter:
         rows = board.submissions(phase_id, None if who.admin else who.team_id, limit=1000)
         return [{"id": r.id, "team": r.team_name, "status": r.status, "method": r.method,
                  "filename": r.filename, "submitted_at": fmt_time(r.created_at),
-                 "metrics": visibility.shown_metrics(json.loads(r.metrics) if r.metrics else None, ph, decimals),
-                 "error": json.loads(r.error) if r.error else None} for r in rows]
+                 "metrics": visibility.shown_metrics(r.metrics, ph, decimals),
+                 "error": r.error} for r in rows]
 
     @router.get("/api/submissions/{sub_id}")
     def api_submission(request: Request, sub_id: Id):

@@ -4,7 +4,6 @@ One :class:`Site` per application, built by ``create_app`` and handed to each ro
 kept on ``app.state.site``). Times are Unix seconds, shown as UTC.
 """
 
-import json
 import logging
 import math
 import time
@@ -84,7 +83,6 @@ def make_templates() -> Jinja2Templates:
     templates.env.filters["time"] = fmt_time
     templates.env.filters["value"] = fmt_value
     templates.env.filters["date"] = lambda t: "" if t is None else time.strftime("%Y-%m-%d", time.gmtime(t))
-    templates.env.filters["fromjson"] = json.loads
     templates.env.filters["countdown"] = times.countdown
     templates.env.filters["time_iso"] = times.fmt_utc
     templates.env.filters["md"] = markdown.render
@@ -268,16 +266,16 @@ class Site:
                "status": sub.status, "filename": sub.filename, "size": sub.size, "kind": sub.kind,
                "method": sub.method, "submitted_at": sub.created_at, "selected": bool(sub.selected), "started_at": sub.started_at,
                "finished_at": sub.finished_at, "attempts": sub.attempts,
-               "error": json.loads(sub.error) if sub.error else None,
-               "metrics": visibility.shown_metrics(json.loads(sub.metrics) if sub.metrics else None, ph, decimals)}
+               "error": sub.error,
+               "metrics": visibility.shown_metrics(sub.metrics, ph, decimals)}
         if sub.status == "finished" and sub.results:
-            out["results"] = visibility.shown_results(json.loads(sub.results), ph, who)
+            out["results"] = visibility.shown_results(sub.results, ph, who)
         have = visibility.visible_plots(sub, ph, who)
         out["plots"] = [k for k in PLOT_ORDER if k in have] + sorted(k for k in have if k not in PLOT_ORDER)
         out["file_kept"] = sub.file_deleted_at is None
         if ph.private_videos and visibility.shows_private_part(who, ph) and sub.private_metrics:
-            out["private_metrics"] = visibility.shown_metrics(json.loads(sub.private_metrics), ph, decimals)
-            out["private_results"] = visibility.shown_results(json.loads(sub.private_results), ph, who)
+            out["private_metrics"] = visibility.shown_metrics(sub.private_metrics, ph, decimals)
+            out["private_results"] = visibility.shown_results(sub.private_results, ph, who)
         out["per_video_withheld"] = not visibility.shows_per_video(who, ph)
         out["scores_rounded"] = decimals
         if who is not None and (who.admin or who.team_id == sub.team_id):

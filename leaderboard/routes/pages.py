@@ -1,6 +1,5 @@
 """The public pages: the challenges, a phase with its leaderboard and upload form, a submission."""
 
-import json
 import time
 
 from fastapi import APIRouter, Request
@@ -50,31 +49,21 @@ def pages_router(site: Site) -> APIRouter:
                "board": site.leaderboard_of(ph, who) if visibility.visible_board(ph, who) else None,
                "closed": ph.closes_at is not None and now >= ph.closes_at,
                "not_open": ph.opens_at is not None and now < ph.opens_at,
-               "parts": split_parts(ph), "example": sample.example(ph.task, ph.dataset, ph.split),
+               "parts": split_parts(ph, who), "example": sample.example(ph.task, ph.dataset, ph.split),
                "sample_name": sample.FILE_NAMES[ph.task],
                "baseline": sample.baseline_command(ph.task, ph.dataset, ph.split)}
         if ctx["board"] is not None and ph.private_videos and ph.final:
             ctx["shakeup"] = shake_up(board.leaderboard(phase_id, part="public"), ctx["board"])
         if who is not None and who.team_id is not None:
             decimals = visibility.shown_decimals(who, ph)
-            ctx["mine"] = [dict(r._mapping, metrics=json.dumps(visibility.shown_metrics(
-                json.loads(r.metrics) if r.metrics else None, ph, decimals)))
+            ctx["mine"] = [dict(r._mapping, metrics=visibility.shown_metrics(r.metrics, ph, decimals))
                 for r in board.submissions(phase_id, who.team_id, limit=50)]
             ctx["usage"] = board.usage(phase_id, who.team_id)
             ctx["ranked_id"] = ranked_submission(phase_id, who.team_id)
         return ctx
 
-    def split_parts(ph) -> dict | None:
-        """How many videos each part of the phase's test set has (the whole split for no split;
-        ``None`` counts where the ground truth cannot be read here)."""
-        videos = site.phase_files.videos(ph)
-        n = len(videos) if videos is not None else None
-        if not ph.private_videos:
-            return {"all": n, "public": n, "private": 0, "ranked": n}
-        n_private = len(json.loads(ph.private_videos))
-        n_public = n - n_private if n is not None else None
-        return {"all": n, "public": n_public, "private": n_private,
-                "ranked": n_private if ph.final else n_public}
+    def split_parts(ph, who) -> dict:
+        return visibility.part_sizes(who, ph, site.phase_files.videos(ph))
 
     def ranked_submission(phase_id: int, team_id: int) -> int | None:
         """The team's submission that the phase ranks (its choice, else the rule's), even while the
@@ -140,7 +129,7 @@ def pages_router(site: Site) -> APIRouter:
             ranked = next((r["submission_id"] for r in board.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph))["rows"]
                            if r["team_id"] == sub.team_id and (not r["baseline"] or r["method"] == sub.method)), None)
         return render(request, "submission.html", s=view, ph=ph, ch=board.challenge(ph.challenge_id),
-                      plots_pending=plots_pending, now=now, ranked_id=ranked, parts=split_parts(ph),
+                      plots_pending=plots_pending, now=now, ranked_id=ranked, parts=split_parts(ph, who),
                       closed=ph.closes_at is not None and now >= ph.closes_at,
                       keys=[k for k, _ in ranking.ranking(ph.task)],
                       can_download=visibility.can_download(who, sub))
