@@ -95,8 +95,8 @@ class MailSender:
     by one sender only). A recovery request becomes a mail only for a real member and within the
     limits; what happened is written to the outbox row and, for sent mail, the audit log."""
 
-    def __init__(self, board, smtp: SmtpSettings, public_url: str, poll_s: float = SEND_EVERY_S):
-        self.board, self.smtp, self.public_url, self.poll_s = board, smtp, public_url.rstrip("/"), poll_s
+    def __init__(self, services, smtp: SmtpSettings, public_url: str, poll_s: float = SEND_EVERY_S):
+        self.services, self.smtp, self.public_url, self.poll_s = services, smtp, public_url.rstrip("/"), poll_s
         self.stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mail-sender", daemon=True)
 
@@ -115,11 +115,10 @@ class MailSender:
                 log.exception("mail sender")
 
     def _claim(self):
-        from boatbench.leaderboard import db
         from boatbench.leaderboard.tables import mail_outbox as o
 
         now = time.time()
-        with db.write(self.board.engine) as c:
+        with self.services.store.write() as c:
             row = c.execute(select(o).where(o.c.done_at.is_(None),
                                             or_(o.c.claimed_at.is_(None), o.c.claimed_at < now - CLAIM_S))
                             .order_by(o.c.id).limit(1).with_for_update(skip_locked=True)).first()
@@ -129,13 +128,12 @@ class MailSender:
             return row
 
     def _done(self, row_id: int, outcome: str, recipient: str | None = None) -> None:
-        from boatbench.leaderboard import db
         from boatbench.leaderboard.tables import mail_outbox as o
 
         values = {"done_at": time.time(), "outcome": outcome}
         if recipient is not None:
             values["recipient"] = recipient.casefold()
-        with db.write(self.board.engine) as c:
+        with self.services.store.write() as c:
             c.execute(update(o).where(o.c.id == row_id).values(**values))
 
     def send_pending(self) -> int:
@@ -156,25 +154,23 @@ class MailSender:
         return n
 
     def _recovery(self, row, request: dict) -> None:
-        from boatbench.leaderboard import db
-
-        found = self.board.recovery_member(request.get("team", ""), request.get("email", ""))
+        found = self.services.tokens.recovery_member(request.get("team", ""), request.get("email", ""))
         if found is None:
             self._done(row.id, "unknown")
             return
         team, m = found
         since = time.time() - DAY_S
-        with db.read(self.board.engine) as c:
+        with self.services.store.read() as c:
             over = (_mailed_since(c, since, recipient=m.email.casefold()) >= MAILS_PER_RECIPIENT_DAY
                     or _mailed_since(c, since, kind="recovery", team_id=team.id) >= RECOVERIES_PER_TEAM_DAY)
         if over:
             self._done(row.id, "limited", m.email)
             return
-        with db.write(self.board.engine) as c:    # the row counts for its team from now on
+        with self.services.store.write() as c:    # the row counts for its team from now on
             from boatbench.leaderboard.tables import mail_outbox as o
 
             c.execute(update(o).where(o.c.id == row.id).values(team_id=team.id, recipient=m.email.casefold()))
-        code = self.board.recovery_code(team.id, m.id)
+        code = self.services.tokens.recovery_code(team.id, m.id)
         link = f"{self.public_url}/recover/{code}"
         send_mail(self.smtp, m.email, "Your boatbench challenge token",
                   f"Someone asked for a new token for {m.email} in team {team.name!r}.\n\n"
@@ -182,4 +178,5 @@ class MailSender:
                   f"tokens keep working), open within one hour:\n{link}\n\n"
                   "If it was not you, ignore this message.\n")
         self._done(row.id, "sent", m.email)
-        self.board.record(f"recovery from {request.get('client', '?')}", "recover", team=team.name, member=m.name)
+        self.services.audit.record(f"recovery from {request.get('client', '?')}", "recover", team=team.name,
+                                   member=m.name)

@@ -91,7 +91,7 @@ def serve(settings: Settings, *, host: str = "127.0.0.1", port: int = 8000, work
     import uvicorn
 
     board = board or Board(settings.url, settings.storage)   # migrates before the workers start
-    app = create_app(settings, board)
+    app = create_app(settings, board.services)
     sock = bind(host, port)
     h, p = sock.getsockname()[:2]
     shown = f"[{h}]" if ":" in h else h

@@ -68,6 +68,38 @@ def part_sizes(who, ph, videos: list | None) -> dict:
     return {"all": n, "public": n_public, "private": n_private, "ranked": n_private if ph.final else n_public}
 
 
+def is_own(who, sub) -> bool:
+    """Is ``sub`` a submission of ``who``'s team?"""
+    return who is not None and who.team_id is not None and who.team_id == sub.team_id
+
+
+def listed_team(who) -> int | None:
+    """Whose submissions a listing shows ``who``: every team's to the hosts (None), else their own
+    team's."""
+    return None if is_host(who) else who.team_id
+
+
+def shows_uploader(who, sub) -> bool:
+    """Which member of the team uploaded ``sub``: its team and the hosts only."""
+    return is_host(who) or is_own(who, sub)
+
+
+def shows_internals(who) -> bool:
+    """The scoring's internals (internal errors, the worker, result writes): the hosts only."""
+    return is_host(who)
+
+
+def shows_shake_up(ph) -> bool:
+    """The two parts' boards side by side: once a split phase is final."""
+    return bool(ph.private_videos) and bool(ph.final)
+
+
+def serves_ground_truth(ph) -> bool:
+    """The ground truth itself as a download: only while the hosts publish it (``--public-gt``),
+    for everyone alike."""
+    return bool(ph.gt_public)
+
+
 def can_download(who, sub) -> bool:
     """The uploaded file itself: its team and the hosts only (while it is kept)."""
     return who is not None and (who.admin or who.team_id == sub.team_id) and sub.file_deleted_at is None

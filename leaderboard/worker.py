@@ -26,7 +26,7 @@ import numpy as np
 
 from boatbench.leaderboard import jobs, ranking
 from boatbench.leaderboard.uncertainty import add_intervals
-from boatbench.leaderboard.service import Board
+from boatbench.leaderboard.services import Services
 
 log = logging.getLogger("boatbench.leaderboard.worker")
 
@@ -310,13 +310,14 @@ class Worker:
     scored (its stored file gone, the scorer crashing) is marked failed with an internal error
     for the hosts, and the worker goes on with the next one."""
 
-    def __init__(self, board: Board, *, name: str | None = None, lease_s: float = jobs.DEFAULT_LEASE_S,
+    def __init__(self, services: Services, *, name: str | None = None, lease_s: float = jobs.DEFAULT_LEASE_S,
                  poll_s: float = 0.5, hold_s: float = 0.0, make_plots: bool = True,
                  max_pending_plots: int = DEFAULT_MAX_PENDING_PLOTS,
                  job_timeout_s: float | None = DEFAULT_JOB_TIMEOUT_S,
                  job_memory_mb: int | None = DEFAULT_JOB_MEMORY_MB,
                  retention_days: float | None = DEFAULT_RETENTION_DAYS):
-        self.board = board
+        self.services = services
+        self.store = services.store
         self.name = name or f"{socket.gethostname()}:{os.getpid()}"
         self.lease_s = lease_s
         self.poll_s = poll_s
@@ -339,7 +340,7 @@ class Worker:
         backoff = self.poll_s
         while not self.stop.is_set():
             try:
-                job = jobs.claim(self.board.engine, self.name, self.lease_s)
+                job = jobs.claim(self.store.engine, self.name, self.lease_s)
                 backoff = self.poll_s
             except Exception as exc:   # database away: wait longer each time, never die
                 log.warning("claim failed (%s); retrying in %.1f s", _first_line(exc), backoff)
@@ -376,7 +377,7 @@ class Worker:
             return
         self._next_purge = time.monotonic() + PURGE_EVERY_S
         try:
-            n = self.board.purge_failed_files(self.retention_days * 86400.0)
+            n = self.services.submissions.purge_failed_files(self.retention_days * 86400.0)
             if n:
                 log.info("deleted the files of %d failed submissions", n)
         except Exception:
@@ -405,12 +406,12 @@ class Worker:
             pngs = result_plots(results, details.get("yaw_stats"), details.get("count_missing"))
             if not job.gt_public:     # hidden ground truth: nothing that draws it is stored
                 pngs = {k: v for k, v in pngs.items() if k not in GROUND_TRUTH_PLOTS}
-            jobs.attach_plots(self.board.engine, job, {k: self.board.files.put(v) for k, v in pngs.items()})
+            jobs.attach_plots(self.store.engine, job, {k: self.store.files.put(v) for k, v in pngs.items()})
         except Exception:
             log.exception("plots for submission %s failed", job.submission_id)
 
     def _fail(self, job: jobs.Job, lines: list[str], internal: str | None = None) -> None:
-        self._retry(f"marking submission {job.submission_id} failed", jobs.fail, self.board.engine, job,
+        self._retry(f"marking submission {job.submission_id} failed", jobs.fail, self.store.engine, job,
                     lines, internal)
 
     def process(self, job: jobs.Job) -> None:
@@ -420,7 +421,7 @@ class Worker:
         def beat():
             while not finished.wait(max(self.lease_s / 3, 0.05)):
                 try:
-                    if not jobs.heartbeat(self.board.engine, job, self.lease_s):
+                    if not jobs.heartbeat(self.store.engine, job, self.lease_s):
                         lost.set()
                         return
                 except Exception as exc:
@@ -430,7 +431,7 @@ class Worker:
         t.start()
         try:
             try:
-                data = self.board.files.get(job.sha256)
+                data = self.store.files.get(job.sha256)
             except (OSError, ValueError) as exc:
                 log.error("submission %s: stored file unreadable: %s", job.submission_id, exc)
                 self._fail(job, ["internal error: the stored file of this submission cannot be read; "
@@ -462,9 +463,9 @@ class Worker:
                 return
             results, details = done.results, done.details
             private = done.private and (done.private[0], ranking.flatten_metrics(done.private[0]))
-            stored = (self.board.files.put(done.scores), done.private and self.board.files.put(done.private[1]))
+            stored = (self.store.files.put(done.scores), done.private and self.store.files.put(done.private[1]))
             written = self._retry(f"writing the result of submission {job.submission_id}", jobs.finish,
-                                  self.board.engine, job, results, ranking.flatten_metrics(results), {},
+                                  self.store.engine, job, results, ranking.flatten_metrics(results), {},
                                   method_name(results), private, stored)
             if written and self.make_plots:
                 self.pending.append((job, results, details))
@@ -479,8 +480,8 @@ def run_worker(url: str, storage: str, *, name: str | None = None, lease_s: floa
                max_pending_plots: int = DEFAULT_MAX_PENDING_PLOTS, **limits) -> int:
     """The ``worker`` command: runs until SIGTERM/SIGINT (the current job is finished first).
     ``limits``: ``job_timeout_s``, ``job_memory_mb``, ``retention_days`` of :class:`Worker`."""
-    board = Board(url, storage)
-    w = Worker(board, name=name, lease_s=lease_s, poll_s=poll_s, hold_s=hold_s, make_plots=make_plots,
+    services = Services.open(url, storage)
+    w = Worker(services, name=name, lease_s=lease_s, poll_s=poll_s, hold_s=hold_s, make_plots=make_plots,
                max_pending_plots=max_pending_plots, **limits)
 
     def _stop(*_):
@@ -492,4 +493,4 @@ def run_worker(url: str, storage: str, *, name: str | None = None, lease_s: floa
     try:
         return w.run(max_jobs=max_jobs, exit_when_idle=exit_when_idle)
     finally:
-        board.close()
+        services.close()

@@ -1,7 +1,8 @@
-"""What the routers share: the settings, the board, the templates, the rate limiters, and who asks.
+"""What the routers share: the settings, the services, the templates, the rate limiters, and who asks.
 
 One :class:`Site` per application, built by ``create_app`` and handed to each router factory (and
-kept on ``app.state.site``). Times are Unix seconds, shown as UTC.
+kept on ``app.state.site``, where the guards of :mod:`~boatbench.leaderboard.routes.guards` find
+it). Times are Unix seconds, shown as UTC.
 """
 
 import logging
@@ -15,7 +16,8 @@ from urllib.parse import urlsplit
 from fastapi import Path as PathParam, Request
 from fastapi.templating import Jinja2Templates
 from starlette.concurrency import run_in_threadpool
-from starlette.datastructures import UploadFile
+from sqlalchemy.engine import Row
+from starlette.datastructures import FormData, UploadFile
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from boatbench import __version__
@@ -25,7 +27,9 @@ from boatbench.leaderboard import visibility
 from boatbench.leaderboard.phase_files import PhaseFiles
 from boatbench.leaderboard.plots import ORDER as PLOT_ORDER
 from boatbench.leaderboard.security import DbRateLimiter, RateLimiter
-from boatbench.leaderboard.service import HARD_MAX_BYTES, Board, Principal, ServiceError, storage_refusal
+from boatbench.leaderboard.services import Principal, ServiceError, Services
+from boatbench.leaderboard.services.challenges import HARD_MAX_BYTES
+from boatbench.leaderboard.services.submissions import storage_refusal
 
 # Ids are 32-bit database integers; larger ones name nothing (404, never a database error).
 MAX_ID = 2**31 - 1
@@ -139,22 +143,24 @@ def require_same_origin(request: Request) -> None:
 
 
 class Site:
-    """The application's shared parts and the checks every router makes (who asks, limits, views).
+    """The application's shared parts and the checks the guards and routers make (who asks,
+    limits, views); ``services``: the challenge service (:class:`~boatbench.leaderboard.services.Services`).
 
     Rate limiters (events a minute): ``uploads`` (uploads per token; registrations and recovery
     requests per client address), ``api_requests`` (API calls per token), ``bad_tokens`` (failed
     sign-ins per client address), ``anonymous`` (requests without a token per client address)."""
 
-    def __init__(self, settings: Settings, board: Board):
+    def __init__(self, settings: Settings, services: Services):
         self.settings = settings
-        self.board = board
+        self.services = services
         self.templates = make_templates()
         self.phase_files = PhaseFiles()
         if settings.shared_limits:      # kept in the database: one count for all web processes
-            self.uploads = DbRateLimiter(board.engine, "upload", settings.upload_rate)
-            self.api_requests = DbRateLimiter(board.engine, "api", settings.request_rate)
-            self.bad_tokens = DbRateLimiter(board.engine, "bad-token", settings.bad_token_rate)
-            self.anonymous = DbRateLimiter(board.engine, "anon", settings.anonymous_rate)
+            engine = services.store.engine
+            self.uploads = DbRateLimiter(engine, "upload", settings.upload_rate)
+            self.api_requests = DbRateLimiter(engine, "api", settings.request_rate)
+            self.bad_tokens = DbRateLimiter(engine, "bad-token", settings.bad_token_rate)
+            self.anonymous = DbRateLimiter(engine, "anon", settings.anonymous_rate)
         else:
             self.uploads = RateLimiter(settings.upload_rate)
             self.api_requests = RateLimiter(settings.request_rate)
@@ -162,7 +168,7 @@ class Site:
             self.anonymous = RateLimiter(settings.anonymous_rate)
 
     def limit_anonymous(self, request: Request) -> None:
-        """A dependency of every route: a request with neither a bearer token nor a sign-in cookie
+        """Every route's guard: a request with neither a bearer token nor a sign-in cookie
         counts against its client address (``anonymous_rate`` a minute, then 429); requests with a
         token are limited per token instead."""
         if bearer(request) or request.cookies.get(COOKIE):
@@ -179,7 +185,7 @@ class Site:
         client behind the same proxy or NAT cannot lock the others out."""
         if not token:
             return None
-        who = self.board.authenticate(token)
+        who = self.services.tokens.authenticate(token)
         if who is None:
             if self.bad_tokens.hit(client(request)):
                 raise ServiceError("too many failed sign-ins; try again later", 429)
@@ -206,7 +212,7 @@ class Site:
         token = request.cookies.get(COOKIE)
         who = None
         if token:
-            who = self.board.authenticate(token)
+            who = self.services.tokens.authenticate(token)
             if who is None and self.bad_tokens.hit(client(request)):
                 raise ServiceError("too many failed sign-ins; try again later", 429)
             if who is not None and who.pending:
@@ -221,7 +227,7 @@ class Site:
 
     def require_admin(self, request: Request) -> Principal:
         who = self.api_principal(request)
-        if not who.admin:
+        if not visibility.is_host(who):
             raise ServiceError("this needs an admin token", 403)
         return who
 
@@ -278,9 +284,9 @@ class Site:
             out["private_results"] = visibility.shown_results(sub.private_results, ph, who)
         out["per_video_withheld"] = not visibility.shows_per_video(who, ph)
         out["scores_rounded"] = decimals
-        if who is not None and (who.admin or who.team_id == sub.team_id):
-            out["member"] = sub.member_name       # who of the team uploaded it: the team and the hosts only
-        if who is not None and who.admin:
+        if visibility.shows_uploader(who, sub):
+            out["member"] = sub.member_name
+        if visibility.shows_internals(who):
             out["internal_error"] = sub.internal_error
             out["worker"] = sub.worker
             out["scored_count"] = sub.scored_count
@@ -290,11 +296,11 @@ class Site:
         """The phase's leaderboard as ``who`` may see it (403 while it is private to them)."""
         if not visibility.visible_board(ph, who):
             raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
-        return self.board.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph))
+        return self.services.rankings.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph))
 
     def leaderboard_payload(self, phase_id: int, who) -> dict:
         """A phase's leaderboard as JSON (403 while it is private to the viewer)."""
-        ph = self.board.phase(phase_id)
+        ph = self.services.challenges.phase(phase_id)
         lb = self.leaderboard_of(ph, who)
         return {"phase": phase_json(ph), "part": lb["part"],
                 "ranking": [{"metric": k, "order": o} for k, o in lb["ranking"]],
@@ -303,20 +309,21 @@ class Site:
                          for r in lb["rows"]]}
 
     # ---- uploads -------------------------------------------------------------------------------
-    def may_upload(self, phase_id: int, who: Principal, request: Request | None = None) -> object:
+    def may_upload(self, phase_id: int, who: Principal, request: Request | None = None) -> Row:
         """Everything about an upload that is checked before its body is read; the phase. The
         team's storage quota is checked here too: full, or less room left than the request's
         ``Content-Length`` surely needs, is refused now; the room bounds the body as it is read
-        (``request.scope["bb_quota_left"]``): the quota's free bytes (the rule of :meth:`Board.submit`)."""
+        (``request.scope["bb_quota_left"]``): the quota's free bytes (the rule of
+        :meth:`~boatbench.leaderboard.services.submissions.Submissions.submit`)."""
         if who.admin and who.team_id is None:
             raise ServiceError("admin tokens cannot submit; use a team token "
                                "(or 'boatbench leaderboard admin submit')", 403)
         wait = self.uploads.hit(f"t{who.token_id}")
         if wait:
             raise ServiceError(f"upload rate limit: try again in {wait:.0f} s", 429)
-        ph = self.board.phase(phase_id)
+        ph = self.services.challenges.phase(phase_id)
         quota = self.settings.team_storage_bytes
-        room = self.board.check_can_submit(ph, who.team_id, quota)
+        room = self.services.submissions.check_can_submit(ph, who.team_id, quota)
         if room is not None and request is not None:
             used, left = room
             length = request.headers.get("content-length", "")
@@ -325,7 +332,7 @@ class Site:
             request.scope["bb_quota_left"] = (left, quota, used)
         return ph
 
-    async def read_upload(self, request: Request, ph) -> tuple[UploadFile, object]:
+    async def read_upload(self, request: Request, ph: Row) -> tuple[UploadFile, FormData]:
         """Parse the multipart body (spooled to disk past 1 MiB) under the phase's size limit and
         the room left in the team's storage quota."""
         left, quota, used = request.scope.get("bb_quota_left") or (None, None, None)
@@ -349,13 +356,14 @@ class Site:
 
     def submit(self, phase_id: int, who: Principal, upload: UploadFile) -> int:
         """Store a read upload as ``who``'s (their team's, under the storage quota)."""
-        return self.board.submit(phase_id, who.team_id, upload.filename, upload.file, member_id=who.member_id,
-                                 storage_quota=self.settings.team_storage_bytes)
+        return self.services.submissions.submit(phase_id, who.team_id, upload.filename, upload.file,
+                                                member_id=who.member_id,
+                                                storage_quota=self.settings.team_storage_bytes)
 
-    async def store_upload(self, request: Request, phase_id: int, who: Principal) -> int:
-        ph = await run_in_threadpool(self.may_upload, phase_id, who, request)
+    async def store_upload(self, request: Request, ph: Row, who: Principal) -> int:
+        """Read and store an upload that :meth:`may_upload` has let through."""
         upload, form = await self.read_upload(request, ph)
         try:
-            return await run_in_threadpool(self.submit, phase_id, who, upload)
+            return await run_in_threadpool(self.submit, ph.id, who, upload)
         finally:
             await form.close()

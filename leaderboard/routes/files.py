@@ -1,8 +1,9 @@
 """Downloads: a submission's plots and file, a phase's leaderboard as CSV or JSON, its sample
 submission, its ground truth where the hosts made it public, the submission schema. Nothing under
-the data root is served by path; each answer comes from the board after its visibility check."""
+the data root is served by path; each answer comes from the services after its check by
+:mod:`~boatbench.leaderboard.visibility`."""
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter
 from fastapi.responses import FileResponse, Response
 from starlette.concurrency import run_in_threadpool
 
@@ -11,41 +12,39 @@ from boatbench.errors import InputError
 from boatbench.leaderboard import visibility
 from boatbench.leaderboard.phase_files import folder_labels_zip, ground_truth_path
 from boatbench.leaderboard.routes.context import Id, Site, fmt_time
-from boatbench.leaderboard.service import NotFound, ServiceError
+from boatbench.leaderboard.routes.guards import Viewer
+from boatbench.leaderboard.services import NotFound
 from boatbench.scoring.sample import FILE_NAMES
 
 
 def files_router(site: Site) -> APIRouter:
     router = APIRouter()
-    board = site.board
+    svc = site.services
 
     @router.get("/submissions/{sub_id}/plots/{name}.png")
-    def submission_plot(request: Request, sub_id: Id, name: str):
-        who = site.viewer(request)
-        sub = board.submission(sub_id)
-        ph = board.phase(sub.phase_id)
+    def submission_plot(sub_id: Id, name: str, who: Viewer):
+        sub = svc.submissions.submission(sub_id)
+        ph = svc.challenges.phase(sub.phase_id)
         plots = visibility.visible_plots(sub, ph, who)
         if not visibility.can_view(who, sub, ph) or name not in plots:
             raise NotFound("no such plot")
-        return Response(board.files.get(plots[name]), media_type="image/png")
+        return Response(svc.store.files.get(plots[name]), media_type="image/png")
 
     @router.get("/submissions/{sub_id}/file")
-    def submission_file(request: Request, sub_id: Id):
-        who = site.viewer(request)
-        sub = board.submission(sub_id)
+    def submission_file(sub_id: Id, who: Viewer):
+        sub = svc.submissions.submission(sub_id)
         if not visibility.can_download(who, sub):
-            if sub.file_deleted_at is not None and visibility.can_view(who, sub, board.phase(sub.phase_id)):
+            if sub.file_deleted_at is not None and visibility.can_view(who, sub, svc.challenges.phase(sub.phase_id)):
                 raise NotFound(f"the file of submission {sub_id} was deleted (failed submissions' files are "
                                "kept for a limited time)")
             raise NotFound(f"no submission {sub_id} visible to you")
         ext = "zip" if sub.kind == "zip" else "json"
-        return Response(board.files.get(sub.sha256), media_type="application/octet-stream",
+        return Response(svc.store.files.get(sub.sha256), media_type="application/octet-stream",
                         headers={"Content-Disposition": f'attachment; filename="submission-{sub.id}.{ext}"'})
 
     @router.get("/phases/{phase_id}/leaderboard.csv")
-    def leaderboard_csv(request: Request, phase_id: Id):
-        who = site.viewer(request)
-        lb = site.leaderboard_of(board.phase(phase_id), who)
+    def leaderboard_csv(phase_id: Id, who: Viewer):
+        lb = site.leaderboard_of(svc.challenges.phase(phase_id), who)
         key = lb["ranking"][0][0]
         part = lb["part"] or ""
         head = (["rank", "team", "baseline", "method", "submission_id", "submitted_at", "part"] + lb["all_columns"]
@@ -70,7 +69,7 @@ def files_router(site: Site) -> APIRouter:
     async def sample_submission(phase_id: Id, ext: str):
         """A valid submission for the phase (JSON for yaw, a zip for tracking), made from its ground
         truth's boxes and videos (boatbench.scoring.sample)."""
-        ph = await run_in_threadpool(board.phase, phase_id)
+        ph = await run_in_threadpool(svc.challenges.phase, phase_id)
         name = FILE_NAMES[ph.task]
         if f"sample-submission.{ext}" != name:
             raise NotFound(f"this phase's sample is {name}")
@@ -86,8 +85,8 @@ def files_router(site: Site) -> APIRouter:
     async def ground_truth(phase_id: Id):
         """The phase's ground truth, only while the hosts publish it (``--public-gt``): the file, or a
         split folder's label files as a zip."""
-        ph = await run_in_threadpool(board.phase, phase_id)
-        if not ph.gt_public:
+        ph = await run_in_threadpool(svc.challenges.phase, phase_id)
+        if not visibility.serves_ground_truth(ph):
             raise NotFound("this phase's ground truth is hidden")
         try:
             path = ground_truth_path(ph)
@@ -112,7 +111,7 @@ def files_router(site: Site) -> APIRouter:
         return Response(path.read_bytes(), media_type="application/schema+json")
 
     @router.get("/phases/{phase_id}/leaderboard.json")
-    def leaderboard_json(request: Request, phase_id: Id):
-        return site.leaderboard_payload(phase_id, site.viewer(request))
+    def leaderboard_json(phase_id: Id, who: Viewer):
+        return site.leaderboard_payload(phase_id, who)
 
     return router

@@ -3,18 +3,21 @@ internal errors, and the audit log; buttons for what ``boatbench leaderboard adm
 (reveal, hide, final reveal, re-score, approve a team, add and remove a team's members), and a page
 per phase (``/admin/phases/ID``) to edit it and list its submissions. The final reveal and a re-score
 ask for a confirmation first. Only an admin token sees these pages, signed in or sent as
-``Authorization: Bearer`` (others get 404); form posts must come from the site's own pages, and
-each action is written to the audit log.
+``Authorization: Bearer`` (others get 404: the ``Host`` and ``HostPost`` guards); form posts must
+come from the site's own pages, and each action is written to the audit log.
 """
 
 import datetime as dt
 import logging
-from typing import Callable
 
-from fastapi import APIRouter, Form, Request
+from fastapi import APIRouter, Depends, Form, Request
 from fastapi.responses import HTMLResponse, RedirectResponse
 
-from boatbench.leaderboard.service import HARD_MAX_BYTES, RULES, Board, NotFound, Principal, ServiceError
+from boatbench.leaderboard.routes.context import Id, Site
+from boatbench.leaderboard.routes.guards import HostPost, host
+from boatbench.leaderboard.services import NotFound, ServiceError
+from boatbench.leaderboard.services.audit import AUDIT_WHO
+from boatbench.leaderboard.services.challenges import HARD_MAX_BYTES, RULES
 from boatbench.leaderboard.times import readable
 
 ACTIONS = ("reveal", "hide", "final", "rescore")
@@ -69,135 +72,114 @@ def phase_changes(ph, form) -> dict:
     if new["rule"] not in RULES:
         raise ServiceError(f"rule {new['rule']!r}: expected one of {', '.join(RULES)}")
     return {k: v for k, v in new.items() if getattr(ph, k) != v}
+
+
 AUDIT_PAGE = 50       # audit lines per page of /admin
 
 
-def admin_router(board: Board, *, render: Callable, page_principal: Callable[[Request], Principal | None],
-                 require_same_origin: Callable[[Request], None], id_type,
-                 viewer: Callable[[Request], Principal | None] | None = None,
-                 on_approved: Callable[[object], str | None] | None = None) -> APIRouter:
-    """The routes; ``id_type``: the app's path-id type (range-checked ints); ``viewer``: who asks by
-    cookie or bearer token (default ``page_principal``); ``on_approved(team)``: tells an approved
-    team (a mail), returns what to say to the hosts. No postponed annotations in this module:
-    FastAPI must see ``id_type`` itself."""
+def admin_router(site: Site) -> APIRouter:
+    """The hosts' routes; an approved team is told by :meth:`Site.tell_approved` (a mail)."""
     router = APIRouter()
-    viewer = viewer or page_principal
-
-    def host(request: Request) -> Principal:
-        who = viewer(request)
-        if who is None or not who.admin:
-            raise NotFound("no such page")
-        return who
+    svc, render = site.services, site.render
 
     def audit_view(request: Request) -> dict:
         """The audit log's page: ``?audit=hosts|teams|all`` (default hosts: no flood of team
         actions pushes the hosts' own off the view), ``&action=NAME``, ``&page=N`` (1-based)."""
         q = request.query_params
-        who = q.get("audit") if q.get("audit") in Board.AUDIT_WHO else "hosts"
+        who = q.get("audit") if q.get("audit") in AUDIT_WHO else "hosts"
         action = (q.get("action") or "").strip()[:64] or None
         page_no = int(q["page"]) if q.get("page", "").isdigit() and 0 < int(q["page"]) < 100_000 else 1
-        rows = board.audit_log(AUDIT_PAGE + 1, (page_no - 1) * AUDIT_PAGE, who=who, action=action)
+        rows = svc.audit.audit_log(AUDIT_PAGE + 1, (page_no - 1) * AUDIT_PAGE, who=who, action=action)
         return {"audit": rows[:AUDIT_PAGE], "audit_who": who, "audit_action": action or "", "audit_page": page_no,
                 "audit_more": len(rows) > AUDIT_PAGE}
 
     def page(request: Request, status: int = 200, **extra):
-        phases = [(ch, ph) for ch in board.challenges() for ph in board.phases(ch.id)]
-        failed = [s for s in board.submissions(limit=500) if s.status == "failed"][:20]
-        teams = board.teams()
-        return render(request, "admin.html", phases=phases, teams=teams, counts=board.counts(),
+        phases = [(ch, ph) for ch in svc.challenges.challenges() for ph in svc.challenges.phases(ch.id)]
+        failed = [s for s in svc.submissions.submissions(limit=500) if s.status == "failed"][:20]
+        teams = svc.teams.teams()
+        return render(request, "admin.html", phases=phases, teams=teams, counts=svc.submissions.counts(),
                       **audit_view(request), failed=failed, actions=ACTIONS,
-                      members={t.id: board.members(t.id) for t in teams},
-                      storage={t.id: board.team_storage(t.id) for t in teams}, status=status, **extra)
+                      members={t.id: svc.teams.members(t.id) for t in teams},
+                      storage={t.id: svc.submissions.team_storage(t.id) for t in teams}, status=status, **extra)
 
-    @router.get("/admin", response_class=HTMLResponse)
+    @router.get("/admin", response_class=HTMLResponse, dependencies=[Depends(host)])
     def admin_page(request: Request):
-        host(request)
         return page(request)
 
     @router.post("/admin/teams/{team_id}/approve")
-    def approve(request: Request, team_id: id_type):
-        require_same_origin(request)
-        who = host(request)
-        team = board.team(team_id)
-        board.approve_team(team_id)
-        board.record(f"admin token {who.token_id} (web)", "approve", team=team.name)
-        told = on_approved(team) if on_approved is not None else None
+    def approve(request: Request, team_id: Id, who: HostPost):
+        team = svc.teams.team(team_id)
+        svc.teams.approve_team(team_id)
+        svc.audit.record(f"admin token {who.token_id} (web)", "approve", team=team.name)
+        told = site.tell_approved(team)
         if told:
             return page(request, approved={"team": team.name, "told": told})
         return RedirectResponse("/admin", status_code=303)
 
     @router.post("/admin/teams/{team_id}/members", response_class=HTMLResponse)
-    def add_member(request: Request, team_id: id_type, name: str = Form(""), email: str = Form("")):
+    def add_member(request: Request, team_id: Id, who: HostPost, name: str = Form(""), email: str = Form("")):
         """A new member of the team with their own token, shown on the answer only (as
         ``admin add-member`` prints it once)."""
-        require_same_origin(request)
-        who = host(request)
-        team = board.team(team_id)
+        team = svc.teams.team(team_id)
         try:
-            mid, token = board.add_member(team_id, name, email)
+            mid, token = svc.teams.add_member(team_id, name, email)
         except ServiceError as exc:
             return page(request, status=exc.status, form_error=f"team {team.name}: {exc}", form_team=team_id,
                         form_name=name, form_email=email)
-        board.record(f"admin token {who.token_id} (web)", "add-member", team=team.name, member=name.strip(),
-                     email=email.strip(), member_id=mid)
+        svc.audit.record(f"admin token {who.token_id} (web)", "add-member", team=team.name, member=name.strip(),
+                         email=email.strip(), member_id=mid)
         return page(request, new_member={"team": team.name, "name": name.strip(), "token": token})
 
     @router.post("/admin/teams/{team_id}/members/{member_id}/remove")
-    def remove_member(request: Request, team_id: id_type, member_id: id_type):
+    def remove_member(team_id: Id, member_id: Id, who: HostPost):
         """Remove a member (never the owner): their tokens and pending links stop at once."""
-        require_same_origin(request)
-        who = host(request)
-        team = board.team(team_id)
-        m = board.remove_member(team_id, member_id)
-        board.record(f"admin token {who.token_id} (web)", "remove-member", team=team.name, member=m.name,
-                     email=m.email, member_id=m.id)
+        team = svc.teams.team(team_id)
+        m = svc.teams.remove_member(team_id, member_id)
+        svc.audit.record(f"admin token {who.token_id} (web)", "remove-member", team=team.name, member=m.name,
+                         email=m.email, member_id=m.id)
         return RedirectResponse("/admin", status_code=303)
 
     def phase_page(request: Request, phase_id: int, status: int = 200, **extra):
-        ph = board.phase(phase_id)
-        return render(request, "admin_phase.html", status=status, ph=ph, ch=board.challenge(ph.challenge_id),
-                      subs=board.submissions(phase_id, limit=1000), actions=ACTIONS,
+        ph = svc.challenges.phase(phase_id)
+        return render(request, "admin_phase.html", status=status, ph=ph, ch=svc.challenges.challenge(ph.challenge_id),
+                      subs=svc.submissions.submissions(phase_id, limit=1000), actions=ACTIONS,
                       rules=RULES, **extra)
 
-    @router.get("/admin/phases/{phase_id}", response_class=HTMLResponse)
-    def admin_phase(request: Request, phase_id: id_type):
-        host(request)
+    @router.get("/admin/phases/{phase_id}", response_class=HTMLResponse, dependencies=[Depends(host)])
+    def admin_phase(request: Request, phase_id: Id):
         return phase_page(request, phase_id)
 
     @router.post("/admin/phases/{phase_id}/edit", response_class=HTMLResponse)
-    async def edit_phase(request: Request, phase_id: id_type):
+    async def edit_phase(request: Request, phase_id: Id, who: HostPost):
         """The edit form: the phase's texts, limits, window, freeze and visibility of its ground truth."""
-        require_same_origin(request)
-        who = host(request)
         form = await request.form(max_files=0, max_fields=40)
-        ph = board.phase(phase_id)
+        ph = svc.challenges.phase(phase_id)
         try:
             changes = phase_changes(ph, form)
             if changes:
-                board.edit_phase(phase_id, **changes)
+                svc.challenges.edit_phase(phase_id, **changes)
         except ServiceError as exc:
             return phase_page(request, phase_id, status=exc.status, form_error=str(exc))
         if changes:
-            board.record(f"admin token {who.token_id} (web)", "edit-phase", phase=phase_id, **changes)
+            svc.audit.record(f"admin token {who.token_id} (web)", "edit-phase", phase=phase_id, **changes)
         return phase_page(request, phase_id, edited=readable(changes) if changes else {})
 
     @router.post("/admin/phases/{phase_id}/{action}", response_class=HTMLResponse)
-    def admin_action(request: Request, phase_id: id_type, action: str, confirm: str = Form("")):
-        require_same_origin(request)
-        who = host(request)
+    def admin_action(request: Request, phase_id: Id, action: str, who: HostPost, confirm: str = Form("")):
         if action not in ACTIONS:
             raise NotFound("no such action")
-        ph = board.phase(phase_id)
+        ph = svc.challenges.phase(phase_id)
         if action in CONFIRM and confirm != "yes":
-            return render(request, "admin_confirm.html", ph=ph, ch=board.challenge(ph.challenge_id), action=action,
-                          explanation=CONFIRM[action], queued=len(board.submissions(phase_id, limit=100000)))
+            return render(request, "admin_confirm.html", ph=ph, ch=svc.challenges.challenge(ph.challenge_id),
+                          action=action, explanation=CONFIRM[action],
+                          queued=len(svc.submissions.submissions(phase_id, limit=100000)))
         detail: dict = {"phase": phase_id}
         if action == "rescore":
-            detail["queued"] = board.rescore(phase_id)
+            detail["queued"] = svc.submissions.rescore(phase_id)
         else:
-            board.set_public(phase_id, action != "hide")
-            board.edit_phase(phase_id, final=action == "final")
-        board.record(f"admin token {who.token_id} (web)", action, **detail)
+            svc.challenges.set_public(phase_id, action != "hide")
+            svc.challenges.edit_phase(phase_id, final=action == "final")
+        svc.audit.record(f"admin token {who.token_id} (web)", action, **detail)
         return RedirectResponse("/admin", status_code=303)
 
     return router
