@@ -244,17 +244,21 @@ def pooled_seed_comparisons(runs: Path, data_root, split: str, seeds, datasets=D
     each pair of :data:`SEED_PAIRS` compared with every seed's run of each method pooled per video
     (``boatbench.scoring.intervals.pool_runs``: one bootstrap draw of videos for all seeds, the
     methods swapped within a video for all seeds at once), so the training seed's noise is
-    averaged out and the video stays the unit. Computed for ``datasets`` where every seed's
-    submissions are in ``runs`` (and stored), else taken from ``store``."""
+    averaged out and the video stays the unit. Per dataset over the ``seeds`` whose HyperPosePDF
+    checkpoint was trained on this world (at least two). Computed for ``datasets`` where every
+    seed's submissions are in ``runs`` (and stored), else taken from ``store``."""
     stored = results_store.load_records(store)
     out = {}
     for ds in DATASETS:
+        have = [sd for sd in seeds if sd == 0 or "hyperposepdf" in seed_checkpoints(ds, sd)]  # this world's seeds
+        if len(have) < 2:
+            continue
         for name, _, _, _, _ in TASKS:
             rec = stored.get(pooled_name(ds, split, name))
-            kept = (rec is not None and rec.get("resamples") == resamples and rec.get("seeds") == list(seeds)
+            kept = (rec is not None and rec.get("resamples") == resamples and rec.get("seeds") == have
                     and not (rerun and ds in datasets))
             if not kept:
-                rec = _pool_seeds(runs, data_root, ds, split, name, seeds, resamples) if ds in datasets else None
+                rec = _pool_seeds(runs, data_root, ds, split, name, have, resamples) if ds in datasets else None
                 if rec is None:
                     continue
                 if store:

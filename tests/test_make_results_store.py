@@ -85,6 +85,8 @@ def test_seeds_pooled_comparison_is_stored_and_taken_again(mr, synth_root, tmp_p
     monkeypatch.setattr(mr, "DATASETS", ("synth-uav",))
     monkeypatch.setattr(mr, "TASKS", (mr.TASKS[0],))
     monkeypatch.setattr(mr, "SEED_PAIRS", (("hyperposepdf", "distribution-running-mean"),))
+    # every seed counts as trained on this world here (the pooling, not the checkpoints, is tested)
+    monkeypatch.setattr(mr, "seed_checkpoints", lambda ds, seed: None if seed == 0 else {"hyperposepdf": Path("x.pt")})
     gt = load_split("synth-uav", "val", data_root=synth_root)
     runs, store = tmp_path / "runs", tmp_path / "store"
     flips = {("hyperposepdf", 0): 4, ("hyperposepdf", 1): 3, ("distribution-running-mean", 0): 7,
@@ -108,6 +110,10 @@ def test_seeds_pooled_comparison_is_stored_and_taken_again(mr, synth_root, tmp_p
     assert all(json.loads(json.dumps(again[k])) == json.loads(json.dumps(pooled[k])) for k in pooled)
     # other seeds than stored, and no submissions: nothing to show
     assert mr.pooled_seed_comparisons(runs, synth_root, "val", [0, 1, 2], store=store, resamples=200) == {}
+    # a seed trained on another world is left out of the pooling: seeds 0 and 1 are pooled, as stored
+    monkeypatch.setattr(mr, "seed_checkpoints", lambda ds, seed: None if seed == 0 else
+                        ({"hyperposepdf": Path("x.pt")} if seed == 1 else {}))
+    assert mr.pooled_seed_comparisons(runs, synth_root, "val", [0, 1, 2], store=store, resamples=200).keys() == pooled.keys()
 
 
 def test_results_against_two_ground_truths_are_refused(mr):
