@@ -7,16 +7,28 @@ can be recovered (``mean_error``, ``yaw_aos``, ``n_missing``, the breakdowns, pe
 intervals, plots), and the leaderboard ranks by the rounded values, so its order says nothing
 finer either. The hosts always see everything. docs/leaderboard.md gives the threat model and the
 probing budget this leaves.
+
+The *guard of part membership*: on a split test set, until the final reveal, teams and the public
+see no count of a part's boxes or videos (the ``count`` metrics: ``n``, ``n_missing``, ``FN``, ...),
+no per-video scores, intervals or plots, whether the ground truth is hidden or public: teams know
+the split's videos (and, with public ground truth, every video's boxes), so each of these would
+tell which videos form the private part.
 """
 
 from __future__ import annotations
 
 from boatbench.leaderboard import ranking
 from boatbench.leaderboard.plots import GROUND_TRUTH_PLOTS, PER_VIDEO_PLOTS
+from boatbench.scoring.registry import METRICS_BY_FAMILY
 
 #: Warnings of the scorer that count hidden labels (which boxes are ignored or unlabelled): shown
 #: only where full results are.
 LABEL_WARNINGS = ("predictions are for unlabelled or ignored boxes",)
+
+#: Each family's metrics that count boxes, pairs or tracks (unit ``count``): withheld where part
+#: membership is (:func:`hides_parts`).
+COUNT_METRICS = {family: frozenset(k for k, m in metrics.items() if m.unit == "count")
+                 for family, metrics in METRICS_BY_FAMILY.items()}
 
 
 def is_host(who) -> bool:
@@ -50,6 +62,13 @@ def can_view(who, sub, ph) -> bool:
 def shows_private_part(who, ph) -> bool:
     """The private part's scores of a split phase: the hosts, and everyone once final."""
     return bool(ph.final) or is_host(who)
+
+
+def hides_parts(who, ph) -> bool:
+    """True while ``who`` may learn nothing of which videos form each part of a split phase: everyone
+    but the hosts before the final reveal, with hidden or public ground truth alike. Then no count
+    metric, per-video score or interval of a part is shown (see the module's docstring)."""
+    return bool(ph.private_videos) and not shows_private_part(who, ph)
 
 
 def part_sizes(who, ph, videos: list | None) -> dict:
@@ -115,10 +134,10 @@ def shows_per_video(who, ph) -> bool:
     """A submission's per-video scores (table, ``per_video`` of the results, the per-video plot):
     full scores only, and for teams only once the results are public to them: public ground truth,
     the hosts' ``show_per_video``, or the phase revealed with its result pages (reveal rule
-    ``results``; for a split test set, the final reveal)."""
+    ``results``); for a split test set, only once final (:func:`hides_parts`)."""
     if is_host(who):
         return True
-    if guarded(ph):
+    if guarded(ph) or hides_parts(who, ph):
         return False
     if ph.gt_public or ph.show_per_video:
         return True
@@ -130,10 +149,10 @@ def visible_board(ph, who) -> bool:
 
 
 def visible_plots(sub, ph, who) -> dict:
-    """The submission's plots that may be shown: none while guarded (every plot is drawn from the
-    per-box errors), none drawn from hidden ground truth, and the per-video one only where ``who``
-    may see per-video scores."""
-    if not full_scores(who, ph):
+    """The submission's plots that may be shown: none while guarded or while part membership is
+    hidden (every plot is drawn from the part's per-box errors), none drawn from hidden ground
+    truth, and the per-video one only where ``who`` may see per-video scores."""
+    if not full_scores(who, ph) or hides_parts(who, ph):
         return {}
     have = sub.plots or {}
     per_video = shows_per_video(who, ph)
@@ -148,9 +167,18 @@ def rounded(value, decimals: int):
     return value
 
 
-def shown_metrics(metrics: dict | None, ph, decimals: int | None) -> dict | None:
+def is_count(key: str) -> bool:
+    """Is flat ``family.metric`` a count metric (:data:`COUNT_METRICS`)?"""
+    family, _, name = key.partition(".")
+    return name in COUNT_METRICS.get(family, ())
+
+
+def shown_metrics(metrics: dict | None, ph, decimals: int | None, counts: bool = True) -> dict | None:
     """A flat ``{family.metric: value}`` as shown: all of it (``decimals`` None), else only the
-    phase's ranking metrics, rounded."""
+    phase's ranking metrics, rounded; without the count metrics unless ``counts`` (pass
+    ``not hides_parts(who, ph)``)."""
+    if metrics is not None and not counts:
+        metrics = {k: v for k, v in metrics.items() if not is_count(k)}
     if metrics is None or decimals is None:
         return metrics
     return {k: rounded(metrics[k], decimals) for k, _ in ranking.ranking(ph.task) if k in metrics}
@@ -159,7 +187,9 @@ def shown_metrics(metrics: dict | None, ph, decimals: int | None) -> dict | None
 def shown_results(results: dict | None, ph, who) -> dict | None:
     """A results object as ``who`` may see it: while guarded, the file's identity, its warnings
     that count no hidden label, and the ranking metrics rounded; ``gt_sha256`` only with public
-    ground truth; ``per_video`` emptied where per-video scores are withheld."""
+    ground truth; ``per_video`` emptied where per-video scores are withheld; while part membership
+    is hidden (:func:`hides_parts`), no count metric (in ``metrics`` or ``breakdowns``) and no
+    intervals."""
     if results is None:
         return None
     decimals = shown_decimals(who, ph)
@@ -182,4 +212,18 @@ def shown_results(results: dict | None, ph, who) -> dict | None:
         out.pop("gt_sha256", None)
     if not shows_per_video(who, ph):
         out["per_video"] = {}
+    if hides_parts(who, ph):
+        out["metrics"] = {family: _without_counts(values, COUNT_METRICS.get(family, ()))
+                          for family, values in (out.get("metrics") or {}).items()}
+        if "breakdowns" in out:
+            out["breakdowns"] = _without_counts(out["breakdowns"], COUNT_METRICS["yaw"])
+        out.pop("intervals", None)
+        out.pop("interval_settings", None)
     return out
+
+
+def _without_counts(value, names):
+    """``value`` with every key in ``names`` removed, at any depth of its dicts."""
+    if isinstance(value, dict):
+        return {k: _without_counts(v, names) for k, v in value.items() if k not in names}
+    return value

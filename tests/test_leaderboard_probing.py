@@ -220,6 +220,71 @@ def test_pages_tell_teams_nothing_of_the_private_parts_size_before_the_final_rev
         assert PRIVATE not in json.dumps(body) and "videos" not in json.dumps(body).replace("split_test_set", "")
 
 
+def _without(body, names: tuple) -> list[str]:
+    """The keys in ``names`` found at any depth of ``body``'s dicts."""
+    if isinstance(body, dict):
+        return [k for k in body if k in names] + [x for v in body.values() for x in _without(v, names)]
+    if isinstance(body, list):
+        return [x for v in body for x in _without(v, names)]
+    return []
+
+
+def test_public_ground_truth_tells_teams_no_counts_of_a_part_before_the_final_reveal(site, data_root, capsys):
+    """With public ground truth a team knows every video's boxes, so the public part's ``n`` (or
+    ``n_missing``, the breakdowns' counts, its per-video rows, intervals, plots) would name the videos
+    of each part. Before the final reveal a team sees none of them in the API, the pages or the board's
+    CSV; the hosts see them, and everyone once final."""
+    c, db = site["client"], site["db"]
+    hosts = Board(db[1], Path(db[3]))
+    try:
+        pid = hosts.add_phase("boats", "open-test", dataset="synth-uav", split="test", task="yaw",
+                              data_root=str(data_root), gt_public=True, private_videos=[PRIVATE], max_per_day=None)
+    finally:
+        hosts.close()
+    team = _auth(site["tokens"]["honest"])
+    r = c.post(f"/api/phases/{pid}/submissions", headers=team,
+               files={"file": ("probe.json", _file([{"annotation_id": b["id"], "yaw": 0.0} for b in _boxes(data_root)]))})
+    assert r.status_code == 201, r.text
+    sid = wait_status(c, r.json()["id"], headers=team)["id"]
+    counts = ("n", "n_missing", "n_pairs", "n_labelled")
+
+    def views(who: dict, cookies: dict) -> dict:
+        return {"sub": c.get(f"/api/submissions/{sid}", headers=who).json(),
+                "list": c.get(f"/api/phases/{pid}/submissions", headers=who).json(),
+                "board": c.get(f"/api/phases/{pid}/leaderboard", headers=who).json(),
+                "csv": c.get(f"/phases/{pid}/leaderboard.csv", headers=who).text.splitlines()[0].split(","),
+                "page": c.get(f"/submissions/{sid}", cookies=cookies).text,
+                "phase_page": c.get(f"/phases/{pid}", cookies=cookies).text}
+
+    before = views(team, {"bb_token": site["tokens"]["honest"]})
+    sub = before["sub"]
+    assert sub["status"] == "finished" and "yaw.mean_error" in sub["metrics"]     # full scores: public ground truth
+    assert not _without(sub, counts), _without(sub, counts)
+    assert sub["results"]["per_video"] == {} and "intervals" not in sub["results"] and sub["plots"] == []
+    assert "private_results" not in sub and PUBLIC not in json.dumps(sub) and PRIVATE not in json.dumps(sub)
+    assert not _without(before["list"], ("yaw.n", "yaw.n_missing", "yaw.n_pairs"))
+    board = before["board"]
+    assert board["rows"] and not {"yaw.n", "yaw.n_missing", "yaw.n_pairs"} & set(board["columns"])
+    assert all(row["interval"] is None and not _without(row, ("yaw.n", "yaw.n_missing")) for row in board["rows"])
+    assert not {"yaw.n", "yaw.n_missing", "yaw.n_pairs"} & set(before["csv"])
+    for page in (before["page"], before["phase_page"]):
+        assert "yaw.n<" not in page and "n_missing" not in page and 'id="per-video"' not in page
+        assert PUBLIC not in page and PRIVATE not in page
+    assert 'id="per-video-withheld"' in before["page"]
+    # the hosts see every count and the public part's videos
+    host = views(_auth(site["admin"]), {"bb_token": site["admin"]})
+    assert host["sub"]["results"]["metrics"]["yaw"]["n"] > 0 and PUBLIC in host["sub"]["results"]["per_video"]
+    assert "yaw.n" in host["board"]["columns"] and "yaw.n" in host["csv"] and "yaw.n<" in host["page"]
+    # after the final reveal, the team sees them too, of both parts
+    assert main(["leaderboard", "admin", "reveal", str(pid), "--final", *db]) == 0
+    capsys.readouterr()
+    after = views(team, {"bb_token": site["tokens"]["honest"]})
+    for part, video in (("results", PUBLIC), ("private_results", PRIVATE)):
+        assert after["sub"][part]["metrics"]["yaw"]["n"] > 0 and video in after["sub"][part]["per_video"]
+    assert "yaw.n" in after["sub"]["metrics"] and "yaw.n" in after["board"]["columns"] and "yaw.n" in after["csv"]
+    assert "yaw.n<" in after["page"] and 'id="per-video"' in after["page"]
+
+
 # ---- failed uploads, totals, the board ---------------------------------------------------------------
 
 def test_failed_uploads_count_and_the_hidden_phase_has_finite_limits(site, data_root, capsys):

@@ -44,7 +44,7 @@ def api_router(site: Site) -> APIRouter:
         rows = svc.submissions.submissions(phase_id, visibility.listed_team(who), limit=1000)
         return [{"id": r.id, "team": r.team_name, "status": r.status, "method": r.method,
                  "filename": r.filename, "submitted_at": fmt_time(r.created_at),
-                 "metrics": visibility.shown_metrics(r.metrics, ph, decimals),
+                 "metrics": visibility.shown_metrics(r.metrics, ph, decimals, counts=not visibility.hides_parts(who, ph)),
                  "error": r.error} for r in rows]
 
     @router.get("/api/submissions/{sub_id}")

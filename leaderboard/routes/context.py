@@ -273,7 +273,7 @@ class Site:
                "method": sub.method, "submitted_at": sub.created_at, "selected": bool(sub.selected), "started_at": sub.started_at,
                "finished_at": sub.finished_at, "attempts": sub.attempts,
                "error": sub.error,
-               "metrics": visibility.shown_metrics(sub.metrics, ph, decimals)}
+               "metrics": visibility.shown_metrics(sub.metrics, ph, decimals, counts=not visibility.hides_parts(who, ph))}
         if sub.status == "finished" and sub.results:
             out["results"] = visibility.shown_results(sub.results, ph, who)
         have = visibility.visible_plots(sub, ph, who)
@@ -296,7 +296,8 @@ class Site:
         """The phase's leaderboard as ``who`` may see it (403 while it is private to them)."""
         if not visibility.visible_board(ph, who):
             raise ServiceError("this leaderboard is private until the hosts reveal it", 403)
-        return self.services.rankings.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph))
+        return self.services.rankings.leaderboard(ph.id, decimals=visibility.shown_decimals(who, ph),
+                                                  hide_parts=visibility.hides_parts(who, ph))
 
     def leaderboard_payload(self, phase_id: int, who) -> dict:
         """A phase's leaderboard as JSON (403 while it is private to the viewer)."""

@@ -60,7 +60,8 @@ def pages_router(site: Site) -> APIRouter:
             ctx["shakeup"] = shake_up(svc.rankings.leaderboard(phase_id, part="public"), ctx["board"])
         if who is not None and who.team_id is not None:
             decimals = visibility.shown_decimals(who, ph)
-            ctx["mine"] = [dict(r._mapping, metrics=visibility.shown_metrics(r.metrics, ph, decimals))
+            counts = not visibility.hides_parts(who, ph)
+            ctx["mine"] = [dict(r._mapping, metrics=visibility.shown_metrics(r.metrics, ph, decimals, counts=counts))
                 for r in svc.submissions.submissions(phase_id, who.team_id, limit=50)]
             ctx["usage"] = svc.submissions.usage(phase_id, who.team_id)
             ctx["ranked_id"] = ranked_submission(phase_id, who.team_id)

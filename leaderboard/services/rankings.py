@@ -44,14 +44,17 @@ class Rankings:
             row["vs_above"] = None if above is None else self.store.separation.compare(above, scores, key)
             above = scores
 
-    def leaderboard(self, phase_id: int, part: str | None = None, decimals: int | None = None) -> dict:
+    def leaderboard(self, phase_id: int, part: str | None = None, decimals: int | None = None,
+                    hide_parts: bool = False) -> dict:
         """``{"phase", "columns", "ranking", "rows"}``: one row per team (per method for baseline
         teams): the finished submission the team selected, else its best or latest by the phase's
         rule; equal keys share a rank. A frozen phase ranks only submissions made before the freeze.
         A split phase ranks its public part's scores until it is final, then the private part's
         (``part``: ``"public"`` or ``"private"`` to choose, for the hosts). ``decimals`` (the guard of
         hidden ground truth, :func:`~boatbench.leaderboard.visibility.shown_decimals`): rows carry
-        only the ranking metrics rounded so, are chosen and ranked by those, and have no intervals."""
+        only the ranking metrics rounded so, are chosen and ranked by those, and have no intervals.
+        ``hide_parts`` (:func:`~boatbench.leaderboard.visibility.hides_parts`): rows carry no count
+        metric and no intervals."""
         with self.store.read() as c:
             ph = phase_row(c, phase_id)
             rules = ranking.ranking(ph.task)
@@ -68,7 +71,8 @@ class Rankings:
         n_by_group: dict[tuple, int] = {}
         final = bool(ph.private_videos) and (ph.final if part is None else part == "private")
         for r in rows:
-            m = visibility.shown_metrics((r.private_metrics if final else r.metrics) or {}, ph, decimals)
+            m = visibility.shown_metrics((r.private_metrics if final else r.metrics) or {}, ph, decimals,
+                                         counts=not hide_parts)
             entry = {"submission_id": r.id, "team": r.name, "team_id": r.team_id, "baseline": bool(r.baseline),
                      "method": r.method, "submitted_at": r.created_at, "metrics": m,
                      "_key": ranking.sort_key(m, rules)}
@@ -90,7 +94,7 @@ class Rankings:
             e = {k: v for k, v in e.items() if k not in ("_key", "_group")} | {"n_submissions": n_by_group[e["_group"]]}
             e["rank"] = rank
             out.append(e)
-        if decimals is None:
+        if decimals is None and not hide_parts:
             self._add_uncertainty(out, rules[0][0], final)
         else:
             for row in out:
