@@ -118,16 +118,21 @@ def test_checkpoint_round_trip(tmp_path):
 
 
 SHIPPED = sorted(CHECKPOINT_DIR.glob("*.pt"))
-#: Training seeds 1 and 2 of every shipped model (docs/results.md's seed spread); not in the wheel.
+#: Training seeds 1 and 2 of the shipped models (docs/results.md's seed spread); not in the wheel.
 SEEDS = sorted((CHECKPOINT_DIR / "seeds").glob("*.pt"))
 
 
-def test_every_shipped_model_has_seeds_1_and_2():
+def test_every_seed_checkpoint_is_a_shipped_model_trained_on_this_world():
+    """Seeds 1 and 2 of shipped models only, each trained on the current generator (docs/baselines.md
+    lists which are there; a seed of an older world is removed, not kept beside the others)."""
+    from boatbench.dataset.root import GENERATOR_VERSION
+
     names = {p.name for p in SEEDS}
-    assert names == {f"{p.stem}-seed{k}.pt" for p in SHIPPED for k in (1, 2)}
+    assert names and names <= {f"{p.stem}-seed{k}.pt" for p in SHIPPED for k in (1, 2)}
     for p in SEEDS:
         side = read_sidecar(p)
         assert side["config"]["seed"] == int(p.stem[-1]) and "val" in side and "small_val_subset" in side
+        assert side["generator_version"] == GENERATOR_VERSION, p.name
 
 
 def test_four_checkpoints_are_shipped():
