@@ -350,8 +350,9 @@ def summary(comps, pooled, splits, all_results) -> str:
             parts.append(f"with the shipped checkpoints on {split}, {listed(cells, corrected(dict(cells)))}")
     cells = [((ds, t) + pair, pooled[(ds, t) + pair]) for ds in DATASETS for t in TASK_NAMES if (ds, t) + pair in pooled]
     if cells:
-        parts.append(f"over the {len(cells[0][1]['seeds'])} training seeds pooled ({splits[0]}), "
-                     f"{listed(cells, corrected(dict(cells)))}")
+        n_seeds = {key[0]: len(c["seeds"]) for key, c in cells}
+        parts.append("over the training seeds pooled (" + ", ".join(f"{ds} {n}" for ds, n in n_seeds.items())
+                     + f" seeds; {splits[0]}), {listed(cells, corrected(dict(cells)))}")
     by_cell: dict = {}          # (dataset, task) -> HyperPosePDF's acc30 per seed on the first split
     for (ds, split, task, m, _), r in all_results.items():
         if split == splits[0] and m == "hyperposepdf":
