@@ -90,7 +90,8 @@ def main(argv=None) -> int:
     names = ["world"] + [lv for lv in args.levers if not (lv == "pans" and args.dataset != "synth-uav")]
     jobs = [(args.dataset, args.videos, None if n == "world" else n, str(args.work / n)) for n in names]
     todo = [j for j in jobs if not (Path(j[3]) / args.dataset / "synth_tracks_val.json").exists()]
-    with ProcessPoolExecutor(max_workers=max(1, args.workers)) as ex:
+    # one fresh process per sample: a lever switched off stays off in a reused worker process
+    with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as ex:
         list(ex.map(render, todo))
     from boatbench.dataset.root import generator_version
 
