@@ -236,6 +236,9 @@ class Page:
         self.scale = float(c.get_attribute("data-scale"))
 
     def at(self, x: float, y: float):
+        """Page pixels of frame pixel (x, y), measured anew: the canvas moves when the panels above
+        it change height (a longer status or file line), and a person aims where it is now."""
+        self._measure()
         return self.box["x"] + x * self.scale, self.box["y"] + y * self.scale
 
     def idle(self):
