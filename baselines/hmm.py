@@ -35,7 +35,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from boatbench.angles import distribution_mode_deg, wrap_deg
+from boatbench.angles import bin_centers_deg, distribution_mode_deg, wrap_deg, yaw_error_deg
 
 
 @dataclass(frozen=True)
@@ -150,9 +150,7 @@ def hmm_smoother(probs: np.ndarray, params: HMMParams = HMMParams(), frames=None
 
 def mass_near(post: np.ndarray, yaw_deg: np.ndarray, within_deg: float = 30.0) -> np.ndarray:
     """Posterior mass (T,) of the bins whose centres lie within ``within_deg`` of ``yaw_deg`` (T,)."""
-    B = post.shape[1]
-    centres = np.arange(B) * (360.0 / B)
-    d = np.abs((centres[None, :] - np.asarray(yaw_deg, dtype=np.float64)[:, None] + 180.0) % 360.0 - 180.0)
+    d = yaw_error_deg(bin_centers_deg(post.shape[1])[None, :], np.asarray(yaw_deg, dtype=np.float64)[:, None])
     return (post * (d <= within_deg)).sum(axis=1)
 
 

@@ -154,14 +154,21 @@ def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, dr
     if method == "hyperposepdf-marginal-mode":
         return aggregate.distribution_mode_deg(pred["yaw_probs"]), pred["yaw_probs"]
     params = drm_params if method.startswith("distribution-running-mean") else temporal_params(method, models)[0]
+    return aggregate_per_video(cs.video, cs.frame, cs.track_id, pred["yaw_probs"], pred["yaw"], method, params)
 
-    def aggregated(_name, frame, track, probs, yaw):
-        p, y = aggregate.aggregate_boxes(frame, track, probs, yaw, method, params=params)
-        return y, p
 
-    yaw, probs = by_video(cs.video, aggregated, cs.frame, cs.track_id, pred["yaw_probs"], pred["yaw"],
-                          start=(pred["yaw"], pred["yaw_probs"]))
-    return yaw, (None if method == "mode-running-mean" else probs)
+def aggregate_per_video(video, frame, track, probs, yaw, method: str, params=None):
+    """A temporal ``method`` over boxes of several videos, each video on its own
+    (``aggregate.aggregate_boxes``), as ``run_methods`` does: -> (yaw (N,) degrees, probs (N, B) or
+    None for ``mode-running-mean``), aligned with the input rows."""
+    from boatbench.baselines import aggregate
+
+    def aggregated(_name, f, t, p, y):
+        p_out, y_out = aggregate.aggregate_boxes(f, t, p, y, method, params=params)
+        return y_out, p_out
+
+    out_yaw, out_probs = by_video(video, aggregated, frame, track, probs, yaw, start=(yaw, probs))
+    return out_yaw, (None if method == "mode-running-mean" else out_probs)
 
 
 def temporal_params(method: str, models: "_Models"):

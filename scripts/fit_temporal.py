@@ -107,18 +107,12 @@ def _track_key(d: dict) -> np.ndarray:
 
 
 def aggregated(d: dict, method: str, params=None, probs: bool = False):
-    """The method's yaw (degrees) on every box of ``d`` (per video, as ``baseline run`` does); with
-    ``probs`` its distributions (N, B) instead."""
-    from boatbench.baselines.aggregate import aggregate_boxes
+    """The method's yaw (degrees) on every box of ``d``, as ``baseline run`` computes it
+    (``run.aggregate_per_video``); with ``probs`` its distributions (N, B) instead."""
+    from boatbench.baselines.run import aggregate_per_video
 
-    yaw, out = d["yaw"].copy(), d["probs"].copy()
-    for name in np.unique(d["video"]):
-        rows = np.flatnonzero(d["video"] == name)
-        p, yaw[rows] = aggregate_boxes(d["frame"][rows], d["track"][rows], d["probs"][rows], d["yaw"][rows], method,
-                                       params=params)
-        if p is not None:
-            out[rows] = p
-    return out if probs else yaw
+    yaw, p = aggregate_per_video(d["video"], d["frame"], d["track"], d["probs"], d["yaw"], method, params)
+    return p if probs else yaw
 
 
 def gain(d: dict, yaw: np.ndarray) -> dict:
@@ -130,9 +124,11 @@ def gain(d: dict, yaw: np.ndarray) -> dict:
 
 def motion_steps(d: dict) -> np.ndarray:
     """Ground-truth yaw changes (degrees) between labelled frames one apart in the same track."""
+    from boatbench.angles import wrap_deg_signed
+
     same = (d["video"][1:] == d["video"][:-1]) & (d["track"][1:] == d["track"][:-1]) & (np.diff(d["frame"]) == 1)
     same &= np.isfinite(d["truth"][1:]) & np.isfinite(d["truth"][:-1])
-    return ((d["truth"][1:] - d["truth"][:-1] + 180.0) % 360.0 - 180.0)[same]
+    return wrap_deg_signed(d["truth"][1:] - d["truth"][:-1])[same]
 
 
 def choose(grid: list[dict], max_broken: float | None = None) -> dict:
@@ -262,11 +258,11 @@ def measure(dataset: str, split: str, d: dict) -> dict:
     from boatbench.baselines.results_store import stamp
 
     rows = {}
+    fitted = json.loads(hmm_path(dataset).read_text()) if hmm_path(dataset).is_file() else None
     for m in METHODS:
         params, source = load_fitted(MODEL, dataset, m) if m.startswith("hmm-") else (None, "")
         rows[m] = {**gain(d, aggregated(d, m, params)), **({"parameters": source} if source else {})}
-        if source.startswith("fitted on"):
-            fitted = json.loads(hmm_path(dataset).read_text())
+        if source.startswith("fitted on") and fitted is not None:
             rows[m]["fitted_on"] = fitted["fitted_on"]["split"]
             cv = fitted["methods"].get(m, {}).get("cross_validated")
             if rows[m]["fitted_on"] == split and cv and fitted["fitted_on"].get("predictions_sha256") == d[
@@ -319,17 +315,12 @@ def docs_block(store) -> str:
                 share = "–" if x["share_of_ceiling"] is None else f"{x['share_of_ceiling']:.0f} %"
                 parts.append(f"| {label} | {x['acc30']:.1f} | {x['fixed']} | {x['broken']} "
                              f"({x['broken_share']:.1f} %) | {share} |")
-        lag = {k: v for k, v in r.get("drm_lag", {}).items() if "broken_after_image_error" in v}
         parts.append("")
-        if lag:                     # records of an earlier version of this script measured another lag
-            parts.append("Distribution running mean, its broken boxes within " f"{LAG_FRAMES} frames after a "
-                         "single-image error of the track: " + "; ".join(
-                             f"{k}: {v['broken_after_image_error']} of {v['broken']} "
-                             f"({v['share_after_image_error']:.0f} %; fixed {v['fixed']}, acc30 {v['acc30']:.1f})"
-                             for k, v in lag.items()) + ".\n")
-        else:
-            parts.append("(Measured before the distribution running mean's return to the left hypothesis: its "
-                         "row is the filter without it; rerun the script for the shipped one and its lag.)\n")
+        parts.append("Distribution running mean, its broken boxes within " f"{LAG_FRAMES} frames after a "
+                     "single-image error of the track: " + "; ".join(
+                         f"{k}: {v['broken_after_image_error']} of {v['broken']} "
+                         f"({v['share_after_image_error']:.0f} %; fixed {v['fixed']}, acc30 {v['acc30']:.1f})"
+                         for k, v in r["drm_lag"].items()) + ".\n")
     from boatbench.baselines.checkpoint import CHECKPOINT_DIR
 
     from boatbench.baselines.hmm import FITTED_FORMAT
@@ -341,14 +332,14 @@ def docs_block(store) -> str:
             continue
         mo, on = rec["motion"], rec["fitted_on"]
         parts.append(f"`{f.name}` (generator {rec['generator']}; motion fitted on "
-                     f"{on.get('motion', on)['videos']} train videos, the grid chosen on {on['videos']} "
+                     f"{on['motion']['videos']} train videos, the grid chosen on {on['videos']} "
                      f"{on['split']} videos, {on['boxes']} boxes): motion drift "
                      f"{mo['drift_deg']:.2f}°, turns {100 * mo['turn_prob']:.1f} % of steps at {mo['turn_deg']:.1f}°; "
                      + "; ".join(f"`{m}` temperature {v['params']['temperature']:g}, floor {v['params']['floor']:g}, "
                                  f"flip {v['params']['flip_prob']:g}, switch mass "
-                                 f"{v['params'].get('switch_mass', 1.0):g} ({on['split']} acc30 "
-                                 f"{v.get('chosen', v.get('train'))['acc30']:.1f}, broken "
-                                 f"{v.get('chosen', v.get('train'))['broken_share']:.1f} %)"
+                                 f"{v['params']['switch_mass']:g} ({on['split']} acc30 "
+                                 f"{v['chosen']['acc30']:.1f}, broken "
+                                 f"{v['chosen']['broken_share']:.1f} %)"
                                  for m, v in rec["methods"].items()) + ".\n")
     return "\n".join(parts).rstrip() + "\n"
 

@@ -87,10 +87,10 @@ def seed_checkpoints(ds: str, seed: int) -> dict | None:
 def trained_on_this_world(checkpoint: Path) -> bool:
     """Whether a checkpoint was trained on the current synthetic generator (its side file's
     ``generator_version``): a seed trained on an older world is no sample of this one's recipe."""
+    from boatbench.baselines.checkpoint import read_sidecar
     from boatbench.dataset.root import GENERATOR_VERSION
 
-    side = checkpoint.with_suffix(".json")
-    return side.is_file() and json.loads(side.read_text()).get("generator_version") == GENERATOR_VERSION
+    return (read_sidecar(checkpoint) or {}).get("generator_version") == GENERATOR_VERSION
 
 
 def run_folder(runs: Path, ds: str, split: str, task_name: str, seed: int = 0) -> Path:
