@@ -22,6 +22,11 @@ below the bin width (``boatbench.angles.distribution_mode_deg``): with ``switch_
 overrules an image only when it all but rules it out, so that it breaks few boxes the image had
 right, and keeps the refined single-image estimate where it agrees.
 
+``hmm-smoother-trajectory`` and ``hmm-filter-trajectory`` are the same model with one more factor in
+each emission: ``exp`` of the heading log-weights of the box's motion on the sea plane
+(:func:`boatbench.baselines.trajectory.heading_log_weights`; ``evidence_*`` parameters), put in
+through :func:`with_evidence`.
+
 ``fit_motion`` fits ``drift_deg``, ``turn_prob`` and ``turn_deg`` by maximum likelihood to the
 ground-truth yaw changes of consecutive labelled frames; a scale of both standard deviations, the
 emission parameters, ``flip_prob`` and ``switch_mass`` are chosen by a grid on val
@@ -49,6 +54,10 @@ class HMMParams:
     temperature: float = 0.5      # emission = single-image distribution ** temperature (normalised)
     floor: float = 0.01           # weight of the uniform distribution mixed into each emission
     switch_mass: float = 1.0      # report the posterior's mode only where it gives the single-image yaw less mass
+    # heading evidence from the track's motion on the sea plane (hmm-*-trajectory only; 0 = none):
+    evidence_lateral: float = 0.0  # log-weight of the motion across the line of sight (trajectory.heading_log_weights)
+    evidence_radial: float = 0.0   # log-weight of the motion along the line of sight
+    evidence_speed: float = 1.0    # m/s at which a motion component reaches its full weight
 
     def as_dict(self) -> dict:
         return {k: float(v) for k, v in asdict(self).items()}
@@ -96,6 +105,15 @@ def emissions(probs: np.ndarray, params: HMMParams) -> np.ndarray:
     q = np.exp(lg - lg.max(axis=1, keepdims=True))
     q /= q.sum(axis=1, keepdims=True)
     return (1.0 - params.floor) * q + params.floor / p.shape[1]
+
+
+def with_evidence(probs: np.ndarray, log_weights: np.ndarray, params: HMMParams) -> np.ndarray:
+    """(T, B) distributions whose tempered emission (:func:`emissions`) is the tempered single-image
+    distribution times ``exp(log_weights)``: ``p * exp(log_weights / temperature)``, normalised; how the
+    ``hmm-*-trajectory`` methods add the sea-plane motion's heading evidence to the images."""
+    lg = np.log(np.clip(np.asarray(probs, dtype=np.float64), 1e-300, None)) + np.asarray(log_weights) / params.temperature
+    q = np.exp(lg - lg.max(axis=1, keepdims=True))
+    return q / q.sum(axis=1, keepdims=True)
 
 
 def _forward(e: np.ndarray, gaps: np.ndarray, params: HMMParams) -> np.ndarray:

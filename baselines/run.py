@@ -17,8 +17,9 @@ yaw marginal's mode instead of the refined SO(3) mode), ``mode-running-mean``,
 ``distribution-running-mean`` and ``distribution-running-mean-paper`` (HyperPosePDF + temporal
 aggregation along each track: the shipped filter, and the paper's equations alone), ``flip-vote``,
 ``flip-vote-offline``, ``hmm-filter`` and ``hmm-smoother`` (:mod:`boatbench.baselines.aggregate`,
-:mod:`boatbench.baselines.hmm`), and ``trajectory`` (heading from the track's motion on the sea
-plane). Timings of the run go to ``out_dir/run_info.json``, with, on the yaw task, each temporal
+:mod:`boatbench.baselines.hmm`), ``hmm-filter-trajectory`` and ``hmm-smoother-trajectory`` (the HMM
+with the heading the track's motion on the sea plane points to as a second cue), and ``trajectory``
+(heading from the track's motion on the sea plane alone). Timings of the run go to ``out_dir/run_info.json``, with, on the yaw task, each temporal
 method's fixed and broken boxes against ``hyperposepdf`` (:mod:`boatbench.baselines.temporal_gain`).
 """
 
@@ -68,6 +69,13 @@ METHODS = {
                    "distributions, transitions drift, turns and rare 180 deg changes."},
     "hmm-smoother": {"model": "hyperposepdf", "description":
                      "Offline forward-backward smoother of the yaw-bin HMM of hmm-filter (uses later frames)."},
+    "hmm-filter-trajectory": {"model": "hyperposepdf", "description":
+                              "hmm-filter with a second cue in every emission: the heading the box's motion on "
+                              "the sea plane points to (over the last 15 frames), its part across the line of "
+                              "sight trusted more than its part along it."},
+    "hmm-smoother-trajectory": {"model": "hyperposepdf", "description":
+                                "hmm-smoother with the sea-plane motion cue of hmm-filter-trajectory (motion "
+                                "over the 15 frames before and after; uses later frames)."},
     "trajectory": {"model": None, "description":
                    "Heading from constant-velocity motion of the box bottom centre on the sea plane "
                    "(last 3 positions), converted to camera-relative yaw."},
@@ -154,7 +162,42 @@ def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, dr
     if method == "hyperposepdf-marginal-mode":
         return aggregate.distribution_mode_deg(pred["yaw_probs"]), pred["yaw_probs"]
     params = drm_params if method.startswith("distribution-running-mean") else temporal_params(method, models)[0]
+    if method in WITH_SEA_MOTION:
+        from boatbench.baselines import hmm
+
+        base = WITH_SEA_MOTION[method]
+        motion = sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, videos, causal=base == "hmm-filter")
+        probs = hmm.with_evidence(pred["yaw_probs"], sea_motion_log_weights(motion, pred["yaw_probs"].shape[1], params),
+                                  params)
+        return aggregate_per_video(cs.video, cs.frame, cs.track_id, probs, pred["yaw"], base, params)
     return aggregate_per_video(cs.video, cs.frame, cs.track_id, pred["yaw_probs"], pred["yaw"], method, params)
+
+
+#: The HMM methods that add the sea-plane motion's heading evidence, and the HMM each one runs.
+WITH_SEA_MOTION = {"hmm-filter-trajectory": "hmm-filter", "hmm-smoother-trajectory": "hmm-smoother"}
+#: Frames of the track on each side (the filter: before only) that a box's sea-plane velocity is fitted on.
+SEA_MOTION_WINDOW = 15
+
+
+def sea_motion(video, frame, track, bbox, videos: dict, causal: bool):
+    """Every box's velocity on the sea plane relative to the line of sight
+    (:func:`boatbench.baselines.trajectory.line_of_sight_velocity` over ``SEA_MOTION_WINDOW`` frames),
+    each video on its own: -> ``trajectory.SeaMotion`` aligned with the input rows."""
+    from boatbench.baselines.trajectory import SeaMotion, line_of_sight_velocity
+
+    def one(name, f, t, b):
+        m = line_of_sight_velocity(videos[name], f, t, b, window=SEA_MOTION_WINDOW, causal=causal)
+        return m.lateral, m.radial, m.bearing, m.camera_heading
+
+    n = len(frame)
+    return SeaMotion(*by_video(video, one, frame, track, bbox, start=tuple(np.zeros(n) for _ in range(4))))
+
+
+def sea_motion_log_weights(motion, yaw_bins: int, params) -> np.ndarray:
+    """(N, yaw_bins) heading log-weights of ``motion`` with the ``evidence_*`` weights of ``params`` (``hmm.HMMParams``)."""
+    from boatbench.baselines.trajectory import heading_log_weights
+
+    return heading_log_weights(motion, yaw_bins, params.evidence_lateral, params.evidence_radial, params.evidence_speed)
 
 
 def aggregate_per_video(video, frame, track, probs, yaw, method: str, params=None):
@@ -310,8 +353,11 @@ def yaw_task_inputs(dataset: str, split: str, data_root=None, model: str = "hype
     """What the temporal methods of ``run_methods``' yaw task (ground-truth boxes) start from, for
     every box of the split (unlabelled and ignored boxes too: they are frames of the tracks):
     arrays ``video``, ``frame``, ``track`` (ground-truth track id), ``labelled`` (the boxes the yaw
-    task scores), ``truth`` (degrees; NaN where not labelled), and the single image's ``yaw``
-    (refined mode, degrees) and ``probs`` (N, B) of ``model``, in the crop set's order."""
+    task scores), ``truth`` (degrees; NaN where not labelled), the single image's ``yaw``
+    (refined mode, degrees) and ``probs`` (N, B) of ``model``, and the sea-plane motion of
+    :func:`sea_motion` (``lateral``, ``radial`` m/s over the frames before and after,
+    ``lateral_causal``, ``radial_causal`` over the frames before, ``bearing``, ``camera_heading``
+    degrees), in the crop set's order."""
     from boatbench.baselines.crops import cache_folder, crop_dataset
     from boatbench.dataset.registry import load_split
     from boatbench.dataset.root import data_root_for
@@ -324,10 +370,14 @@ def yaw_task_inputs(dataset: str, split: str, data_root=None, model: str = "hype
                       default_pitch=cfg["default_pitch"], progress=progress)
     pred = models.predict(model, "yaw", cs.crops, cs.view)
     labelled = np.asarray(cs.labelled, dtype=bool)
+    offline = sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, ds.videos, causal=False)
+    causal = sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, ds.videos, causal=True)
     return {"video": np.asarray(cs.video).astype(str), "frame": np.asarray(cs.frame, dtype=np.int64),
             "track": np.asarray(cs.track_id, dtype=np.int64), "labelled": labelled,
             "truth": np.where(labelled, np.asarray(cs.yaw, dtype=np.float64), np.nan),
-            "yaw": np.asarray(pred["yaw"], dtype=np.float64), "probs": np.asarray(pred["yaw_probs"], dtype=np.float64)}
+            "yaw": np.asarray(pred["yaw"], dtype=np.float64), "probs": np.asarray(pred["yaw_probs"], dtype=np.float64),
+            "lateral": offline.lateral, "radial": offline.radial, "lateral_causal": causal.lateral,
+            "radial_causal": causal.radial, "bearing": offline.bearing, "camera_heading": offline.camera_heading}
 
 
 def _yaw_task_boxes(ds, boxes: str, split: str, root, det_dir, info: dict) -> dict:

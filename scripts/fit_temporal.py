@@ -18,7 +18,10 @@ included: ``boatbench.baselines.run.yaw_task_inputs``), so that a measured row e
    grid chosen on one half of the videos, scored on the other, both ways, pooled): the honest
    figure for that split, since the chosen point's own figure there is in-sample. Written to
    ``baselines/checkpoints/temporal-hyperposepdf-<dataset>.json`` with the whole grid, the data
-   and the checkpoint it was fitted on;
+   and the checkpoint it was fitted on. ``hmm-smoother-trajectory`` and ``hmm-filter-trajectory``
+   (the HMM with the sea-plane motion's heading evidence) take the :data:`TOP_POINTS` best
+   posteriors of their HMM and choose ``evidence_lateral``, ``evidence_radial``
+   (:data:`EVIDENCE_GRID`) and ``switch_mass`` by the same rule;
 2. **measure** (``--splits``, default val and test): every temporal method of ``baseline run``
    against ``hyperposepdf`` (:mod:`boatbench.baselines.temporal_gain`: fixed / broken boxes,
    consensus ceiling, share of it reached), and where the distribution running mean breaks boxes
@@ -55,10 +58,14 @@ DATASETS = ("synth-uav", "synth-usv")
 MODEL = "hyperposepdf"
 #: The temporal methods measured, in table order; ``hyperposepdf`` is the reference.
 METHODS = ("mode-running-mean", "distribution-running-mean-paper", "distribution-running-mean", "flip-vote",
-           "hmm-filter", "flip-vote-offline", "hmm-smoother")
+           "hmm-filter", "hmm-filter-trajectory", "flip-vote-offline", "hmm-smoother", "hmm-smoother-trajectory")
 #: Motion scale, emission, flip and decision grid of the fit (180 posteriors a method, 4 decisions each).
 GRID = {"motion_scale": (1.0, 4.0, 8.0, 16.0, 32.0), "temperature": (0.02, 0.05, 0.1, 0.25, 0.5, 1.0),
         "floor": (0.01, 0.1), "flip_prob": (1e-3, 1e-2, 3e-2), "switch_mass": (0.1, 0.2, 0.4, 1.0)}
+#: Weights of the sea-plane motion's heading evidence (``hmm-*-trajectory``), on top of the
+#: :data:`TOP_POINTS` best posteriors of the HMM without it.
+EVIDENCE_GRID = {"evidence_lateral": (0.0, 0.01, 0.02, 0.05, 0.1), "evidence_radial": (0.0, 0.01, 0.02, 0.05, 0.1)}
+TOP_POINTS = 2
 #: Folds of the cross-validation over the grid split's videos.
 CV_FOLDS = 2
 LAG_FRAMES = 4
@@ -72,10 +79,11 @@ def single_image_split(dataset: str, split: str, data_root, runs: Path) -> dict:
     from boatbench.baselines.run import yaw_task_inputs
 
     cache = runs / f"{dataset}-{split}" / "single-image-inputs.npz"
+    d = {}
     if cache.is_file():
         with np.load(cache) as z:
             d = {k: z[k] for k in z.files}
-    else:
+    if "lateral" not in d:                      # absent, or kept before the sea-plane motion was
         d = yaw_task_inputs(dataset, split, data_root=data_root, model=MODEL)
         order = np.lexsort((d["frame"], d["track"], d["video"]))
         d = {k: v[order] for k, v in d.items()}
@@ -108,10 +116,19 @@ def _track_key(d: dict) -> np.ndarray:
 
 def aggregated(d: dict, method: str, params=None, probs: bool = False):
     """The method's yaw (degrees) on every box of ``d``, as ``baseline run`` computes it
-    (``run.aggregate_per_video``); with ``probs`` its distributions (N, B) instead."""
-    from boatbench.baselines.run import aggregate_per_video
+    (``run.aggregate_per_video``; the ``hmm-*-trajectory`` methods with ``d``'s sea-plane motion);
+    with ``probs`` its distributions (N, B) instead."""
+    from boatbench.baselines import hmm
+    from boatbench.baselines.run import WITH_SEA_MOTION, aggregate_per_video, sea_motion_log_weights
+    from boatbench.baselines.trajectory import SeaMotion
 
-    yaw, p = aggregate_per_video(d["video"], d["frame"], d["track"], d["probs"], d["yaw"], method, params)
+    p_in = d["probs"]
+    if method in WITH_SEA_MOTION:
+        method, params = WITH_SEA_MOTION[method], params or hmm.HMMParams()
+        tail = "_causal" if method == "hmm-filter" else ""
+        motion = SeaMotion(d["lateral" + tail], d["radial" + tail], d["bearing"], d["camera_heading"])
+        p_in = hmm.with_evidence(p_in, sea_motion_log_weights(motion, p_in.shape[1], params), params)
+    yaw, p = aggregate_per_video(d["video"], d["frame"], d["track"], p_in, d["yaw"], method, params)
     return p if probs else yaw
 
 
@@ -161,7 +178,7 @@ def cross_validated(d: dict, points: list[dict], yaws: list[np.ndarray], max_bro
         sub = {key: d[key][rest] for key in ("video", "track", "truth", "yaw", "labelled")}
         scored = [{**pt, **{f: gain(sub, y[rest])[f] for f in ("acc30", "broken_share")}} for pt, y in zip(points, yaws)]
         best = choose(scored, max_broken)
-        chosen.append({key: best[key] for key in GRID})
+        chosen.append({key: best[key] for key in points[0]})
         yaw[here] = yaws[scored.index(best)][here]
     return {**gain(d, yaw), "folds": int(fold.max()) + 1, "chosen_per_fold": chosen}
 
@@ -179,27 +196,42 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
     motion = hmm.fit_motion(motion_steps(d))
     train, d = d, (d if g is None else g)
     base = {k: motion[k] for k in ("drift_deg", "turn_prob", "turn_deg")}
+
+    def params_of(point: dict) -> "hmm.HMMParams":
+        ms = point["motion_scale"]
+        return hmm.HMMParams(drift_deg=ms * base["drift_deg"], turn_prob=base["turn_prob"], turn_deg=ms * base["turn_deg"],
+                             **{k: v for k, v in point.items() if k != "motion_scale"})
+
     methods = {}
-    for method in ("hmm-smoother", "hmm-filter"):
+    hmm_points = [dict(zip(("motion_scale", "temperature", "floor", "flip_prob"), x)) for x in itertools.product(
+        GRID["motion_scale"], GRID["temperature"], GRID["floor"], GRID["flip_prob"])]
+    for method in ("hmm-smoother", "hmm-filter", "hmm-smoother-trajectory", "hmm-filter-trajectory"):
+        candidates = hmm_points
+        if method.endswith("-trajectory"):          # the evidence weights over the best posteriors without them
+            ranked = sorted(methods[method.removesuffix("-trajectory")]["grid"], key=lambda r: -r["acc30"])
+            top = []
+            for r in ranked:
+                pt = {k: r[k] for k in hmm_points[0]}
+                if pt not in top:
+                    top.append(pt)
+                if len(top) == TOP_POINTS:
+                    break
+            candidates = [{**pt, **dict(zip(EVIDENCE_GRID, w))} for pt in top
+                          for w in itertools.product(*EVIDENCE_GRID.values())]
         grid, yaws = [], []
-        for ms, t, f, p in itertools.product(GRID["motion_scale"], GRID["temperature"], GRID["floor"],
-                                             GRID["flip_prob"]):
-            params = hmm.HMMParams(drift_deg=ms * base["drift_deg"], turn_prob=base["turn_prob"],
-                                   turn_deg=ms * base["turn_deg"], temperature=t, floor=f, flip_prob=p)
+        for point in candidates:
+            params = params_of(point)
             post = aggregated(d, method, params, probs=True)     # the decision rule reuses one run's posteriors
             for sm in GRID["switch_mass"]:
                 yaw = hmm.decide(post, d["yaw"], dataclasses.replace(params, switch_mass=sm))
                 r = gain(d, yaw)
-                grid.append({"motion_scale": ms, "temperature": t, "floor": f, "flip_prob": p, "switch_mass": sm,
-                             "acc30": r["acc30"], "broken_share": r["broken_share"], "fixed": r["fixed"],
-                             "broken": r["broken"]})
+                grid.append({**point, "switch_mass": sm, "acc30": r["acc30"], "broken_share": r["broken_share"],
+                             "fixed": r["fixed"], "broken": r["broken"]})
                 yaws.append(yaw)
         best = choose(grid, max_broken)
-        params = hmm.HMMParams(drift_deg=best["motion_scale"] * base["drift_deg"], turn_prob=base["turn_prob"],
-                               turn_deg=best["motion_scale"] * base["turn_deg"],
-                               **{k: best[k] for k in GRID if k != "motion_scale"})
-        points = [{k: r[k] for k in GRID} for r in grid]
-        methods[method] = {"params": params.as_dict(), "chosen": best,
+        keys = [*candidates[0], "switch_mass"]
+        points = [{k: r[k] for k in keys} for r in grid]
+        methods[method] = {"params": params_of({k: best[k] for k in keys}).as_dict(), "chosen": best,
                            "cross_validated": cross_validated(d, points, yaws, max_broken), "grid": grid}
     ckpt = default_checkpoint(MODEL, dataset)
     rule = ("highest acc30" if max_broken is None else
@@ -213,8 +245,11 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
             "how": (f"motion: maximum likelihood on {motion['steps']} ground-truth yaw changes of consecutive "
                     "labelled train frames (hmm.fit_motion), both standard deviations then scaled by motion_scale; "
                     f"motion_scale, temperature, floor, flip_prob, switch_mass: the grid point of {rule} on "
-                    f"{grid_split}; cross_validated: the same choice made on {CV_FOLDS - 1} of {CV_FOLDS} folds of "
-                    f"the {grid_split} videos and scored on the last, pooled (scripts/fit_temporal.py)"),
+                    f"{grid_split}; hmm-*-trajectory: evidence_lateral and evidence_radial (speed scale 1 m/s) by "
+                    f"the same rule over the {TOP_POINTS} best posteriors of the HMM without them; cross_validated: "
+                    f"the same choice made on {CV_FOLDS - 1} of {CV_FOLDS} folds of the {grid_split} videos and scored "
+                    "on the last, pooled (for hmm-*-trajectory only the evidence weights and the switch mass are "
+                    "chosen again per fold) (scripts/fit_temporal.py)"),
             "motion": motion, "methods": methods}
 
 
@@ -278,7 +313,8 @@ def measure(dataset: str, split: str, d: dict) -> dict:
 LABELS = {"mode-running-mean": "`mode-running-mean`", "distribution-running-mean-paper":
           "`distribution-running-mean-paper`", "distribution-running-mean": "`distribution-running-mean`",
           "flip-vote": "`flip-vote` (causal)", "hmm-filter": "`hmm-filter` (causal)",
-          "flip-vote-offline": "`flip-vote-offline`", "hmm-smoother": "`hmm-smoother`"}
+          "flip-vote-offline": "`flip-vote-offline`", "hmm-smoother": "`hmm-smoother`",
+          "hmm-filter-trajectory": "`hmm-filter-trajectory` (causal)", "hmm-smoother-trajectory": "`hmm-smoother-trajectory`"}
 
 
 def docs_block(store) -> str:
@@ -336,7 +372,10 @@ def docs_block(store) -> str:
                      f"{on['split']} videos, {on['boxes']} boxes): motion drift "
                      f"{mo['drift_deg']:.2f}°, turns {100 * mo['turn_prob']:.1f} % of steps at {mo['turn_deg']:.1f}°; "
                      + "; ".join(f"`{m}` temperature {v['params']['temperature']:g}, floor {v['params']['floor']:g}, "
-                                 f"flip {v['params']['flip_prob']:g}, switch mass "
+                                 f"flip {v['params']['flip_prob']:g}, "
+                                 + (f"evidence lateral {v['params']['evidence_lateral']:g} / radial "
+                                    f"{v['params']['evidence_radial']:g}, " if m.endswith("-trajectory") else "")
+                                 + f"switch mass "
                                  f"{v['params']['switch_mass']:g} ({on['split']} acc30 "
                                  f"{v['chosen']['acc30']:.1f}, broken "
                                  f"{v['chosen']['broken_share']:.1f} %)"

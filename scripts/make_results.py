@@ -37,13 +37,15 @@ REPO = Path(__file__).resolve().parents[1]
 DATASETS = ("synth-uav", "synth-usv")
 METHODS = ("hyperposepdf", "hyperposepdf-marginal-mode", "implicitpdf", "mode-running-mean",
            "distribution-running-mean-paper", "distribution-running-mean", "flip-vote", "flip-vote-offline",
-           "hmm-filter", "hmm-smoother", "trajectory")
+           "hmm-filter", "hmm-smoother", "hmm-filter-trajectory", "hmm-smoother-trajectory", "trajectory")
 LABEL = {"implicitpdf": "ImplicitPDF", "hyperposepdf": "HyperPosePDF",
          "hyperposepdf-marginal-mode": "HyperPosePDF (marginal mode)", "mode-running-mean": "+Mode Running Mean",
          "distribution-running-mean-paper": "+Distribution Running Mean (paper's equations only)",
          "distribution-running-mean": "+Distribution Running Mean (extended: fusion, re-init, pooling)",
          "flip-vote": "+Flip vote (causal)", "flip-vote-offline": "+Flip vote (offline)",
          "hmm-filter": "+HMM filter (causal)", "hmm-smoother": "+HMM smoother (offline)",
+         "hmm-filter-trajectory": "+HMM filter + sea-plane motion (causal)",
+         "hmm-smoother-trajectory": "+HMM smoother + sea-plane motion (offline)",
          "trajectory": "Trajectory-based"}
 #: The primary comparison, declared before any result is read: does the distribution running mean
 #: improve the single image's acc30? One test per (dataset, task) cell of a split; the family of
@@ -55,7 +57,9 @@ CORRECTION = "holm"
 #: Paired comparisons reported (a, b): b - a on the same videos.
 PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf-marginal-mode", "distribution-running-mean"),
          ("hyperposepdf-marginal-mode", "distribution-running-mean-paper"), ("hyperposepdf", "implicitpdf"),
-         ("hyperposepdf", "hmm-filter"), ("hyperposepdf", "hmm-smoother"), ("distribution-running-mean", "hmm-smoother"))
+         ("hyperposepdf", "hmm-filter"), ("hyperposepdf", "hmm-smoother"), ("distribution-running-mean", "hmm-smoother"),
+         ("hyperposepdf", "hmm-filter-trajectory"), ("hyperposepdf", "hmm-smoother-trajectory"),
+         ("hmm-smoother", "hmm-smoother-trajectory"))
 RESAMPLES = 10_000
 
 
@@ -64,7 +68,7 @@ TASKS = (("yaw", "yaw", "gt", "", METHODS),
          ("tracking", "tracking", "gt", "", METHODS),
          ("yaw on detector boxes", "yaw", "detections", "-detector-boxes",
           ("hyperposepdf", "hyperposepdf-marginal-mode", "mode-running-mean", "distribution-running-mean-paper",
-           "distribution-running-mean", "hmm-filter", "hmm-smoother")))
+           "distribution-running-mean", "hmm-filter", "hmm-smoother", "hmm-filter-trajectory", "hmm-smoother-trajectory")))
 TASK_NAMES = tuple(t[0] for t in TASKS)
 #: Training seeds reported (0 = the shipped checkpoints; k > 0 from baselines/checkpoints/seeds/).
 SEEDS = (0, 1, 2)
@@ -542,7 +546,7 @@ def table1(results, split):
     lines = ["| Method | Dataset | Acc30 ↑ | ME ↓ | Acc15 ↑ | flip rate ↓ | loglik ↑ |", "|---|---|--:|--:|--:|--:|--:|"]
     for ds in DATASETS:
         for m in ("implicitpdf", "hyperposepdf", "distribution-running-mean-paper", "distribution-running-mean",
-                  "hmm-filter", "hmm-smoother"):
+                  "hmm-filter", "hmm-smoother", "hmm-filter-trajectory", "hmm-smoother-trajectory"):
             r = results.get((ds, split, "yaw", m))
             if r is None:
                 lines.append(f"| {LABEL[m]} | {ds} | not run | | | | |")
@@ -572,7 +576,7 @@ def table3(results, split):
     for ds in DATASETS:
         for m in ("trajectory", "hyperposepdf", "hyperposepdf-marginal-mode", "mode-running-mean",
                   "distribution-running-mean-paper", "distribution-running-mean", "hmm-filter", "hmm-smoother",
-                  "implicitpdf"):
+                  "hmm-filter-trajectory", "hmm-smoother-trajectory", "implicitpdf"):
             r = results.get((ds, split, "tracking", m))
             if r is None:
                 lines.append(f"| {ds} | {LABEL[m].lstrip('+')} | not run | | | |")

@@ -142,6 +142,46 @@ def test_trajectory_stationary_boat_keeps_default_or_previous():
     assert np.allclose(yaw[2:], 270.0, atol=1e-6)
 
 
+def test_sea_plane_velocity_across_and_along_the_line_of_sight():
+    from boatbench.angles import distribution_mode_deg
+    from boatbench.baselines.hmm import HMMParams, with_evidence
+    from boatbench.baselines.trajectory import heading_log_weights, line_of_sight_velocity
+
+    K = Intrinsics.from_fov(640, 480, 60.0)
+    n = 12
+    video = _video(n, K, altitude=20.0, pitch=30.0, cam_heading=0.0)   # a low camera looking north
+    # Boat 40 m north of the camera sails east (to the camera's right) at 3 m/s: 0.3 m a frame at 10 FPS.
+    east = -1.5 + 0.3 * np.arange(n)
+    u, v, _ = ground_to_pixel(east, np.full(n, 40.0), K, 20.0, 30.0, 0.0)
+    bbox = np.stack([u - 10, v - 8, np.full(n, 20.0), np.full(n, 8.0)], 1)
+    m = line_of_sight_velocity(video, np.arange(n), np.ones(n, int), bbox, window=3)
+    assert np.allclose(m.lateral[n // 2], 3.0, atol=0.05) and abs(m.radial[n // 2]) < 0.15
+    assert np.allclose(m.bearing[n // 2], np.rad2deg(np.arctan2(east[n // 2], 40.0)) % 360, atol=0.1)
+    # heading east, camera heading 0: yaw = 90 - 0 - 180 = 270; the evidence peaks there, its flip loses most
+    w = heading_log_weights(m, 72, weight_lateral=1.0, weight_radial=1.0, speed_scale=1.0)
+    assert abs(((distribution_mode_deg(np.exp(w[n // 2:n // 2 + 1]))[0] - 270.0 + 180) % 360) - 180) < 6
+    assert w[n // 2, 270 // 5] > 0.95 and w[n // 2, 90 // 5] < -0.95
+    # the same boat sailing north (away): radial only; a weight of 0 on the radial part leaves it out
+    north = 40.0 + 0.3 * np.arange(n)
+    u, v, _ = ground_to_pixel(np.zeros(n), north, K, 20.0, 30.0, 0.0)
+    bbox_n = np.stack([u - 10, v - 8, np.full(n, 20.0), np.full(n, 8.0)], 1)
+    mn = line_of_sight_velocity(video, np.arange(n), np.ones(n, int), bbox_n, window=3)
+    assert np.allclose(mn.radial[n // 2], 3.0, atol=0.05) and abs(mn.lateral[n // 2]) < 0.05
+    assert np.allclose(heading_log_weights(mn, 72, 1.0, 0.0), 0.0, atol=0.02)
+    # causal: frame t's velocity uses frames up to t only; the first two frames have too few positions
+    later = bbox.copy()
+    later[8:, 0] += 100.0
+    mc = line_of_sight_velocity(video, np.arange(n), np.ones(n, int), bbox, window=3, causal=True)
+    mc2 = line_of_sight_velocity(video, np.arange(n), np.ones(n, int), later, window=3, causal=True)
+    assert np.array_equal(mc.lateral[:8], mc2.lateral[:8]) and (mc.lateral[:2] == 0).all()
+    # the HMM's emissions: tempered image x exp(weights); zero weights change nothing
+    p = np.random.default_rng(0).dirichlet(np.ones(72), size=n)
+    hp = HMMParams(temperature=0.25)
+    assert np.allclose(with_evidence(p, np.zeros_like(p), hp), p)
+    tilted = with_evidence(p, w, hp)
+    assert np.allclose(np.log(tilted[3] / tilted[3, 0]), np.log(p[3] / p[3, 0]) + (w[3] - w[3, 0]) / 0.25)
+
+
 def test_reported_distribution_is_the_log_linear_pool():
     """The filter's posterior sharpens as frames are fused (consecutive frames are not
     independent); the reported distribution is post ** (1/S): a constant observation is reported

@@ -130,7 +130,8 @@ def test_temporal_methods_and_their_fixed_and_broken_boxes(synth_root, tmp_path,
     from boatbench.scoring import evaluate, validate
 
     out = tmp_path / "runs"
-    methods = ("hyperposepdf", "flip-vote", "flip-vote-offline", "hmm-filter", "hmm-smoother")
+    methods = ("hyperposepdf", "flip-vote", "flip-vote-offline", "hmm-filter", "hmm-smoother", "hmm-filter-trajectory",
+               "hmm-smoother-trajectory")
     rc = main(["baseline", "run", *sum((["--method", m] for m in methods), []), "--dataset", "synth-uav",
                "--split", "val", "--task", "yaw", "--out", str(out), "--data-root", str(synth_root), "--no-progress"])
     assert rc == 0

@@ -29,6 +29,8 @@ def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypat
 
     monkeypatch.setattr(ft, "GRID", {"motion_scale": (1.0,), "temperature": (0.4, 1.0), "floor": (0.05,),
                                      "flip_prob": (1e-3,), "switch_mass": (0.1, 1.0)})
+    monkeypatch.setattr(ft, "EVIDENCE_GRID", {"evidence_lateral": (0.0, 0.05), "evidence_radial": (0.0,)})
+    monkeypatch.setattr(ft, "TOP_POINTS", 1)
     runs = tmp_path / "runs"
     train = ft.labelled_tracks("synth-uav", "train", synth_root)
     assert (np.diff(train["frame"])[(train["track"][1:] == train["track"][:-1])] > 0).all()   # sorted by track, frame
@@ -48,6 +50,14 @@ def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypat
         cv = m["cross_validated"]
         assert cv["folds"] == 2 and len(cv["chosen_per_fold"]) == 2 and cv["boxes"] == val["labelled"].sum()
         assert 0 <= cv["acc30"] <= 100
+    # the sea-plane motion's weights ride on the best posterior of the HMM without them; weight 0 is that HMM
+    for method in ("hmm-smoother", "hmm-filter"):
+        best = {k: rec["methods"][method]["chosen"][k] for k in ("motion_scale", "temperature", "floor", "flip_prob")}
+        with_motion = rec["methods"][f"{method}-trajectory"]["grid"]
+        assert all({k: r[k] for k in best} == best for r in with_motion)
+        plain = [r for r in with_motion if r["evidence_lateral"] == 0.0]
+        same = [r for r in rec["methods"][method]["grid"] if {k: r[k] for k in best} == best]
+        assert [r["acc30"] for r in plain] == [r["acc30"] for r in same]
     # a bound on the broken boxes restricts the choice to the points that keep it (or the least breaking)
     bounded = ft.choose(rec["methods"]["hmm-smoother"]["grid"], max_broken=0.0)
     assert bounded["broken_share"] == min(r["broken_share"] for r in rec["methods"]["hmm-smoother"]["grid"])

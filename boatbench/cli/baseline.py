@@ -48,7 +48,7 @@ def register(subparsers) -> None:
                      help="method (repeatable; default all): hyperposepdf, hyperposepdf-marginal-mode, "
                           "implicitpdf, mode-running-mean, distribution-running-mean, "
                           "distribution-running-mean-paper, flip-vote, flip-vote-offline, hmm-filter, "
-                          "hmm-smoother, trajectory")
+                          "hmm-smoother, hmm-filter-trajectory, hmm-smoother-trajectory, trajectory")
     run.add_argument("--dataset", default="synth-uav")
     run.add_argument("--split", default="val")
     run.add_argument("--task", default="all", choices=(*TASKS, "all"))
