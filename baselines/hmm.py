@@ -235,10 +235,17 @@ def fitted_path(model: str, dataset: str):
     return CHECKPOINT_DIR / f"temporal-{model}-{dataset}.json"
 
 
-def load_fitted(model: str, dataset: str, method: str) -> tuple[HMMParams, str]:
-    """The fitted parameters of ``method`` ("hmm-filter" | "hmm-smoother") for the single-image
-    ``model`` on ``dataset`` (else on the synthetic dataset of its platform), and where they come
-    from; :class:`HMMParams`'s defaults when no file holds them."""
+#: Which of a fitted file's two choices a run uses: the most accurate grid point, or the most
+#: accurate one among those that break few boxes the single image has right (``bounded``).
+CHOICES = ("accurate", "bounded")
+
+
+def load_fitted(model: str, dataset: str, method: str, choice: str = "accurate") -> tuple[HMMParams, str]:
+    """The fitted parameters of ``method`` (an ``hmm-*`` method) for the single-image ``model`` on
+    ``dataset`` (else on the synthetic dataset of its platform), and where they come from;
+    :class:`HMMParams`'s defaults when no file holds them. ``choice`` (:data:`CHOICES`): the file's
+    most accurate point, or its ``bounded`` one (a file without it: the most accurate, and the
+    source says so)."""
     import json
 
     from boatbench.dataset.registry import spec
@@ -254,6 +261,14 @@ def load_fitted(model: str, dataset: str, method: str) -> tuple[HMMParams, str]:
             rec = json.loads(p.read_text())
             if rec.get("format") == FITTED_FORMAT and method in rec.get("methods", {}):
                 split = rec.get("fitted_on", {}).get("split", "train")
-                return (HMMParams(**rec["methods"][method]["params"]),
-                        f"fitted on {ds} {split}, generator {rec.get('generator', '?')} ({p.name})")
+                fitted = rec["methods"][method]
+                source = f"fitted on {ds} {split}, generator {rec.get('generator', '?')} ({p.name})"
+                if choice == "bounded":
+                    if "bounded" not in fitted:
+                        return HMMParams(**fitted["params"]), source + "; no bounded choice in the file: the most accurate"
+                    b = fitted["bounded"]
+                    return (HMMParams(**b["params"]),
+                            source + f"; the most accurate point breaking at most {b['max_broken']:g} % of the "
+                                     "single image's right boxes")
+                return HMMParams(**fitted["params"]), source
     return HMMParams(), "default parameters (no fitted file)"

@@ -105,8 +105,9 @@ def _platform_checkpoint(model_name: str, dataset: str) -> Path:
 class _Models:
     """Loads each model once and caches its predictions per crop set."""
 
-    def __init__(self, dataset: str, checkpoints: dict | None, progress: bool):
+    def __init__(self, dataset: str, checkpoints: dict | None, progress: bool, hmm_choice: str = "accurate"):
         self.dataset = dataset
+        self.hmm_choice = hmm_choice
         self.checkpoints = checkpoints or {}
         self.progress = progress
         self.loaded = {}
@@ -219,7 +220,7 @@ def temporal_params(method: str, models: "_Models"):
     if method.startswith("hmm-"):
         from boatbench.baselines.hmm import load_fitted
 
-        return load_fitted(METHODS[method]["model"], models.dataset, method)
+        return load_fitted(METHODS[method]["model"], models.dataset, method, models.hmm_choice)
     return None, ""
 
 
@@ -262,7 +263,7 @@ def _submission(ds, task: str, method: str, cs, yaw, probs, yaw_bins: int, score
 
 def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root=None, progress: bool = False,
                 checkpoints: dict | None = None, det_dir=None, drm_params=None, info: dict | None = None,
-                tracker: str = "bytetrack", boxes: str = "gt") -> list[Path]:
+                tracker: str = "bytetrack", boxes: str = "gt", hmm_choice: str = "accurate") -> list[Path]:
     """Write ``out_dir/<task>/<method>.json`` for every method and task ("yaw", "tracking" or "all").
 
     ``checkpoints``: optional {model name: checkpoint path} overriding the shipped ones;
@@ -288,10 +289,14 @@ def run_methods(methods, dataset: str, split: str, task: str, out_dir, data_root
     tracker = check_tracker(tracker)
     if boxes not in YAW_BOXES:
         raise InputError(f'unknown boxes "{boxes}" (expected one of {", ".join(YAW_BOXES)})', pointer="boxes")
+    from boatbench.baselines.hmm import CHOICES
+
+    if hmm_choice not in CHOICES:
+        raise InputError(f'unknown HMM choice "{hmm_choice}" (expected {" or ".join(CHOICES)})', pointer="hmm_choice")
     root = data_root_for(dataset, data_root)
     t0 = time.time()
     ds = load_split(dataset, split, data_root=root)
-    models = _Models(dataset, checkpoints, progress)
+    models = _Models(dataset, checkpoints, progress, hmm_choice)
     needs_model = [METHODS[m]["model"] for m in methods if METHODS[m]["model"]]
     crop_cfg = models.crop_config(needs_model[0]) if needs_model else {"crop_size": 64, "margin": 0.25,
                                                                        "default_pitch": 30.0}

@@ -66,6 +66,9 @@ GRID = {"motion_scale": (1.0, 4.0, 8.0, 16.0, 32.0), "temperature": (0.02, 0.05,
 #: :data:`TOP_POINTS` best posteriors of the HMM without it.
 EVIDENCE_GRID = {"evidence_lateral": (0.0, 0.01, 0.02, 0.05, 0.1), "evidence_radial": (0.0, 0.01, 0.02, 0.05, 0.1)}
 TOP_POINTS = 2
+#: The bound (% of the single image's right boxes) of the second choice stored beside the shipped
+#: one: the most accurate grid point that breaks at most this many (``bounded`` in the fitted file).
+BROKEN_BOUND = 2.0
 #: Folds of the cross-validation over the grid split's videos.
 CV_FOLDS = 2
 LAG_FRAMES = 4
@@ -206,16 +209,21 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
     hmm_points = [dict(zip(("motion_scale", "temperature", "floor", "flip_prob"), x)) for x in itertools.product(
         GRID["motion_scale"], GRID["temperature"], GRID["floor"], GRID["flip_prob"])]
     for method in ("hmm-smoother", "hmm-filter", "hmm-smoother-trajectory", "hmm-filter-trajectory"):
-        candidates = hmm_points
+        rules = {"shipped": max_broken, "bounded": BROKEN_BOUND}
+        candidates, base_of = hmm_points, {name: None for name in rules}     # None: every posterior
         if method.endswith("-trajectory"):          # the evidence weights over the best posteriors without them
-            ranked = sorted(methods[method.removesuffix("-trajectory")]["grid"], key=lambda r: -r["acc30"])
-            top = []
-            for r in ranked:
-                pt = {k: r[k] for k in hmm_points[0]}
-                if pt not in top:
-                    top.append(pt)
-                if len(top) == TOP_POINTS:
-                    break
+            plain = methods[method.removesuffix("-trajectory")]["grid"]
+            for name, bound in rules.items():       # each choice over the best plain posteriors of its own rule
+                ranked = sorted(plain, key=lambda r: (bound is not None and r["broken_share"] > bound, -r["acc30"]))
+                mine: list = []
+                for r in ranked:
+                    pt = {k: r[k] for k in hmm_points[0]}
+                    if pt not in mine:
+                        mine.append(pt)
+                    if len(mine) == TOP_POINTS:
+                        break
+                base_of[name] = mine
+            top = base_of["shipped"] + [pt for pt in base_of["bounded"] if pt not in base_of["shipped"]]
             candidates = [{**pt, **dict(zip(EVIDENCE_GRID, w))} for pt in top
                           for w in itertools.product(*EVIDENCE_GRID.values())]
         grid, yaws = [], []
@@ -228,11 +236,17 @@ def fit(dataset: str, d: dict, grid_split: str = "train", g: dict | None = None,
                 grid.append({**point, "switch_mass": sm, "acc30": r["acc30"], "broken_share": r["broken_share"],
                              "fixed": r["fixed"], "broken": r["broken"]})
                 yaws.append(yaw)
-        best = choose(grid, max_broken)
         keys = [*candidates[0], "switch_mass"]
-        points = [{k: r[k] for k in keys} for r in grid]
-        methods[method] = {"params": params_of({k: best[k] for k in keys}).as_dict(), "chosen": best,
-                           "cross_validated": cross_validated(d, points, yaws, max_broken), "grid": grid}
+        choice = {}
+        for name, bound in rules.items():
+            rows = [i for i, r in enumerate(grid) if base_of[name] is None
+                    or {k: r[k] for k in hmm_points[0]} in base_of[name]]
+            best = choose([grid[i] for i in rows], bound)
+            choice[name] = {"params": params_of({k: best[k] for k in keys}).as_dict(), "chosen": best,
+                            "cross_validated": cross_validated(d, [{k: grid[i][k] for k in keys} for i in rows],
+                                                               [yaws[i] for i in rows], bound)}
+        methods[method] = {**choice["shipped"], "bounded": {"max_broken": BROKEN_BOUND, **choice["bounded"]},
+                           "grid": grid}
     ckpt = default_checkpoint(MODEL, dataset)
     rule = ("highest acc30" if max_broken is None else
             f"highest acc30 among the points that break at most {max_broken:g} % of the boxes the single image has right")
@@ -300,9 +314,17 @@ def measure(dataset: str, split: str, d: dict) -> dict:
         if source.startswith("fitted on") and fitted is not None:
             rows[m]["fitted_on"] = fitted["fitted_on"]["split"]
             cv = fitted["methods"].get(m, {}).get("cross_validated")
-            if rows[m]["fitted_on"] == split and cv and fitted["fitted_on"].get("predictions_sha256") == d[
-                    "predictions_sha256"]:
+            in_sample = rows[m]["fitted_on"] == split and fitted["fitted_on"].get("predictions_sha256") == d[
+                "predictions_sha256"]
+            if in_sample and cv:
                 rows[m]["cross_validated"] = cv
+            bounded = fitted["methods"].get(m, {}).get("bounded")
+            if bounded:                              # the most accurate point within the bound on broken boxes
+                from boatbench.baselines.hmm import HMMParams
+
+                rows[m]["bounded"] = {**gain(d, aggregated(d, m, HMMParams(**bounded["params"]))),
+                                      "max_broken": bounded["max_broken"],
+                                      **({"cross_validated": bounded["cross_validated"]} if in_sample else {})}
     return {**stamp(), "dataset": dataset, "split": split, "reference": MODEL,
             "videos": int(len(np.unique(d["video"]))), "predictions_sha256": d["predictions_sha256"],
             "methods": rows, "drm_lag": drm_lag(d)}
@@ -347,6 +369,13 @@ def docs_block(store) -> str:
             if g.get("cross_validated"):
                 cv = g["cross_validated"]
                 rows.append((f"{LABELS.get(m, m)} ({cv['folds']}-fold cross-validated over the videos)", cv))
+            if g.get("bounded"):
+                b = g["bounded"]
+                bound = f"chosen within {b['max_broken']:g} % broken on {g['fitted_on']}"
+                rows.append((f"{LABELS.get(m, m)}, {bound}{inside}", b))
+                if b.get("cross_validated"):
+                    rows.append((f"{LABELS.get(m, m)}, {bound} ({b['cross_validated']['folds']}-fold "
+                                 "cross-validated over the videos)", b["cross_validated"]))
             for label, x in rows:
                 share = "–" if x["share_of_ceiling"] is None else f"{x['share_of_ceiling']:.0f} %"
                 parts.append(f"| {label} | {x['acc30']:.1f} | {x['fixed']} | {x['broken']} "
@@ -414,7 +443,8 @@ def main(argv=None) -> int:
             methods = ",\n".join(
                 f' "{m}": {{"params": {json.dumps(v["params"], sort_keys=True)}, '
                 f'"chosen": {json.dumps(v["chosen"], sort_keys=True)}, '
-                f'"cross_validated": {json.dumps(v["cross_validated"], sort_keys=True)}, "grid": [\n  '
+                f'"cross_validated": {json.dumps(v["cross_validated"], sort_keys=True)}, '
+                f'"bounded": {json.dumps(v["bounded"], sort_keys=True)}, "grid": [\n  '
                 + ",\n  ".join(json.dumps(r, sort_keys=True) for r in v["grid"]) + "]}"
                 for m, v in rec["methods"].items())
             hmm.fitted_path(MODEL, ds).write_text(text[:-2] + ',\n "methods": {\n' + methods + "\n }\n}\n")

@@ -159,3 +159,24 @@ def test_temporal_methods_and_their_fixed_and_broken_boxes(synth_root, tmp_path,
                                                                  int(ok1.sum()))
         assert abs(g["acc30"] - evaluate(out / "yaw" / f"{m}.json", data_root=synth_root)["metrics"]["yaw"]["acc30"]) < 1e-3
         assert f"  {m} " in err
+
+
+def test_hmm_choice_bounded_uses_the_fitted_files_second_point(synth_root, tmp_path):
+    from boatbench.baselines.hmm import fitted_path, load_fitted
+    from boatbench.baselines.run import run_methods
+    from boatbench.errors import InputError
+
+    rec = json.loads(fitted_path("hyperposepdf", "synth-uav").read_text())
+    m = "hmm-smoother-trajectory"
+    bounded, source = load_fitted("hyperposepdf", "synth-uav", m, "bounded")
+    assert bounded.as_dict() == rec["methods"][m]["bounded"]["params"] and "at most 2 %" in source
+    assert load_fitted("hyperposepdf", "synth-uav", m)[0].as_dict() == rec["methods"][m]["params"]
+    out = tmp_path / "runs"
+    rc = main(["baseline", "run", "--method", m, "--hmm-choice", "bounded", "--dataset", "synth-uav", "--split",
+               "val", "--task", "yaw", "--out", str(out), "--data-root", str(synth_root), "--no-progress"])
+    assert rc == 0
+    sub = json.loads((out / "yaw" / f"{m}.json").read_text())
+    assert "breaking at most 2 %" in sub["method"]["description"]
+    assert json.loads((out / "run_info.json").read_text())["parameters"][m] == source
+    with pytest.raises(InputError, match="unknown HMM choice"):
+        run_methods([m], "synth-uav", "val", "yaw", tmp_path / "x", data_root=synth_root, hmm_choice="lenient")

@@ -53,11 +53,17 @@ def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypat
     # the sea-plane motion's weights ride on the best posterior of the HMM without them; weight 0 is that HMM
     for method in ("hmm-smoother", "hmm-filter"):
         best = {k: rec["methods"][method]["chosen"][k] for k in ("motion_scale", "temperature", "floor", "flip_prob")}
-        with_motion = rec["methods"][f"{method}-trajectory"]["grid"]
-        assert all({k: r[k] for k in best} == best for r in with_motion)
+        traj = rec["methods"][f"{method}-trajectory"]
+        assert {k: traj["chosen"][k] for k in best} == best          # TOP_POINTS = 1: on the plain HMM's best posterior
+        with_motion = [r for r in traj["grid"] if {k: r[k] for k in best} == best]
         plain = [r for r in with_motion if r["evidence_lateral"] == 0.0]
         same = [r for r in rec["methods"][method]["grid"] if {k: r[k] for k in best} == best]
         assert [r["acc30"] for r in plain] == [r["acc30"] for r in same]
+    # beside the shipped choice, the most accurate point within BROKEN_BOUND % broken, with its own cross-validation
+    for method, m in rec["methods"].items():
+        b = m["bounded"]
+        assert b["max_broken"] == ft.BROKEN_BOUND and b["chosen"] == ft.choose(m["grid"], ft.BROKEN_BOUND)
+        assert b["cross_validated"]["boxes"] == val["labelled"].sum()
     # a bound on the broken boxes restricts the choice to the points that keep it (or the least breaking)
     bounded = ft.choose(rec["methods"]["hmm-smoother"]["grid"], max_broken=0.0)
     assert bounded["broken_share"] == min(r["broken_share"] for r in rec["methods"]["hmm-smoother"]["grid"])
@@ -65,6 +71,11 @@ def test_fit_and_measure_on_the_small_preset(ft, synth_root, tmp_path, monkeypat
     # the measurement is baseline run's own: the same boxes, the same tracks, the same gains
     meas = ft.measure("synth-uav", "val", val)
     assert set(meas["methods"]) == set(ft.METHODS)
+    hp = ft.hmm_path("synth-uav")
+    shipped = json.loads(hp.read_text())
+    for m in ("hmm-smoother", "hmm-filter-trajectory"):
+        if "bounded" in shipped["methods"].get(m, {}):       # the shipped fit's bounded point, measured here
+            assert meas["methods"][m]["bounded"]["max_broken"] == shipped["methods"][m]["bounded"]["max_broken"]
     info: dict = {}
     run_methods(["hyperposepdf", *ft.METHODS], "synth-uav", "val", "yaw", tmp_path / "run", data_root=synth_root,
                 info=info)

@@ -50,6 +50,9 @@ def register(subparsers) -> None:
                           "distribution-running-mean-paper, flip-vote, flip-vote-offline, hmm-filter, "
                           "hmm-smoother, hmm-filter-trajectory, hmm-smoother-trajectory, trajectory")
     run.add_argument("--dataset", default="synth-uav")
+    run.add_argument("--hmm-choice", choices=("accurate", "bounded"), default="accurate",
+                     help="the hmm-* methods' fitted parameters: the most accurate on val (default), or the most "
+                          "accurate among those breaking at most 2 %% of the boxes the single image has right")
     run.add_argument("--split", default="val")
     run.add_argument("--task", default="all", choices=(*TASKS, "all"))
     run.add_argument("--out", default="runs", metavar="DIR")
@@ -143,7 +146,7 @@ def cmd_run(args) -> int:
     info: dict = {}
     paths = run_methods(args.method, args.dataset, args.split, args.task, args.out, data_root=args.data_root,
                         progress=_progress(args), checkpoints=checkpoints, det_dir=args.detections,
-                        tracker=args.tracker, boxes=args.boxes, info=info)
+                        tracker=args.tracker, boxes=args.boxes, info=info, hmm_choice=args.hmm_choice)
     for p in paths:
         sys.stdout.write(f"{p}\n")
     gains = info.get("against_single_image") or {}
