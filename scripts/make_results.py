@@ -836,9 +836,11 @@ def main(argv=None) -> int:
         "with the commit and date of its run), so the page can be regenerated a group at a time.",
         "",
         "Methods were chosen and tuned on **val** only; **test** was scored once at the end. The HMM "
-        "filter's and smoother's parameters were chosen by a grid on val (docs/baselines.md, \"Fitted "
-        "parameters\"), so their val rows are in-sample: read their test rows, or the cross-validated val "
-        "rows of docs/baselines.md. "
+        "filter's and smoother's parameters (with and without the sea-plane motion) were chosen by a grid on "
+        "val (docs/baselines.md, \"Fitted parameters\"), so their val rows are in-sample: read their test "
+        "rows, or the cross-validated val rows of docs/baselines.md. The HMMs with the sea-plane motion were "
+        "added after the test rows of the others had been read; their own parameters were fitted on val "
+        "and their test rows scored once. "
         "Acc30 = % of boxes with yaw error ≤ 30°, ME = median error in degrees (the paper's Acc and ME); "
         "see docs/metrics.md for the others and docs/baselines.md for the methods.",
         "",

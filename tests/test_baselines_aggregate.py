@@ -174,6 +174,11 @@ def test_sea_plane_velocity_across_and_along_the_line_of_sight():
     mc = line_of_sight_velocity(video, np.arange(n), np.ones(n, int), bbox, window=3, causal=True)
     mc2 = line_of_sight_velocity(video, np.arange(n), np.ones(n, int), later, window=3, causal=True)
     assert np.array_equal(mc.lateral[:8], mc2.lateral[:8]) and (mc.lateral[:2] == 0).all()
+    # no altitude (a video without camera metadata): the motion is unknown and weighs nothing
+    blind = _video(n, K, altitude=np.nan, pitch=30.0)
+    mb = line_of_sight_velocity(blind, np.arange(n), np.ones(n, int), bbox, window=3)
+    assert (mb.lateral == 0).all() and (mb.radial == 0).all()
+    assert (heading_log_weights(mb, 72, 1.0, 1.0) == 0).all()
     # the HMM's emissions: tempered image x exp(weights); zero weights change nothing
     p = np.random.default_rng(0).dirichlet(np.ones(72), size=n)
     hp = HMMParams(temperature=0.25)
