@@ -17,7 +17,7 @@ def _digests(folder) -> dict:
 
 
 def test_baseline_run_is_byte_identical_across_thread_counts(synth_root, tmp_path, monkeypatch, capsys):
-    methods = ("hyperposepdf", "distribution-running-mean", "hmm-smoother")
+    methods = ("hyperposepdf", "distribution-running-mean", "hmm-smoother", "hmm-filter-trajectory")
     args = [*sum((["--method", m] for m in methods), []), "--dataset", "synth-uav", "--split", "val",
             "--task", "all", "--data-root", str(synth_root), "--no-progress"]
     assert main(["baseline", "run", *args, "--out", str(tmp_path / "a")]) == 0
