@@ -20,7 +20,7 @@ CHALLENGE = "demo"
 DATASET = "synth-uav"
 BASELINE_TEAM = "boatbench baselines"
 DEMO_TEAM = "demo-team"
-BASELINE_METHODS = ("trajectory", "hyperposepdf", "distribution-running-mean")
+BASELINE_METHODS = ("trajectory", "hyperposepdf", "distribution-running-mean", "hmm-smoother-trajectory")
 # (phase slug, title, split, task, public)
 PHASES = (
     ("dev", "Development: yaw on val", "val", "yaw", True),
