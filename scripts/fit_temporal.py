@@ -64,7 +64,8 @@ GRID = {"motion_scale": (1.0, 4.0, 8.0, 16.0, 32.0), "temperature": (0.02, 0.05,
         "floor": (0.01, 0.1), "flip_prob": (1e-3, 1e-2, 3e-2), "switch_mass": (0.1, 0.2, 0.4, 1.0)}
 #: Weights of the sea-plane motion's heading evidence (``hmm-*-trajectory``), on top of the
 #: :data:`TOP_POINTS` best posteriors of the HMM without it.
-EVIDENCE_GRID = {"evidence_lateral": (0.0, 0.01, 0.02, 0.05, 0.1), "evidence_radial": (0.0, 0.01, 0.02, 0.05, 0.1)}
+EVIDENCE_GRID = {"evidence_lateral": (0.0, 0.01, 0.02, 0.05, 0.1, 0.2),
+                 "evidence_radial": (0.0, 0.01, 0.02, 0.05, 0.1, 0.2)}
 TOP_POINTS = 2
 #: The bound (% of the single image's right boxes) of the second choice stored beside the shipped
 #: one: the most accurate grid point that breaks at most this many (``bounded`` in the fitted file).

@@ -73,8 +73,9 @@ TASK_NAMES = tuple(t[0] for t in TASKS)
 #: Training seeds reported (0 = the shipped checkpoints; k > 0 from baselines/checkpoints/seeds/).
 SEEDS = (0, 1, 2)
 #: Methods rerun with the other seeds' checkpoints (on the first split only), and pairs compared per seed.
-SEED_METHODS = ("hyperposepdf", "distribution-running-mean", "implicitpdf")
-SEED_PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf", "implicitpdf"))
+SEED_METHODS = ("hyperposepdf", "distribution-running-mean", "implicitpdf", "hmm-smoother-trajectory")
+SEED_PAIRS = (("hyperposepdf", "distribution-running-mean"), ("hyperposepdf", "implicitpdf"),
+              ("hyperposepdf", "hmm-smoother-trajectory"))
 
 
 def seed_checkpoints(ds: str, seed: int) -> dict | None:
@@ -127,9 +128,10 @@ def group_methods(ds: str, methods, seed: int) -> list:
     :data:`SEED_METHODS` whose checkpoints that seed has (none: the group is skipped)."""
     if not seed:
         return list(methods)
+    from boatbench.baselines.run import METHODS as RUN_METHODS
+
     ckpts = seed_checkpoints(ds, seed)
-    return [m for m in methods if m in SEED_METHODS
-            and (m == "distribution-running-mean" and "hyperposepdf" in ckpts or m in ckpts)]
+    return [m for m in methods if m in SEED_METHODS and RUN_METHODS[m]["model"] in ckpts]
 
 
 def _slim(result: dict) -> dict:
@@ -260,7 +262,7 @@ def pooled_seed_comparisons(runs: Path, data_root, split: str, seeds, datasets=D
         for name, _, _, _, _ in TASKS:
             rec = stored.get(pooled_name(ds, split, name))
             kept = (rec is not None and rec.get("resamples") == resamples and rec.get("seeds") == have
-                    and not (rerun and ds in datasets))
+                    and rec.get("pairs") == [list(p) for p in SEED_PAIRS] and not (rerun and ds in datasets))
             if not kept:
                 rec = _pool_seeds(runs, data_root, ds, split, name, have, resamples) if ds in datasets else None
                 if rec is None:
@@ -279,7 +281,8 @@ def _pool_seeds(runs: Path, data_root, ds: str, split: str, name: str, seeds, re
     from boatbench.scoring.intervals import paired_comparison, pool_runs, video_scores
     from boatbench.scoring.scorer import evaluate
 
-    rec = {**results_store.stamp(), "resamples": resamples, "seeds": list(seeds), "comparisons": {}}
+    rec = {**results_store.stamp(), "resamples": resamples, "seeds": list(seeds),
+           "pairs": [list(p) for p in SEED_PAIRS], "comparisons": {}}
     pooled: dict = {}
     for a, b in SEED_PAIRS:
         paths = {m: [submission_path(runs, ds, split, name, m, sd) for sd in seeds] for m in (a, b)}

@@ -199,5 +199,6 @@ def test_a_seed_trained_on_another_world_is_left_out(mr, tmp_path, monkeypatch):
         ckpt.write_bytes(b"weights")
         ckpt.with_suffix(".json").write_text(json.dumps({"generator_version": gen}))
     assert set(mr.seed_checkpoints("synth-uav", 1)) == {"hyperposepdf"}
-    assert mr.group_methods("synth-uav", mr.METHODS, 1) == ["hyperposepdf", "distribution-running-mean"]
+    assert mr.group_methods("synth-uav", mr.METHODS, 1) == ["hyperposepdf", "distribution-running-mean",
+                                                            "hmm-smoother-trajectory"]
     assert mr.seed_checkpoints("synth-uav", 2) == {}                  # none trained: the seed is left out
