@@ -385,6 +385,23 @@ def yaw_task_inputs(dataset: str, split: str, data_root=None, model: str = "hype
             "radial_causal": causal.radial, "bearing": offline.bearing, "camera_heading": offline.camera_heading}
 
 
+def cached_yaw_task_inputs(cache, dataset: str, split: str, data_root=None, model: str = "hyperposepdf") -> dict:
+    """:func:`yaw_task_inputs` sorted by (video, track, frame), kept in the ``.npz`` file ``cache``
+    once computed (computed again when the file predates a key this function now returns)."""
+    cache = Path(cache)
+    d: dict = {}
+    if cache.is_file():
+        with np.load(cache) as z:
+            d = {k: z[k] for k in z.files}
+    if "lateral" not in d:                      # absent, or kept before the sea-plane motion was
+        d = yaw_task_inputs(dataset, split, data_root=data_root, model=model)
+        order = np.lexsort((d["frame"], d["track"], d["video"]))
+        d = {k: v[order] for k, v in d.items()}
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(cache, **d)
+    return d
+
+
 def _yaw_task_boxes(ds, boxes: str, split: str, root, det_dir, info: dict) -> dict:
     """The yaw task's boxes per video for protocol ``boxes`` != "gt" (``box_noise``); the noise
     model (``jittered``) is measured on the train split's public detections, or on ``det_dir``'s

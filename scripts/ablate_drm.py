@@ -1,7 +1,8 @@
 """What each part of the distribution running mean adds, with paired intervals over videos.
 
-Re-aggregates the single-image HyperPosePDF submissions that ``boatbench baseline run`` wrote
-(their ``yaw_probs`` and refined ``yaw``) step by step, from the single image to the shipped
+Re-aggregates the single-image HyperPosePDF predictions of a ``boatbench baseline run`` folder
+(``sweep_drm.TrackInputs``: on the yaw task every box of the split, the unlabelled frames of a
+track too, as the run's temporal methods see them; on tracking the submission's boxes) step by step, from the single image to the shipped
 filter, and compares each step with the one before on the same videos
 (:func:`boatbench.scoring.intervals.compare_submissions`: 95 % paired bootstrap interval, paired
 permutation p-value). No network runs here. Usage::
@@ -39,29 +40,17 @@ STEPS = ("hyperposepdf", "marginal mode", "paper (prediction + rejection)", "+ f
          "+ re-initialisation and return", "+ pooling (shipped)")
 
 
-def variants(sub: dict, keys) -> list[dict]:
-    """The six submissions of :data:`STEPS`, from one single-image HyperPosePDF submission."""
-    from boatbench.baselines.aggregate import DRMParams, aggregate_boxes, distribution_mode_deg
-    from boatbench.scoring.per_video import by_video
+def variants(sub: dict, inputs) -> list[dict]:
+    """The six submissions of :data:`STEPS`, from one single-image HyperPosePDF submission and what
+    ``baseline run``'s temporal methods see around it (``sweep_drm.TrackInputs``)."""
+    from boatbench.baselines.aggregate import DRMParams, distribution_mode_deg
 
     preds = sub["predictions"]
-    probs = np.array([p["yaw_probs"] for p in preds], dtype=np.float64)
-    modes = np.array([p["yaw"] for p in preds], dtype=np.float64)
-    video = np.array([k[0] for k in keys])
-    frame = np.array([k[1] for k in keys])
-    track = np.array([k[2] for k in keys])
-
-    def aggregated(method, params=None):
-        def one(_name, f, t, p, m):
-            q, y = aggregate_boxes(f, t, p, m, method, params=params)
-            return y, q
-
-        return by_video(video, one, frame, track, probs, modes, start=(modes, probs))
-
-    rows = [(modes, probs), (distribution_mode_deg(probs), probs), aggregated("distribution-running-mean-paper"),
-            aggregated("distribution-running-mean", DRMParams(max_rejections=0, pool=False)),
-            aggregated("distribution-running-mean", DRMParams(pool=False)),
-            aggregated("distribution-running-mean", DRMParams())]
+    probs, modes = inputs.probs[inputs.rows], inputs.modes[inputs.rows]
+    rows = [(modes, probs), (distribution_mode_deg(probs), probs), inputs.aggregated("distribution-running-mean-paper"),
+            inputs.aggregated("distribution-running-mean", DRMParams(max_rejections=0, pool=False)),
+            inputs.aggregated("distribution-running-mean", DRMParams(pool=False)),
+            inputs.aggregated("distribution-running-mean", DRMParams())]
     out = []
     for step, (yaw, p) in zip(STEPS, rows):
         doc = {k: v for k, v in sub.items() if k != "predictions"}
@@ -72,14 +61,14 @@ def variants(sub: dict, keys) -> list[dict]:
     return out
 
 
-def ablation_record(sub: dict, task: str, data_root, resamples: int, seed: int) -> dict:
+def ablation_record(path: Path, sub: dict, task: str, data_root, resamples: int, seed: int) -> dict:
     """The stored record of one single-image submission's ablation (see the module docstring)."""
-    from sweep_drm import _track_keys
+    from sweep_drm import TrackInputs
 
     from boatbench.baselines.results_store import stamp
     from boatbench.scoring.intervals import compare_submissions, evaluate_with_intervals
 
-    docs = [orjson.dumps(d) for d in variants(sub, _track_keys(sub, data_root))]
+    docs = [orjson.dumps(d) for d in variants(sub, TrackInputs(path, task, sub, data_root))]
     res = [evaluate_with_intervals(d, data_root=data_root, resamples=resamples, seed=seed) for d in docs]
     report = compare_submissions(docs, names=list(STEPS), metrics=["acc30", "loglik"], all_pairs=True,
                                  data_root=data_root, resamples=resamples, seed=seed)
@@ -121,8 +110,8 @@ def main(argv=None) -> int:
     except FileNotFoundError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    for _path, task, sub in found:
-        rec = ablation_record(sub, task, args.data_root, args.resamples, args.seed)
+    for path, task, sub in found:
+        rec = ablation_record(path, sub, task, args.data_root, args.resamples, args.seed)
         out = results_store.write_record(Path(args.store) / "ablation", f"{sub['split']}-{sub['dataset']}-{task}", rec)
         print(f"{out}: " + ", ".join(f"{s['step']} {s['acc30']:.1f}" for s in rec["steps"]), flush=True)
     return 0

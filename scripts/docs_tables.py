@@ -52,8 +52,10 @@ def _ci(iv, nd: int = 1) -> str:
     return f"[{_pm(iv[0], nd)}, {_pm(iv[1], nd)}]"
 
 
-def _p(p: float) -> str:
-    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+def _p_eq(p) -> str:
+    from boatbench.scoring.comparison_report import format_p_phrase
+
+    return format_p_phrase(p)
 
 
 # --- renderers -----------------------------------------------------------------------------------
@@ -88,7 +90,7 @@ def ablation_table(store) -> str:
         out.append("|---|--:|--:|--:|--:|--:|")
         for s in r["steps"]:
             c = s.get("acc30_vs_above")
-            diff = "" if c is None else f"{_pm(c['difference'])} {_ci(c['interval'])}, p = {_p(c['p_value'])}"
+            diff = "" if c is None else f"{_pm(c['difference'])} {_ci(c['interval'])}, {_p_eq(c['p_value'])}"
             out.append(f"| {s['step']} | {s['acc30']:.1f} {_ci(s['acc30_interval']).replace('+', '')} | "
                        f"{s['median_error']:.1f} | {s['loglik']:.2f} | {s['coverage90']:.1f} | {diff} |")
         out.append("")
@@ -178,7 +180,7 @@ def world_rows(recs: dict) -> str:
         for c in r["comparisons"]:
             pairs.setdefault(f"{c['b']} − {c['a']}", {})[c["metric"]] = c
         for pair, cs in pairs.items():
-            cells = [f"{_pm(c['difference'])} {_ci(c['interval'])}, p = {_p(c.get('p_adjusted', c['p_value']))}"
+            cells = [f"{_pm(c['difference'])} {_ci(c['interval'])}, {_p_eq(c.get('p_adjusted', c['p_value']))}"
                      if c else "" for c in (cs.get("acc30"), cs.get("median_error"))]
             lines.append(f"| {r['dataset']} {r['split']} | {pair} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines) + "\n"

@@ -80,19 +80,10 @@ def single_image_split(dataset: str, split: str, data_root, runs: Path) -> dict:
     (:func:`boatbench.baselines.run.yaw_task_inputs`: every box, the unlabelled and ignored ones
     too, with the single image's predictions), sorted by (video, track, frame), plus
     ``predictions_sha256``. Kept in ``runs/<dataset>-<split>/single-image-inputs.npz`` once computed."""
-    from boatbench.baselines.run import yaw_task_inputs
+    from boatbench.baselines.run import cached_yaw_task_inputs
 
-    cache = runs / f"{dataset}-{split}" / "single-image-inputs.npz"
-    d = {}
-    if cache.is_file():
-        with np.load(cache) as z:
-            d = {k: z[k] for k in z.files}
-    if "lateral" not in d:                      # absent, or kept before the sea-plane motion was
-        d = yaw_task_inputs(dataset, split, data_root=data_root, model=MODEL)
-        order = np.lexsort((d["frame"], d["track"], d["video"]))
-        d = {k: v[order] for k, v in d.items()}
-        cache.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(cache, **d)
+    d = cached_yaw_task_inputs(runs / f"{dataset}-{split}" / "single-image-inputs.npz", dataset, split,
+                               data_root=data_root, model=MODEL)
     h = hashlib.sha256()
     for k in ("yaw", "probs"):
         h.update(np.ascontiguousarray(d[k]).tobytes())

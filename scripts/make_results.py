@@ -418,8 +418,9 @@ def _p(p) -> str:
 
 def _p_eq(p) -> str:
     """``p = 0.012`` or ``p < 0.001`` (the Monte-Carlo floor), for prose."""
-    text = _p(p)
-    return f"p {text}" if text.startswith("<") else f"p = {text}"
+    from boatbench.scoring.comparison_report import format_p_phrase
+
+    return format_p_phrase(p)
 
 
 def comparison_row(ds, task, a, b, column, c, p_adjusted=None, seeds_cell: str | None = None) -> str:

@@ -1,7 +1,9 @@
 """Choose the distribution-running-mean parameters on a val split: a grid over ``DRMParams``.
 
-Re-aggregates the single-image HyperPosePDF submissions that ``boatbench baseline run`` wrote
-(their ``yaw_probs`` and refined ``yaw``) with every parameter combination and scores each with
+Re-aggregates the single-image HyperPosePDF predictions of a ``boatbench baseline run`` folder
+(:class:`TrackInputs`: on the yaw task every box of the split, the unlabelled frames of a track
+too, as the run's temporal methods see them; on tracking the submission's boxes) with every
+parameter combination and scores each with
 ``boatbench.scoring.evaluate``. No network runs here, so a grid of a few dozen takes a minute.
 Usage::
 
@@ -56,20 +58,50 @@ def _track_keys(sub: dict, data_root) -> list[tuple[str, int, int]]:
     return [where[int(p["annotation_id"])] for p in preds]
 
 
-def reaggregate(sub: dict, keys, params) -> dict:
-    """A copy of a single-image submission with yaw from the distribution running mean."""
-    from boatbench.baselines.aggregate import aggregate_boxes
-    from boatbench.scoring.per_video import by_video
+class TrackInputs:
+    """What ``baseline run``'s temporal methods see for one single-image submission, and where its
+    predictions lie among those boxes.
 
+    Task ``tracking``: the submission's own boxes (every tracked box is a prediction). Task ``yaw``:
+    every box of the split (``run.yaw_task_inputs``: the unlabelled frames of a track too, which the
+    submission leaves out but a running mean walks through), kept as ``single-image-inputs.npz`` in
+    the run folder; ``rows`` picks the submission's labelled boxes out of them."""
+
+    def __init__(self, path: Path, task: str, sub: dict, data_root):
+        keys = _track_keys(sub, data_root)
+        preds = sub["predictions"]
+        if task == "yaw":
+            from boatbench.baselines.run import cached_yaw_task_inputs
+
+            d = cached_yaw_task_inputs(Path(path).parent.parent / "single-image-inputs.npz", sub["dataset"],
+                                       sub["split"], data_root=data_root)
+            self.video, self.frame, self.track = d["video"], d["frame"], d["track"]
+            self.probs, self.modes = d["probs"], d["yaw"]
+            where: dict = {}
+            for i in np.flatnonzero(d["labelled"]):
+                where.setdefault((str(self.video[i]), int(self.frame[i]), int(self.track[i])), i)
+            self.rows = np.array([where[(k[0], int(k[1]), int(k[2]))] for k in keys], dtype=np.int64)
+        else:
+            self.video = np.array([k[0] for k in keys])
+            self.frame = np.array([k[1] for k in keys])
+            self.track = np.array([k[2] for k in keys])
+            self.probs = np.array([p["yaw_probs"] for p in preds], dtype=np.float64)
+            self.modes = np.array([p["yaw"] for p in preds], dtype=np.float64)
+            self.rows = np.arange(len(preds))
+
+    def aggregated(self, method: str, params=None) -> tuple[np.ndarray, np.ndarray]:
+        """(yaw (N,) degrees, probs (N, B)) of ``method`` on the submission's predictions, as
+        ``baseline run`` computes them (``run.aggregate_per_video``)."""
+        from boatbench.baselines.run import aggregate_per_video
+
+        yaw, probs = aggregate_per_video(self.video, self.frame, self.track, self.probs, self.modes, method, params)
+        return yaw[self.rows], (self.probs if probs is None else probs)[self.rows]
+
+
+def reaggregate(sub: dict, inputs: TrackInputs, params) -> dict:
+    """A copy of a single-image submission with yaw from the distribution running mean."""
     preds = sub["predictions"]
-    probs = np.array([p["yaw_probs"] for p in preds], dtype=np.float64)
-    modes = np.array([p["yaw"] for p in preds], dtype=np.float64)
-    video = np.array([k[0] for k in keys])
-    frame = np.array([k[1] for k in keys])
-    track = np.array([k[2] for k in keys])
-    (yaw,) = by_video(video, lambda _name, f, t, p, m: aggregate_boxes(f, t, p, m, "distribution-running-mean",
-                                                                      params=params)[1:],
-                      frame, track, probs, modes, start=(modes,))
+    yaw, _ = inputs.aggregated("distribution-running-mean", params)
     out = {k: v for k, v in sub.items() if k not in ("predictions", "yaw_bins")}
     out["predictions"] = [{**{k: v for k, v in p.items() if k != "yaw_probs"}, "yaw": float(y)}
                           for p, y in zip(preds, yaw)]
@@ -113,17 +145,17 @@ def main(argv=None) -> int:
         if sub.get("split") == "test":
             print(f"error: {path}: a test split; choose parameters on val", file=sys.stderr)
             return 2
-        subs.append((f"{sub['dataset']} {task}", sub, _track_keys(sub, args.data_root)))
+        subs.append((f"{sub['dataset']} {task}", sub, TrackInputs(path, task, sub, args.data_root)))
     from boatbench.baselines import results_store
 
     grid = [DRMParams(reject_deg=rej, max_rejections=mr, memory=mem)
             for rej, mr, mem in itertools.product(args.reject, args.max_rejections, args.memory)]
-    for (_name, s, keys), (_, task, _) in zip(subs, found):
+    for (_name, s, inputs), (_, task, _) in zip(subs, found):
         rows = []
         acc, med = score(s, args.data_root)
         rows.append({"variant": "single image", "params": None, "acc30": acc, "median_error": med})
         for params in grid:
-            acc, med = score(reaggregate(s, keys, params), args.data_root)
+            acc, med = score(reaggregate(s, inputs, params), args.data_root)
             rows.append({"variant": f"reject {params.reject_deg:g}°, re-init after {params.max_rejections}, "
                                     f"memory {params.memory:g}", "params": dataclasses.asdict(params),
                          "acc30": acc, "median_error": med})

@@ -37,6 +37,12 @@ def format_p(p, floor=None) -> str:
     return "< 0.001" if p < 0.001 else f"{p:.3f}"
 
 
+def format_p_phrase(p, floor=None) -> str:
+    """The same for prose: ``p = 0.012``, or ``p < 0.001`` at or below the floor."""
+    text = format_p(p, floor)
+    return f"p {text}" if text.startswith("<") else f"p = {text}"
+
+
 def _sig(p) -> str:
     return "-" if p is None else ("yes" if p < ALPHA else "no")
 
