@@ -163,15 +163,9 @@ def _method_outputs(method: str, cs, videos: dict, models: _Models, key: str, dr
     if method == "hyperposepdf-marginal-mode":
         return aggregate.distribution_mode_deg(pred["yaw_probs"]), pred["yaw_probs"]
     params = drm_params if method.startswith("distribution-running-mean") else temporal_params(method, models)[0]
-    if method in WITH_SEA_MOTION:
-        from boatbench.baselines import hmm
-
-        base = WITH_SEA_MOTION[method]
-        motion = sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, videos, causal=base == "hmm-filter")
-        probs = hmm.with_evidence(pred["yaw_probs"], sea_motion_log_weights(motion, pred["yaw_probs"].shape[1], params),
-                                  params)
-        return aggregate_per_video(cs.video, cs.frame, cs.track_id, probs, pred["yaw"], base, params)
-    return aggregate_per_video(cs.video, cs.frame, cs.track_id, pred["yaw_probs"], pred["yaw"], method, params)
+    motion = (sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, videos, causal=sea_motion_is_causal(method))
+              if method in WITH_SEA_MOTION else None)
+    return temporal_outputs(cs.video, cs.frame, cs.track_id, pred["yaw_probs"], pred["yaw"], method, params, motion)
 
 
 #: The HMM methods that add the sea-plane motion's heading evidence, and the HMM each one runs.
@@ -194,11 +188,25 @@ def sea_motion(video, frame, track, bbox, videos: dict, causal: bool):
     return SeaMotion(*by_video(video, one, frame, track, bbox, start=tuple(np.zeros(n) for _ in range(4))))
 
 
-def sea_motion_log_weights(motion, yaw_bins: int, params) -> np.ndarray:
-    """(N, yaw_bins) heading log-weights of ``motion`` with the ``evidence_*`` weights of ``params`` (``hmm.HMMParams``)."""
-    from boatbench.baselines.trajectory import heading_log_weights
+def sea_motion_is_causal(method: str) -> bool:
+    """Whether a ``WITH_SEA_MOTION`` method's velocities may use only earlier frames (the filter)."""
+    return WITH_SEA_MOTION[method] == "hmm-filter"
 
-    return heading_log_weights(motion, yaw_bins, params.evidence_lateral, params.evidence_radial, params.evidence_speed)
+
+def temporal_outputs(video, frame, track, probs, yaw, method: str, params=None, motion=None):
+    """Any temporal ``method`` over boxes of several videos, as ``run_methods`` computes it:
+    :func:`aggregate_per_video`, and for the ``WITH_SEA_MOTION`` methods first the heading evidence
+    of ``motion`` (the rows' ``trajectory.SeaMotion``, causal for the filter:
+    :func:`sea_motion_is_causal`) multiplied into the emissions (``hmm.with_evidence``)."""
+    if method in WITH_SEA_MOTION:
+        from boatbench.baselines import hmm
+        from boatbench.baselines.trajectory import heading_log_weights
+
+        params = params or hmm.HMMParams()
+        w = heading_log_weights(motion, probs.shape[1], params.evidence_lateral, params.evidence_radial,
+                                params.evidence_speed)
+        probs, method = hmm.with_evidence(probs, w, params), WITH_SEA_MOTION[method]
+    return aggregate_per_video(video, frame, track, probs, yaw, method, params)
 
 
 def aggregate_per_video(video, frame, track, probs, yaw, method: str, params=None):

@@ -2,12 +2,11 @@
 
     python benchmarks/bench_temporal.py --data-root DIR [--dataset synth-usv] [--split val] [--repeat 5]
 
-The single image's predictions on every box of the yaw task (``run.yaw_task_inputs``) are computed
-once (the model call is what ``baseline run`` shares between the temporal methods, and is timed
-by ``bench_predict.py``); then each method's aggregation along the tracks (``run.aggregate_per_video``,
-with the sea-plane velocities for the ``hmm-*-trajectory`` methods, which ``run.sea_motion`` computes
-from the boxes and the camera metadata) runs ``--repeat`` times. Prints the median wall and CPU
-seconds of each, and of ``sea_motion`` alone, as a Markdown table.
+The single image's predictions on every box of the yaw task are computed once (the model call is
+what ``baseline run`` shares between the temporal methods, and is timed by ``bench_predict.py``);
+then each method's aggregation along the tracks (``run.temporal_outputs``, with the sea-plane
+velocities of ``run.sea_motion`` for the ``hmm-*-trajectory`` methods) runs ``--repeat`` times.
+Prints the median wall and CPU seconds of each, and of ``sea_motion`` alone, as a Markdown table.
 """
 
 from __future__ import annotations
@@ -30,11 +29,10 @@ def timed(fn, repeat: int) -> tuple[float, float]:
 
 
 def main(argv=None) -> int:
-    from boatbench.baselines import hmm
     from boatbench.baselines.aggregate import METHODS as AGGREGATIONS
     from boatbench.baselines.crops import cache_folder, crop_dataset
-    from boatbench.baselines.run import (WITH_SEA_MOTION, _Models, aggregate_per_video, sea_motion,
-                                         sea_motion_log_weights, temporal_params)
+    from boatbench.baselines.run import (WITH_SEA_MOTION, _Models, sea_motion, sea_motion_is_causal,
+                                         temporal_outputs, temporal_params)
     from boatbench.dataset.registry import load_split
     from boatbench.dataset.root import data_root_for
 
@@ -60,12 +58,9 @@ def main(argv=None) -> int:
         params = temporal_params(method, models)[0]
 
         def run(method=method, params=params):
-            p_in, base = probs, method
-            if method in WITH_SEA_MOTION:
-                base = WITH_SEA_MOTION[method]
-                motion = sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, ds.videos, causal=base == "hmm-filter")
-                p_in = hmm.with_evidence(probs, sea_motion_log_weights(motion, probs.shape[1], params), params)
-            aggregate_per_video(cs.video, cs.frame, cs.track_id, p_in, yaw, base, params)
+            motion = (sea_motion(cs.video, cs.frame, cs.track_id, cs.bbox, ds.videos, causal=sea_motion_is_causal(method))
+                      if method in WITH_SEA_MOTION else None)
+            temporal_outputs(cs.video, cs.frame, cs.track_id, probs, yaw, method, params, motion)
 
         rows.append((method, *timed(run, args.repeat)))
     print(f"{args.dataset} {args.split}: {len(cs)} boxes, median of {args.repeat} runs")

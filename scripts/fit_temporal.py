@@ -113,17 +113,14 @@ def aggregated(d: dict, method: str, params=None, probs: bool = False):
     """The method's yaw (degrees) on every box of ``d``, as ``baseline run`` computes it
     (``run.aggregate_per_video``; the ``hmm-*-trajectory`` methods with ``d``'s sea-plane motion);
     with ``probs`` its distributions (N, B) instead."""
-    from boatbench.baselines import hmm
-    from boatbench.baselines.run import WITH_SEA_MOTION, aggregate_per_video, sea_motion_log_weights
+    from boatbench.baselines.run import WITH_SEA_MOTION, sea_motion_is_causal, temporal_outputs
     from boatbench.baselines.trajectory import SeaMotion
 
-    p_in = d["probs"]
+    motion = None
     if method in WITH_SEA_MOTION:
-        method, params = WITH_SEA_MOTION[method], params or hmm.HMMParams()
-        tail = "_causal" if method == "hmm-filter" else ""
+        tail = "_causal" if sea_motion_is_causal(method) else ""
         motion = SeaMotion(d["lateral" + tail], d["radial" + tail], d["bearing"], d["camera_heading"])
-        p_in = hmm.with_evidence(p_in, sea_motion_log_weights(motion, p_in.shape[1], params), params)
-    yaw, p = aggregate_per_video(d["video"], d["frame"], d["track"], p_in, d["yaw"], method, params)
+    yaw, p = temporal_outputs(d["video"], d["frame"], d["track"], d["probs"], d["yaw"], method, params, motion)
     return p if probs else yaw
 
 
