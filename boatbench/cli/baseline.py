@@ -17,6 +17,7 @@ RUN_EPILOG = """examples:
   boatbench baseline run --method hyperposepdf --checkpoint my.pt --dataset seadronessee3d --split val
   boatbench baseline run --task tracking --tracker ocsort --dataset synth-uav --out runs/ocsort
   boatbench baseline run --task yaw --boxes jittered --dataset synth-usv --out runs/jittered
+  boatbench baseline run --method hmm-smoother-trajectory --hmm-choice bounded --dataset synth-uav --out runs/hmm
 """
 #: The keys of ``baselines.tracking.TRACKERS`` (kept here so that the CLI starts without importing it).
 TRACKER_CHOICES = ("bytetrack", "sort", "ocsort", "botsort", "cbiou", "mcbyte")
