@@ -261,8 +261,11 @@ def pooled_seed_comparisons(runs: Path, data_root, split: str, seeds, datasets=D
             continue
         for name, _, _, _, _ in TASKS:
             rec = stored.get(pooled_name(ds, split, name))
+            runnable = {f"{a}|{b}" for a, b in SEED_PAIRS         # pairs whose every seed's submissions are here
+                        if all(submission_path(runs, ds, split, name, m, sd).is_file() for m in (a, b) for sd in have)}
             kept = (rec is not None and rec.get("resamples") == resamples and rec.get("seeds") == have
-                    and rec.get("pairs") == [list(p) for p in SEED_PAIRS] and not (rerun and ds in datasets))
+                    and rec.get("pairs") == [list(p) for p in SEED_PAIRS] and runnable <= set(rec["comparisons"])
+                    and not (rerun and ds in datasets))
             if not kept:
                 rec = _pool_seeds(runs, data_root, ds, split, name, have, resamples) if ds in datasets else None
                 if rec is None:
