@@ -100,20 +100,25 @@ def _transition(params: HMMParams, bins: int, gap: int) -> np.ndarray:
 
 def emissions(probs: np.ndarray, params: HMMParams) -> np.ndarray:
     """(T, B) single-image distributions -> (T, B) emission weights (rows sum to 1)."""
-    p = np.clip(np.asarray(probs, dtype=np.float64), 1e-300, None)
-    lg = params.temperature * np.log(p)
+    q = _normalised_exp(params.temperature * _log(probs))
+    return (1.0 - params.floor) * q + params.floor / q.shape[1]
+
+
+def _log(probs) -> np.ndarray:
+    return np.log(np.clip(np.asarray(probs, dtype=np.float64), 1e-300, None))
+
+
+def _normalised_exp(lg: np.ndarray) -> np.ndarray:
+    """Rows of ``exp(lg)`` scaled to sum to 1 (computed without overflow)."""
     q = np.exp(lg - lg.max(axis=1, keepdims=True))
-    q /= q.sum(axis=1, keepdims=True)
-    return (1.0 - params.floor) * q + params.floor / p.shape[1]
+    return q / q.sum(axis=1, keepdims=True)
 
 
 def with_evidence(probs: np.ndarray, log_weights: np.ndarray, params: HMMParams) -> np.ndarray:
     """(T, B) distributions whose tempered emission (:func:`emissions`) is the tempered single-image
     distribution times ``exp(log_weights)``: ``p * exp(log_weights / temperature)``, normalised; how the
     ``hmm-*-trajectory`` methods add the sea-plane motion's heading evidence to the images."""
-    lg = np.log(np.clip(np.asarray(probs, dtype=np.float64), 1e-300, None)) + np.asarray(log_weights) / params.temperature
-    q = np.exp(lg - lg.max(axis=1, keepdims=True))
-    return q / q.sum(axis=1, keepdims=True)
+    return _normalised_exp(_log(probs) + np.asarray(log_weights) / params.temperature)
 
 
 def _forward(e: np.ndarray, gaps: np.ndarray, params: HMMParams) -> np.ndarray:

@@ -118,4 +118,6 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from boatbench.errors import exit_code_of
+
+    sys.exit(exit_code_of(main))

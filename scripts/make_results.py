@@ -264,7 +264,7 @@ def pooled_seed_comparisons(runs: Path, data_root, split: str, seeds, datasets=D
             runnable = {f"{a}|{b}" for a, b in SEED_PAIRS         # pairs whose every seed's submissions are here
                         if all(submission_path(runs, ds, split, name, m, sd).is_file() for m in (a, b) for sd in have)}
             kept = (rec is not None and rec.get("resamples") == resamples and rec.get("seeds") == have
-                    and rec.get("pairs") == [list(p) for p in SEED_PAIRS] and runnable <= set(rec["comparisons"])
+                    and runnable <= set(rec["comparisons"])
                     and not (rerun and ds in datasets))
             if not kept:
                 rec = _pool_seeds(runs, data_root, ds, split, name, have, resamples) if ds in datasets else None
@@ -284,8 +284,7 @@ def _pool_seeds(runs: Path, data_root, ds: str, split: str, name: str, seeds, re
     from boatbench.scoring.intervals import paired_comparison, pool_runs, video_scores
     from boatbench.scoring.scorer import evaluate
 
-    rec = {**results_store.stamp(), "resamples": resamples, "seeds": list(seeds),
-           "pairs": [list(p) for p in SEED_PAIRS], "comparisons": {}}
+    rec = {**results_store.stamp(), "resamples": resamples, "seeds": list(seeds), "comparisons": {}}
     pooled: dict = {}
     for a, b in SEED_PAIRS:
         paths = {m: [submission_path(runs, ds, split, name, m, sd) for sd in seeds] for m in (a, b)}

@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from boatbench.errors import InputError, exit_code_of
+
 
 def read_hyperposepdf_runs(runs, tasks) -> list[tuple[Path, str, dict]]:
     """``(path, task, submission)`` of each run's ``<task>/hyperposepdf.json``; a missing one
@@ -55,6 +57,10 @@ def _track_keys(sub: dict, data_root) -> list[tuple[str, int, int]]:
         b = v.boxes
         for a, f, t in zip(b.ann_id, b.frame, b.track_id):
             where[int(a)] = (v.name, int(f), int(t))
+    for i, p in enumerate(preds):
+        if int(p["annotation_id"]) not in where:
+            raise InputError(f"annotation_id {p['annotation_id']} is not a box of {sub['dataset']} {sub['split']} "
+                             "in this data root", pointer=f"predictions[{i}]")
     return [where[int(p["annotation_id"])] for p in preds]
 
 
@@ -80,6 +86,11 @@ class TrackInputs:
             where: dict = {}
             for i in np.flatnonzero(d["labelled"]):
                 where.setdefault((str(self.video[i]), int(self.frame[i]), int(self.track[i])), i)
+            missing = [i for i, k in enumerate(keys) if (k[0], int(k[1]), int(k[2])) not in where]
+            if missing:
+                raise InputError(f"{len(missing)} predictions are not labelled boxes of {sub['dataset']} "
+                                 f"{sub['split']} in this data root", pointer=f"predictions[{missing[0]}]",
+                                 file=str(path))
             self.rows = np.array([where[(k[0], int(k[1]), int(k[2]))] for k in keys], dtype=np.int64)
         else:
             self.video = np.array([k[0] for k in keys])
@@ -166,4 +177,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(exit_code_of(main))

@@ -178,5 +178,9 @@ def test_hmm_choice_bounded_uses_the_fitted_files_second_point(synth_root, tmp_p
     sub = json.loads((out / "yaw" / f"{m}.json").read_text())
     assert "breaking at most 2 %" in sub["method"]["description"]
     assert json.loads((out / "run_info.json").read_text())["parameters"][m] == source
+    from boatbench.baselines.hmm import CHOICES
+    from boatbench.cli.baseline import HMM_CHOICES
+
+    assert HMM_CHOICES == CHOICES
     with pytest.raises(InputError, match="unknown HMM choice"):
         run_methods([m], "synth-uav", "val", "yaw", tmp_path / "x", data_root=synth_root, hmm_choice="lenient")

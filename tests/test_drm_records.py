@@ -44,3 +44,20 @@ def test_ablation_and_sweep_rows_equal_baseline_runs_submissions(synth_root, tmp
         assert acc == pytest.approx(theirs["distribution-running-mean"]["acc30"])
     # the yaw task's inputs were computed once and kept beside the run
     assert (run / "single-image-inputs.npz").is_file()
+
+
+def test_a_submission_of_another_data_root_is_one_clear_error(synth_root, tmp_path, capsys):
+    import json
+
+    from boatbench.errors import exit_code_of
+
+    sweep = _script("sweep_drm")
+    run = tmp_path / "run"
+    (run / "yaw").mkdir(parents=True)
+    sub = {"dataset": "synth-uav", "split": "val", "task": "yaw", "method": {"name": "hyperposepdf"},
+           "predictions": [{"annotation_id": 987654321, "yaw": 0.0, "yaw_probs": [1.0] * 72}]}
+    (run / "yaw" / "hyperposepdf.json").write_text(json.dumps(sub))
+    rc = exit_code_of(sweep.main, [str(run), "--data-root", str(synth_root), "--tasks", "yaw"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1
+    assert "annotation_id 987654321 is not a box of synth-uav val" in err[0] and "predictions[0]" in err[0]

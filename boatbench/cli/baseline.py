@@ -21,6 +21,8 @@ RUN_EPILOG = """examples:
 """
 #: The keys of ``baselines.tracking.TRACKERS`` (kept here so that the CLI starts without importing it).
 TRACKER_CHOICES = ("bytetrack", "sort", "ocsort", "botsort", "cbiou", "mcbyte")
+#: ``baselines.hmm.CHOICES`` (kept here for the same reason).
+HMM_CHOICES = ("accurate", "bounded")
 TRAIN_EPILOG = """examples:
   boatbench baseline train --method hyperposepdf --dataset synth-uav
   boatbench baseline train --config my_config.json --epochs 2 --out /tmp/ckpt
@@ -51,7 +53,7 @@ def register(subparsers) -> None:
                           "distribution-running-mean-paper, flip-vote, flip-vote-offline, hmm-filter, "
                           "hmm-smoother, hmm-filter-trajectory, hmm-smoother-trajectory, trajectory")
     run.add_argument("--dataset", default="synth-uav")
-    run.add_argument("--hmm-choice", choices=("accurate", "bounded"), default="accurate",
+    run.add_argument("--hmm-choice", choices=HMM_CHOICES, default="accurate",
                      help="the hmm-* methods' fitted parameters: the most accurate on val (default), or the most "
                           "accurate among those breaking at most 2 %% of the boxes the single image has right")
     run.add_argument("--split", default="val")
